@@ -1,0 +1,11 @@
+"""sna: a sense-and-avoid testbed for small fixed-wing UAVs.
+
+Implements the system of Park & Vörsmann, "Strategies for the Implementation of a Sense and
+Avoid System for Unmanned Aerial Vehicles" (TU Braunschweig): the P 200 UAV flown in JSBSim,
+a single laser range finder along its longitudinal axis, Bézier avoidance paths and occupancy
+maps built with distance transforms.
+"""
+
+__version__ = "0.1.0"
+
+__all__ = ["__version__"]
