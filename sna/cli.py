@@ -7,8 +7,11 @@ Thin shell: parses arguments, calls the library, maps errors to exit codes
 from __future__ import annotations
 
 import argparse
+import json
 import logging
+import os
 import sys
+from pathlib import Path
 
 from sna import __version__
 from sna.errors import InputError
@@ -24,8 +27,99 @@ def _build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="sna", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"sna {__version__}")
     parser.add_argument("--debug", action="store_true", help="show tracebacks and debug logs")
-    parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    run = commands.add_parser("run", help="fly a scenario headless and write its result")
+    run.add_argument("scenario", type=Path, help="scenario TOML file")
+    run.add_argument("--seed", type=_non_negative_int, help="override the scenario's seed")
+    run.add_argument("--out", type=Path, help="output folder (default logs/<scenario stem>/)")
+    run.add_argument("--duration", type=_positive_float, metavar="S", help="simulated seconds")
+    run.set_defaults(handler=_cmd_run)
+
+    validate = commands.add_parser("validate", help="check scenario files without flying them")
+    validate.add_argument("files", type=Path, nargs="+", metavar="FILE")
+    validate.set_defaults(handler=_cmd_validate)
+
+    schema = commands.add_parser("schema", help="print the JSON Schema of the scenario format")
+    schema.set_defaults(handler=_cmd_schema)
+
+    aircraft = commands.add_parser("aircraft", help="print the P 200 datasheet, computed live")
+    aircraft.add_argument("--plot", type=Path, metavar="FILE.png", help="draw the trim envelope")
+    aircraft.set_defaults(handler=_cmd_aircraft)
     return parser
+
+
+def _non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
+    return value
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file and a rename."""
+    tmp = path.with_name(path.name + ".part")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from sna.scenario import load_scenario
+    from sna.sim import run_scenario
+    from sna.summary import format_run_summary
+
+    loaded = load_scenario(args.scenario)
+    out_dir = args.out if args.out is not None else Path("logs") / loaded.stem
+    if out_dir.exists() and not out_dir.is_dir():
+        raise InputError(f"{out_dir}: --out must be a folder, and this is a file")
+    result = run_scenario(loaded, seed=args.seed, duration_s=args.duration)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    _write_atomic(out_dir / "result.json", result.to_json_text())
+    print(format_run_summary(result, out_dir))
+    return EXIT_OK
+
+
+def _cmd_validate(args: argparse.Namespace) -> int:
+    from sna.errors import ScenarioError
+    from sna.scenario import load_scenario
+
+    failed = False
+    for path in args.files:
+        try:
+            load_scenario(path)
+        except ScenarioError as error:
+            failed = True
+            for line in error.problems:
+                print(f"sna: error: {line}", file=sys.stderr)
+        else:
+            print(f"{path}: ok")
+    return EXIT_INPUT if failed else EXIT_OK
+
+
+def _cmd_schema(args: argparse.Namespace) -> int:
+    from sna.scenario import json_schema
+
+    print(json.dumps(json_schema(), indent=2, sort_keys=True))
+    return EXIT_OK
+
+
+def _cmd_aircraft(args: argparse.Namespace) -> int:
+    from sna.datasheet import main_aircraft
+
+    return main_aircraft(args)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -40,7 +134,9 @@ def main(argv: list[str] | None = None) -> int:
     except InputError as error:
         if args.debug:
             raise
-        print(f"sna: error: {error}", file=sys.stderr)
+        problems = getattr(error, "problems", None) or [str(error)]
+        for line in problems:
+            print(f"sna: error: {line}", file=sys.stderr)
         return EXIT_INPUT
     except KeyboardInterrupt:
         return 130

@@ -1,0 +1,372 @@
+"""Scenario files: the schema, strict loading, and the JSON Schema export.
+
+A scenario is a TOML file (read with the stdlib ``tomllib``) with a ``schema_version``. The schema
+is defined here, in one module, as frozen pydantic models in strict mode: unknown keys, missing
+required keys, wrong types, NaN/inf and out-of-range values are errors. Every problem becomes one
+line naming the file and the dotted path of the field::
+
+    scenarios/x.toml: aircraft.payload_kg: must be between 0 and 1, got 1.5
+
+Units live in the key names (``_m``, ``_mps``, ``_deg``, ``_s``, ``_hz``, ``_kg``). Degrees appear
+only here, where people type them; every ``*_deg`` field has a ``*_rad`` property, and the rest of
+sna reads only the radian values.
+
+Frames: positions are in the scenario's local ENU frame (x east, y north, metres) about the
+``[origin]``; headings and wind directions are compass angles (clockwise from north).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import pydantic
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field
+
+from sna.errors import ScenarioError
+
+__all__ = [
+    "SCHEMA_VERSION",
+    "AircraftSection",
+    "EnvironmentSection",
+    "InitialSection",
+    "LoadedScenario",
+    "OriginSection",
+    "PathSection",
+    "Scenario",
+    "SimSection",
+    "json_schema",
+    "load_scenario",
+    "parse_scenario",
+]
+
+SCHEMA_VERSION = 1
+
+
+def _as_tuple(value: Any) -> Any:
+    """TOML arrays arrive as lists; fixed-size vectors are tuples in the schema."""
+    return tuple(value) if isinstance(value, list) else value
+
+
+Vec2 = Annotated[tuple[float, float], BeforeValidator(_as_tuple)]
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(
+        extra="forbid", strict=True, allow_inf_nan=False, frozen=True, validate_default=True
+    )
+
+
+class OriginSection(_Section):
+    """Where the local ENU frame sits on the Earth (used for the Map panel and JSBSim's ICs).
+
+    The default is Braunschweig-Wolfsburg airport (EDVE), home of the P 200.
+    """
+
+    lat_deg: float = Field(52.3192, ge=-85.0, le=85.0, description="geodetic latitude")
+    lon_deg: float = Field(10.5562, ge=-180.0, le=180.0, description="longitude")
+    alt_msl_m: float = Field(
+        0.0, ge=-400.0, le=6000.0, description="height of the ENU origin (the ground) above MSL"
+    )
+
+    @property
+    def lat_rad(self) -> float:
+        return math.radians(self.lat_deg)
+
+    @property
+    def lon_rad(self) -> float:
+        return math.radians(self.lon_deg)
+
+
+class SimSection(_Section):
+    """Simulation timing."""
+
+    duration_s: float = Field(600.0, gt=0.0, le=36000.0, description="simulated time limit")
+    fdm_rate_hz: float = Field(
+        120.0, ge=60.0, le=1000.0, description="dynamics integration rate (JSBSim and kinematic)"
+    )
+
+
+class AircraftSection(_Section):
+    """The airframe and its loading."""
+
+    model: Literal["p200"] = Field("p200", description="aircraft model under aircraft/")
+    payload_kg: float = Field(0.5, ge=0.0, le=1.0, description="payload point mass (P 200: 0-1 kg)")
+    battery_soc: float = Field(1.0, gt=0.0, le=1.0, description="initial battery state of charge")
+
+
+class InitialSection(_Section):
+    """The aircraft's state at t = 0: trimmed in level flight at this point."""
+
+    position_m: Vec2 = Field(description="ENU (east, north) position")
+    alt_msl_m: float = Field(ge=-400.0, le=6000.0, description="altitude above MSL")
+    heading_deg: float = Field(ge=-360.0, le=360.0, description="compass heading")
+    airspeed_mps: float = Field(20.0, ge=13.0, le=28.0, description="true airspeed")
+
+    @property
+    def heading_rad(self) -> float:
+        return math.radians(self.heading_deg)
+
+
+class PathSection(_Section):
+    """The planned flight path: the paper's predefined points d_0 ... d_m (section IV.A)."""
+
+    waypoints_m: list[Vec2] = Field(
+        min_length=2, description="ENU (east, north) points d_0 (start) ... d_m (end)"
+    )
+    construction: Literal["bspline", "interpolate"] = Field(
+        "bspline",
+        description="bspline: the paper's eq. (2), pulled toward the interior points; "
+        "interpolate: passes through every point",
+    )
+    alt_msl_m: float = Field(ge=-400.0, le=6000.0, description="commanded altitude above MSL")
+    airspeed_mps: float = Field(20.0, ge=13.0, le=28.0, description="commanded true airspeed")
+    goal_radius_m: float = Field(
+        30.0, gt=0.0, le=1000.0, description="reached_goal within this distance of the end"
+    )
+
+    @pydantic.field_validator("waypoints_m")
+    @classmethod
+    def _distinct_neighbours(cls, points: list[tuple[float, float]]) -> list[tuple[float, float]]:
+        for i in range(1, len(points)):
+            if math.dist(points[i - 1], points[i]) < 1.0:
+                raise ValueError(f"points {i - 1} and {i} are less than 1 m apart")
+        return points
+
+
+class EnvironmentSection(_Section):
+    """Wind and turbulence, through JSBSim's own atmosphere models."""
+
+    wind_speed_mps: float = Field(0.0, ge=0.0, le=15.0, description="steady wind speed")
+    wind_from_deg: float = Field(
+        0.0, ge=0.0, le=360.0, description="compass direction the wind blows FROM"
+    )
+    turbulence: Literal["none", "light", "moderate", "severe"] = Field(
+        "none", description="MIL-F-8785C / Tustin turbulence severity"
+    )
+
+    @property
+    def wind_from_rad(self) -> float:
+        return math.radians(self.wind_from_deg)
+
+
+class Scenario(_Section):
+    """One scenario file: the whole description of a run (the seed included)."""
+
+    schema_version: Literal[1] = Field(description="format version of this file")
+    name: str = Field(min_length=1, max_length=200, description="a short human name")
+    seed: int = Field(ge=0, description="root of every random stream of the run")
+    dynamics: Literal["jsbsim", "kinematic"] = Field(
+        "jsbsim", description="6-DOF JSBSim model or the kinematic twin"
+    )
+    origin: OriginSection = OriginSection()
+    sim: SimSection = SimSection()
+    aircraft: AircraftSection = AircraftSection()
+    initial: InitialSection
+    path: PathSection
+    environment: EnvironmentSection = EnvironmentSection()
+
+
+@dataclass(frozen=True, slots=True)
+class LoadedScenario:
+    """A validated scenario together with where it came from (the text is logged verbatim)."""
+
+    scenario: Scenario
+    path: Path
+    text: str
+
+    @property
+    def stem(self) -> str:
+        return self.path.stem
+
+
+# ---------------------------------------------------------------------------------------------
+# Loading and error messages
+
+
+def load_scenario(path: str | Path, overrides: dict[str, Any] | None = None) -> LoadedScenario:
+    """Read and validate a scenario file.
+
+    ``overrides`` maps dotted paths (``"aircraft.payload_kg"``) to values applied to the raw
+    TOML data before validation (campaigns and command-line options use it), so an override is
+    validated like a typed value. Raises :class:`ScenarioError` listing every problem.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ScenarioError(f"{path}: no such file") from None
+    except (OSError, UnicodeDecodeError) as error:
+        raise ScenarioError(f"{path}: cannot read: {error}") from None
+    return LoadedScenario(parse_scenario(text, source=str(path), overrides=overrides), path, text)
+
+
+def parse_scenario(
+    text: str, source: str = "<scenario>", overrides: dict[str, Any] | None = None
+) -> Scenario:
+    """Validate scenario TOML ``text``; ``source`` names it in error messages."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as error:
+        raise ScenarioError(f"{source}: invalid TOML: {error}") from None
+    for dotted, value in sorted((overrides or {}).items()):
+        _apply_override(data, dotted, value)
+    try:
+        return Scenario.model_validate(data)
+    except pydantic.ValidationError as error:
+        problems = [f"{source}: {_describe(item)}" for item in error.errors()]
+        raise ScenarioError(problems) from None
+
+
+def _apply_override(data: dict[str, Any], dotted: str, value: Any) -> None:
+    node: Any = data
+    parts = _split_dotted(dotted)
+    for part in parts[:-1]:
+        if isinstance(part, int):
+            node = node[part]
+        else:
+            node = node.setdefault(part, {})
+    node[parts[-1]] = value
+
+
+def _split_dotted(dotted: str) -> list[str | int]:
+    """``"obstacles[2].radius_m"`` -> ``["obstacles", 2, "radius_m"]``."""
+    parts: list[str | int] = []
+    for piece in dotted.split("."):
+        name, _, rest = piece.partition("[")
+        if name:
+            parts.append(name)
+        while rest:
+            index, _, rest = rest.partition("]")
+            parts.append(int(index))
+            rest = rest.removeprefix("[")
+    return parts
+
+
+def dotted_path(loc: Sequence[str | int]) -> str:
+    """``("obstacles", 2, "radius_m")`` -> ``"obstacles[2].radius_m"``."""
+    text = ""
+    for part in loc:
+        if isinstance(part, int):
+            text += f"[{part}]"
+        else:
+            text += f".{part}" if text else str(part)
+    return text or "(top level)"
+
+
+def _field_bounds(loc: Sequence[str | int]) -> tuple[float | None, float | None, bool, bool]:
+    """The numeric bounds declared on the field at ``loc``: (low, high, low_open, high_open)."""
+    model: Any = Scenario
+    info = None
+    for part in loc:
+        if isinstance(part, int):
+            continue
+        fields = getattr(model, "model_fields", None)
+        if not fields or part not in fields:
+            return None, None, False, False
+        info = fields[part]
+        annotation = info.annotation
+        inner = getattr(annotation, "__args__", (annotation,))
+        model = next((a for a in inner if isinstance(a, type) and issubclass(a, BaseModel)), None)
+    low = high = None
+    low_open = high_open = False
+    for meta in info.metadata if info else ():
+        if getattr(meta, "ge", None) is not None:
+            low = meta.ge
+        if getattr(meta, "gt", None) is not None:
+            low, low_open = meta.gt, True
+        if getattr(meta, "le", None) is not None:
+            high = meta.le
+        if getattr(meta, "lt", None) is not None:
+            high, high_open = meta.lt, True
+    return low, high, low_open, high_open
+
+
+def _number(value: Any) -> str:
+    if isinstance(value, float) and value.is_integer() and abs(value) < 1e15:
+        return str(int(value))
+    return repr(value) if isinstance(value, str) else str(value)
+
+
+_TYPE_WORDS = {
+    "float_type": "a number",
+    "float_parsing": "a number",
+    "int_type": "an integer",
+    "int_from_float": "an integer",
+    "string_type": "a string",
+    "bool_type": "true or false",
+    "list_type": "an array",
+    "tuple_type": "an array",
+    "dict_type": "a table",
+    "model_type": "a table",
+    "model_attributes_type": "a table",
+}
+
+
+def _describe(item: dict[str, Any]) -> str:
+    """One pydantic error as ``dotted.path: message``."""
+    loc = tuple(item["loc"])
+    kind = item["type"]
+    given = item.get("input")
+    where = dotted_path(loc)
+    if kind == "extra_forbidden":
+        return f"{where}: unknown key"
+    if kind == "missing":
+        return f"{where}: missing required key"
+    if kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
+        low, high, low_open, high_open = _field_bounds(loc)
+        if low is not None and high is not None and not (low_open or high_open):
+            bounds = f"between {_number(low)} and {_number(high)}"
+            return f"{where}: must be {bounds}, got {_number(given)}"
+        ctx = item.get("ctx", {})
+        sign = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<"}.get(kind, "<=")
+        bound = next(iter(ctx.values())) if ctx else "?"
+        return f"{where}: must be {sign} {_number(bound)}, got {_number(given)}"
+    if kind == "finite_number":
+        return f"{where}: must be a finite number, got {given}"
+    if kind in _TYPE_WORDS:
+        return f"{where}: must be {_TYPE_WORDS[kind]}, got {_toml_type(given)} {given!r}"
+    if kind == "literal_error":
+        expected = item.get("ctx", {}).get("expected", "")
+        return f"{where}: must be one of {expected}, got {given!r}"
+    if kind in ("too_short", "too_long"):
+        ctx = item.get("ctx", {})
+        if isinstance(given, tuple):
+            return f"{where}: must be an array of {_tuple_size(loc)} numbers, got {len(given)}"
+        limit = "at least" if kind == "too_short" else "at most"
+        size = ctx.get("min_length") if kind == "too_short" else ctx.get("max_length")
+        return f"{where}: must have {limit} {size} items, got {ctx.get('actual_length')}"
+    if kind == "string_too_short":
+        return f"{where}: must not be empty"
+    if kind == "value_error":
+        message = str(item.get("ctx", {}).get("error", item["msg"]))
+        return f"{where}: {message}"
+    return f"{where}: {item['msg'][:1].lower()}{item['msg'][1:]}"
+
+
+def _tuple_size(loc: Sequence[str | int]) -> int:
+    """Vectors in the schema are (east, north) pairs or (east, north, up) triples."""
+    return 3 if str(loc[-1]).endswith("3d_m") else 2
+
+
+def _toml_type(value: Any) -> str:
+    return {
+        bool: "boolean",
+        int: "integer",
+        float: "float",
+        str: "string",
+        list: "array",
+        dict: "table",
+    }.get(type(value), type(value).__name__)
+
+
+def json_schema() -> dict[str, Any]:
+    """The JSON Schema of the scenario format (editors use it to check TOML files)."""
+    schema = Scenario.model_json_schema()
+    schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
+    schema["title"] = "sna scenario"
+    return schema
