@@ -123,7 +123,7 @@ def test_invalid_toml_and_missing_file_are_input_errors(tmp_path: Path) -> None:
     with pytest.raises(ScenarioError, match=r"^x\.toml: invalid TOML: "):
         parse_scenario("name = ", source="x.toml")
     missing = tmp_path / "nope.toml"
-    with pytest.raises(InputError, match="nope.toml: no such file"):
+    with pytest.raises(InputError, match=r"nope\.toml: no such file"):
         load_scenario(missing)
 
 
