@@ -1,0 +1,346 @@
+"""A* over the grid graph G(N, E) of the danger map (paper section IV.B, the search of sec. 5).
+
+The nodes N are the cells of the map, the edges E join each cell to its 8 neighbours. The cost of
+an edge from cell u to cell v is
+
+    ``cost = step_m * (1 + danger_weight * (danger[u] + danger[v]) / 2)``
+
+with ``step_m`` = ``cell_m`` (horizontal/vertical) or ``sqrt 2 cell_m`` (diagonal) and
+``danger = 1 - normalized_map`` = ``1 - min(distance_m / saturation_m, 1)`` in [0, 1] (0 far from
+obstacles, 1 on them; :func:`sna.mapping.distance.normalized_map`). Cells closer than
+``clearance_m`` to an obstacle cell (centre to centre) are removed from the graph (the inflated
+obstacles), and a diagonal edge exists only when both cells it cuts past are in the graph (no
+corner cutting). The heuristic is the octile distance, the exact obstacle-free length of the
+8-connected graph: it never exceeds the true cost, so the path is cost-optimal.
+
+The cell path is then pruned by line of sight: from each kept vertex the next kept vertex is the
+farthest later path vertex that it sees, where "sees" means every cell the straight segment
+crosses is in the graph. Every point of a waypoint segment thus lies in (the closure of) a cell
+whose centre is at least ``clearance_m`` from every obstacle-cell centre, so the waypoint polyline
+keeps at least ``clearance_m - cell_m / sqrt 2`` from them; the grid path itself (cell centres)
+keeps ``clearance_m``. The pruning ignores the danger term.
+
+Pure: arrays in, a :class:`GridPath` out. The search kernel is numba-compiled (``heapq`` on a
+typed list, flat numpy arrays); a 1000 × 1000 replan is benchmarked in ``benchmarks/replan.py``.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from dataclasses import dataclass
+from enum import Enum
+
+import numba
+import numpy as np
+
+from sna.mapping.distance import normalized_map
+from sna.mapping.occupancy import GridSpec
+
+__all__ = [
+    "GridPath",
+    "GridSearchParams",
+    "SearchStatus",
+    "blocked_cells",
+    "danger_map",
+    "path_cost_m",
+    "plan_path",
+]
+
+_SQRT2 = math.sqrt(2.0)
+
+
+class SearchStatus(Enum):
+    """Outcome of a search."""
+
+    FOUND = "found"
+    NO_PATH = "no_path"
+    START_BLOCKED = "start_blocked"
+    GOAL_BLOCKED = "goal_blocked"
+    OUTSIDE_GRID = "outside_grid"
+
+
+@dataclass(frozen=True, slots=True)
+class GridSearchParams:
+    """``clearance_m``: minimum distance of path cells to obstacle cells (centre to centre), m;
+    ``saturation_m``: distance at which the danger reaches 0, m (>= clearance_m; the distance map
+    must be exact up to it); ``danger_weight``: extra cost per metre travelled at danger 1."""
+
+    clearance_m: float = 20.0
+    saturation_m: float = 40.0
+    danger_weight: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.clearance_m) and self.clearance_m >= 0.0):
+            raise ValueError(f"clearance_m must be finite and >= 0, got {self.clearance_m}")
+        if not (math.isfinite(self.saturation_m) and self.saturation_m > 0.0):
+            raise ValueError(f"saturation_m must be finite and > 0, got {self.saturation_m}")
+        if self.saturation_m < self.clearance_m:
+            raise ValueError(
+                f"saturation_m ({self.saturation_m}) must be >= clearance_m ({self.clearance_m})"
+            )
+        if not (math.isfinite(self.danger_weight) and self.danger_weight >= 0.0):
+            raise ValueError(f"danger_weight must be finite and >= 0, got {self.danger_weight}")
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class GridPath:
+    """Result of :func:`plan_path`.
+
+    ``cells``: the cell path ``(n, 2)`` as ``(iy, ix)`` from the start cell to the goal cell
+    (empty unless found); ``waypoints_enu_m``: the pruned polyline ``(m, 2)`` in ENU metres,
+    first the exact start, last the exact goal, cell centres between; ``cost_m``: the path cost
+    (metres weighted by danger; ``inf`` unless found); ``length_m``: length of the cell path
+    (centre to centre); ``expanded``: nodes taken off the open list.
+    """
+
+    status: SearchStatus
+    cells: np.ndarray
+    waypoints_enu_m: np.ndarray
+    cost_m: float
+    length_m: float
+    expanded: int
+
+    @property
+    def found(self) -> bool:
+        """True when a path exists."""
+        return self.status is SearchStatus.FOUND
+
+
+def danger_map(distance_cells: np.ndarray, cell_m: float, saturation_m: float) -> np.ndarray:
+    """``1 - normalized_map``: 1 on obstacles, 0 at and beyond ``saturation_m``."""
+    return 1.0 - normalized_map(distance_cells, cell_m, saturation_m)
+
+
+def blocked_cells(distance_cells: np.ndarray, cell_m: float, clearance_m: float) -> np.ndarray:
+    """The inflated obstacles: cells whose distance ``distance_cells * cell_m < clearance_m``
+    (obstacle cells always)."""
+    d = np.asarray(distance_cells, dtype=np.float64)
+    return (d * cell_m < clearance_m) | (d <= 0.0)
+
+
+def path_cost_m(
+    cells: np.ndarray, danger: np.ndarray, cell_m: float, danger_weight: float
+) -> float:
+    """Cost of a cell path by the edge cost of the module docstring (reference implementation)."""
+    c = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
+    if c.shape[0] < 2:
+        return 0.0
+    step = np.where(np.abs(np.diff(c, axis=0)).sum(axis=1) == 2, _SQRT2, 1.0) * cell_m
+    dz = danger[c[:, 0], c[:, 1]]
+    return float(np.sum(step * (1.0 + danger_weight * 0.5 * (dz[:-1] + dz[1:]))))
+
+
+@numba.njit(cache=True, nogil=True)
+def _astar(
+    blocked: np.ndarray,
+    danger: np.ndarray,
+    cell_m: float,
+    weight: float,
+    start: int,
+    goal: int,
+    parent: np.ndarray,
+    gscore: np.ndarray,
+) -> int:  # pragma: no cover
+    """A* from flat index ``start`` to ``goal``; fills ``parent``/``gscore``; returns the number
+    of expanded nodes, negative if the goal was not reached."""
+    ny, nx = blocked.shape
+    n = ny * nx
+    closed = np.zeros(n, dtype=np.bool_)
+    for k in range(n):
+        gscore[k] = np.inf
+        parent[k] = -1
+    gy = goal // nx
+    gx = goal % nx
+    sqrt2 = math.sqrt(2.0)
+    diag_h = (sqrt2 - 1.0) * cell_m
+    dys = (-1, -1, -1, 0, 0, 1, 1, 1)
+    dxs = (-1, 0, 1, -1, 1, -1, 0, 1)
+    gscore[start] = 0.0
+    sy = start // nx
+    sx = start % nx
+    ay = abs(sy - gy)
+    ax = abs(sx - gx)
+    h0 = cell_m * max(ay, ax) + diag_h * min(ay, ax)
+    heap = [(h0, 0.0, start)]
+    expanded = 0
+    while len(heap) > 0:
+        _f, _negg, u = heapq.heappop(heap)
+        if closed[u]:
+            continue
+        closed[u] = True
+        expanded += 1
+        if u == goal:
+            return expanded
+        uy = u // nx
+        ux = u % nx
+        gu = gscore[u]
+        du = danger[uy, ux]
+        for k in range(8):
+            vy = uy + dys[k]
+            vx = ux + dxs[k]
+            if vy < 0 or vy >= ny or vx < 0 or vx >= nx:
+                continue
+            if blocked[vy, vx]:
+                continue
+            diagonal = dys[k] != 0 and dxs[k] != 0
+            if diagonal:
+                if blocked[uy, vx] or blocked[vy, ux]:
+                    continue
+                step = sqrt2 * cell_m
+            else:
+                step = cell_m
+            v = vy * nx + vx
+            if closed[v]:
+                continue
+            g = gu + step * (1.0 + weight * 0.5 * (du + danger[vy, vx]))
+            if g < gscore[v]:
+                gscore[v] = g
+                parent[v] = u
+                ay = abs(vy - gy)
+                ax = abs(vx - gx)
+                h = cell_m * max(ay, ax) + diag_h * min(ay, ax)
+                heapq.heappush(heap, (g + h, -g, v))
+    return -expanded
+
+
+@numba.njit(cache=True, nogil=True)
+def _sees(
+    blocked: np.ndarray, gx0: float, gy0: float, gx1: float, gy1: float
+) -> bool:  # pragma: no cover
+    """True when every cell the segment (cell units) crosses is unblocked and inside the grid."""
+    ny, nx = blocked.shape
+    ix = math.floor(gx0)
+    iy = math.floor(gy0)
+    ex = math.floor(gx1)
+    ey = math.floor(gy1)
+    dx = gx1 - gx0
+    dy = gy1 - gy0
+    sx = 1 if dx > 0.0 else -1
+    sy = 1 if dy > 0.0 else -1
+    tdx = abs(1.0 / dx) if dx != 0.0 else np.inf
+    tdy = abs(1.0 / dy) if dy != 0.0 else np.inf
+    if dx > 0.0:
+        tmx = (ix + 1 - gx0) / dx
+    elif dx < 0.0:
+        tmx = (gx0 - ix) / -dx
+    else:
+        tmx = np.inf
+    if dy > 0.0:
+        tmy = (iy + 1 - gy0) / dy
+    elif dy < 0.0:
+        tmy = (gy0 - iy) / -dy
+    else:
+        tmy = np.inf
+    limit = abs(ex - ix) + abs(ey - iy) + 2
+    for _ in range(limit):
+        if iy < 0 or iy >= ny or ix < 0 or ix >= nx or blocked[iy, ix]:
+            return False
+        if ix == ex and iy == ey:
+            return True
+        if tmx < tmy:
+            ix += sx
+            tmx += tdx
+        elif tmy < tmx:
+            iy += sy
+            tmy += tdy
+        else:
+            # Through a corner: the two side cells touch the segment at one point only; check
+            # them anyway, so the waypoint segment never slips between two blocked cells.
+            if blocked[iy, ix + sx] if 0 <= ix + sx < nx else True:
+                return False
+            if blocked[iy + sy, ix] if 0 <= iy + sy < ny else True:
+                return False
+            ix += sx
+            iy += sy
+            tmx += tdx
+            tmy += tdy
+    return False
+
+
+@numba.njit(cache=True, nogil=True)
+def _prune(blocked: np.ndarray, pts: np.ndarray, keep: np.ndarray) -> int:  # pragma: no cover
+    """Greedy line-of-sight pruning of the polyline ``pts`` (cell units, (n, 2) as x, y); writes
+    the kept vertex indices into ``keep`` and returns their count."""
+    n = pts.shape[0]
+    m = 0
+    keep[m] = 0
+    m += 1
+    a = 0
+    while a < n - 1:
+        best = a + 1
+        j = a + 2
+        while j < n and _sees(blocked, pts[a, 0], pts[a, 1], pts[j, 0], pts[j, 1]):
+            best = j
+            j += 1
+        keep[m] = best
+        m += 1
+        a = best
+    return m
+
+
+def _result(status: SearchStatus, expanded: int = 0) -> GridPath:
+    return GridPath(
+        status, np.empty((0, 2), dtype=np.int64), np.empty((0, 2)), math.inf, math.inf, expanded
+    )
+
+
+def plan_path(
+    distance_cells: np.ndarray,
+    spec: GridSpec,
+    start_enu_m: np.ndarray,
+    goal_enu_m: np.ndarray,
+    params: GridSearchParams | None = None,
+) -> GridPath:
+    """Cost-optimal 8-connected path on the danger map from ``start_enu_m`` to ``goal_enu_m``.
+
+    ``distance_cells``: distance of every cell to the nearest obstacle cell in cells (exact up to
+    ``params.saturation_m``; e.g. :meth:`IncrementalEDT.distance_cells` or
+    :func:`sna.mapping.distance.euclidean_transform`), shape ``spec.shape``; start and goal: ENU
+    (x, y[, z]) in metres (z ignored). Never raises for an impossible search: the status says
+    ``OUTSIDE_GRID``, ``START_BLOCKED``, ``GOAL_BLOCKED`` (within the clearance) or ``NO_PATH``.
+    """
+    p = params if params is not None else GridSearchParams()
+    d = np.asarray(distance_cells, dtype=np.float64)
+    if d.shape != spec.shape:
+        raise ValueError(f"distance map shape {d.shape} differs from the grid's {spec.shape}")
+    ends = spec.cells_of(np.array([start_enu_m[:2], goal_enu_m[:2]], dtype=np.float64))
+    if not spec.inside(ends).all():
+        return _result(SearchStatus.OUTSIDE_GRID)
+    blocked = blocked_cells(d, spec.cell_m, p.clearance_m)
+    (sy, sx), (gy, gx) = ends.tolist()
+    if blocked[sy, sx]:
+        return _result(SearchStatus.START_BLOCKED)
+    if blocked[gy, gx]:
+        return _result(SearchStatus.GOAL_BLOCKED)
+    danger = danger_map(d, spec.cell_m, p.saturation_m)
+    ny, nx = spec.shape
+    parent = np.empty(ny * nx, dtype=np.int64)
+    gscore = np.empty(ny * nx, dtype=np.float64)
+    start = sy * nx + sx
+    goal = gy * nx + gx
+    expanded = _astar(blocked, danger, spec.cell_m, p.danger_weight, start, goal, parent, gscore)
+    if expanded < 0:
+        return _result(SearchStatus.NO_PATH, -expanded)
+    chain = [goal]
+    while chain[-1] != start:
+        chain.append(int(parent[chain[-1]]))
+    flat = np.array(chain[::-1], dtype=np.int64)
+    cells = np.stack(np.divmod(flat, nx), axis=1)
+    # Waypoints in cell units (x, y): exact start, centres, exact goal.
+    x0, y0 = spec.origin_enu_m
+    pts = np.empty((cells.shape[0], 2))
+    pts[:, 0] = cells[:, 1] + 0.5
+    pts[:, 1] = cells[:, 0] + 0.5
+    pts[0] = ((start_enu_m[0] - x0) / spec.cell_m, (start_enu_m[1] - y0) / spec.cell_m)
+    if cells.shape[0] > 1:
+        pts[-1] = ((goal_enu_m[0] - x0) / spec.cell_m, (goal_enu_m[1] - y0) / spec.cell_m)
+    keep = np.empty(cells.shape[0], dtype=np.int64)
+    m = _prune(blocked, pts, keep)
+    way = pts[keep[:m]] * spec.cell_m + np.array([x0, y0])
+    if cells.shape[0] == 1:
+        goal_xy = np.array([goal_enu_m[0], goal_enu_m[1]], dtype=np.float64)
+        way = np.vstack([way, goal_xy])
+    steps = np.abs(np.diff(cells, axis=0)).sum(axis=1)
+    length_m = float(np.sum(np.where(steps == 2, _SQRT2, 1.0)) * spec.cell_m)
+    return GridPath(SearchStatus.FOUND, cells, way, float(gscore[goal]), length_m, expanded)
