@@ -1,0 +1,506 @@
+"""Running campaign tasks on ``concurrent.futures`` executors, with fault tolerance.
+
+One runner interface, :func:`run_tasks`, drives any :class:`Backend` that hands out
+``concurrent.futures.Executor`` objects: :class:`ProcessBackend` (local worker processes,
+``ProcessPoolExecutor``) and :class:`DaskBackend` (an existing Dask distributed cluster through
+``distributed.Client(address).get_executor()``; Dask is imported only there).
+
+Fault tolerance, per task (one ``(run index, strategy)`` pair):
+
+* a task whose run function raises is retried once; if the retry fails too it is recorded as
+  an ``error`` with the exception's message;
+* a task whose worker process dies (SIGKILL, a segfault, ``os._exit``) breaks a local process
+  pool (``BrokenProcessPool``: every future of the pool fails at once). The pool is rebuilt and
+  the unfinished tasks resubmitted. Only the tasks that were in flight can have caused the
+  break; when there is more than one, each is re-run **alone** in a one-worker pool to find the
+  culprit, so the innocent ones are not charged an attempt. The culprit is retried once (alone),
+  then recorded as an ``error`` naming the signal or exit code. Tasks that were queued but not
+  in flight are simply resubmitted. No task is lost, and each task yields exactly one outcome.
+* Dask re-runs a task whose worker died by itself (``distributed.scheduler.allowed-failures``
+  times, default 3) before failing it with ``KilledWorker``; that failure then counts as one
+  attempt here like any exception.
+
+To make the attribution exact, at most ``backend.slots`` tasks are in flight at once (the
+number of worker processes for a local pool), so every submitted task is running.
+
+Results are yielded as they finish (in completion order, not submission order).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import math
+import multiprocessing
+import os
+import signal
+import sys
+import threading
+import time
+import traceback
+from collections import deque
+from collections.abc import Callable, Iterable, Iterator, Mapping
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Any, Protocol
+
+import numpy as np
+
+from sna.campaign.distributions import Scalar
+from sna.errors import CampaignError
+
+__all__ = [
+    "RESERVED_FIELDS",
+    "Backend",
+    "CampaignTask",
+    "DaskBackend",
+    "ProcessBackend",
+    "RunFunction",
+    "TaskOutcome",
+    "default_workers",
+    "normalize_result",
+    "run_tasks",
+]
+
+log = logging.getLogger(__name__)
+
+RESERVED_FIELDS = frozenset(
+    {"index", "seed", "strategy", "attempts", "error", "wall_s", "overrides"}
+)
+"""Row keys written by the campaign machinery; a run function must not return them."""
+
+_BROKEN_SETTLE_S = 30.0  # how long the other futures of a broken pool may take to fail too
+_MAX_STERILE_BREAKS = 3  # a pool that breaks this often without running anything cannot start
+
+
+@dataclass(frozen=True, slots=True)
+class CampaignTask:
+    """One run of one strategy: what the run function receives.
+
+    ``index`` is the run index (0-based), ``seed`` the run's scenario seed (the same for every
+    strategy of the run: common random numbers), ``strategy`` the avoidance strategy's name,
+    ``overrides`` the sampled scenario values (dotted path -> value, keys sorted; the same for
+    every strategy of the run), ``log_path`` where to write the run's log, or ``None`` when
+    logs are not kept.
+    """
+
+    index: int
+    seed: int
+    strategy: str
+    overrides: Mapping[str, Scalar] = field(default_factory=dict)
+    log_path: str | None = None
+
+    @property
+    def key(self) -> tuple[int, str]:
+        return (self.index, self.strategy)
+
+
+RunFunction = Callable[[CampaignTask], Mapping[str, Any]]
+"""``run_fn(task) -> result fields``: a picklable (module-level) callable. The mapping must hold
+``"outcome"`` (a non-empty string) and may hold any JSON-able fields except
+:data:`RESERVED_FIELDS`. It must be a pure function of the task (no wall clock, no global RNG)
+for a campaign to be reproducible."""
+
+
+@dataclass(frozen=True, slots=True)
+class TaskOutcome:
+    """The final word on one task: its result fields, or the error after the last attempt."""
+
+    task: CampaignTask
+    result: dict[str, Any] | None
+    error: str | None
+    attempts: int
+    wall_s: float
+
+    @property
+    def ok(self) -> bool:
+        return self.error is None
+
+
+@dataclass(frozen=True, slots=True)
+class _Attempt:
+    """What one execution of the run function sent back from its worker."""
+
+    result: dict[str, Any] | None
+    error: str | None
+    detail: str | None
+    wall_s: float
+
+
+def _json_value(value: Any, where: str) -> Any:
+    if isinstance(value, Enum):
+        value = value.value
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if value is None or isinstance(value, bool | int | str):
+        return value
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, Mapping):
+        return {str(k): _json_value(v, f"{where}.{k}") for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_value(v, f"{where}[{i}]") for i, v in enumerate(value)]
+    raise TypeError(f"result field {where} is not JSON-able: {type(value).__name__}")
+
+
+def normalize_result(raw: Mapping[str, Any]) -> dict[str, Any]:
+    """Check a run function's return value and turn it into plain JSON values.
+
+    Numpy scalars and arrays become Python numbers and lists, enums their values, tuples lists;
+    NaN and infinities become ``None`` (JSON has no NaN). Raises ``TypeError``/``ValueError``
+    for a result that is not a mapping, lacks ``"outcome"`` or uses a reserved key.
+    """
+    if not isinstance(raw, Mapping):
+        raise TypeError(f"run function must return a mapping, got {type(raw).__name__}")
+    clash = sorted(str(k) for k in raw if k in RESERVED_FIELDS)
+    if clash:
+        raise ValueError(f"run function returned reserved field(s): {', '.join(clash)}")
+    result = {str(k): _json_value(v, str(k)) for k, v in raw.items()}
+    outcome = result.get("outcome")
+    if not isinstance(outcome, str) or not outcome:
+        raise ValueError(f"run function must return a non-empty string 'outcome', got {outcome!r}")
+    return result
+
+
+def _one_line(error: BaseException) -> str:
+    text = " ".join(str(error).split())
+    return f"{type(error).__name__}: {text}" if text else type(error).__name__
+
+
+def _attempt(run_fn: RunFunction, task: CampaignTask) -> _Attempt:
+    """Run one task in a worker; never raises for what the run function does."""
+    start = time.perf_counter()
+    try:
+        result = normalize_result(run_fn(task))
+    except (Exception, SystemExit) as error:
+        return _Attempt(None, _one_line(error), traceback.format_exc(), time.perf_counter() - start)
+    return _Attempt(result, None, None, time.perf_counter() - start)
+
+
+def _watch_parent(parent_pid: int) -> None:
+    while True:
+        if os.getppid() != parent_pid:
+            os._exit(1)
+        time.sleep(0.5)
+
+
+def _worker_init(parent_pid: int) -> None:
+    """Make a local worker die with the campaign process, so a SIGKILLed campaign leaves no
+    orphans (``PR_SET_PDEATHSIG`` on Linux, a watcher thread elsewhere)."""
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(OSError, AttributeError):
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG = 1
+    if os.getppid() != parent_pid:  # the parent died before prctl took effect
+        os._exit(1)
+    if not sys.platform.startswith("linux"):
+        threading.Thread(target=_watch_parent, args=(parent_pid,), daemon=True).start()
+
+
+class Backend(Protocol):
+    """Where tasks run: hands out executors. ``slots`` tasks are kept in flight at once;
+    ``breaks`` says whether a dead worker breaks the executor (a local process pool)."""
+
+    description: str
+
+    @property
+    def slots(self) -> int: ...
+
+    @property
+    def breaks(self) -> bool: ...
+
+    def new_executor(self, workers: int | None = None) -> Executor:
+        """A fresh executor (``workers`` = 1 for running a suspect alone)."""
+        ...
+
+    def close(self) -> None: ...
+
+
+def default_workers() -> int:
+    """The default number of local workers: the machine's cores (``os.cpu_count()``)."""
+    return os.cpu_count() or 1
+
+
+class ProcessBackend:
+    """Local worker processes (``ProcessPoolExecutor``).
+
+    ``mp_context`` is the multiprocessing start method: ``"spawn"`` (default: workers start
+    clean, safe next to threads, which ``fork`` is not), ``"forkserver"`` or ``"fork"``.
+    """
+
+    breaks = True
+
+    def __init__(self, workers: int | None = None, mp_context: str = "spawn") -> None:
+        workers = default_workers() if workers is None else workers
+        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+            raise CampaignError(f"--workers must be an integer >= 1, got {workers!r}")
+        if mp_context not in multiprocessing.get_all_start_methods():
+            raise CampaignError(f"unknown multiprocessing start method {mp_context!r}")
+        self.workers = workers
+        self._context = multiprocessing.get_context(mp_context)
+        self.description = f"{workers} local worker process{'es' if workers > 1 else ''}"
+
+    @property
+    def slots(self) -> int:
+        return self.workers
+
+    def new_executor(self, workers: int | None = None) -> Executor:
+        return ProcessPoolExecutor(
+            max_workers=workers or self.workers,
+            mp_context=self._context,
+            initializer=_worker_init,
+            initargs=(os.getpid(),),
+        )
+
+    def close(self) -> None:
+        pass
+
+
+class DaskBackend:
+    """An existing Dask distributed cluster at ``address`` (``tcp://HOST:PORT``).
+
+    Raises :class:`CampaignError` when the ``dask`` extra is not installed or the scheduler
+    does not answer within ``timeout_s``. Tasks are kept in flight two per worker thread.
+    """
+
+    breaks = False
+
+    def __init__(self, address: str, timeout_s: float = 10.0) -> None:
+        try:
+            import distributed
+        except ImportError:
+            raise CampaignError(
+                "--scheduler needs Dask: install the dask extra (pip install 'sna[dask]')"
+            ) from None
+        try:
+            self._client = distributed.Client(
+                address, timeout=timeout_s, set_as_default=False, asynchronous=False
+            )
+        except Exception as error:  # OSError, TimeoutError, ValueError for a bad address
+            raise CampaignError(
+                f"cannot reach the Dask scheduler at {address} within {timeout_s:g} s: "
+                f"{_one_line(error)}"
+            ) from None
+        self.address = address
+        threads = sum(self._client.nthreads().values())
+        self._slots = max(2 * threads, 1)
+        self.description = f"Dask scheduler {address} ({threads} worker threads)"
+
+    @property
+    def slots(self) -> int:
+        return self._slots
+
+    def new_executor(self, workers: int | None = None) -> Executor:
+        # pure=False: a retried task gets a new key instead of Dask's cached first attempt.
+        return self._client.get_executor(pure=False)
+
+    def close(self) -> None:
+        with contextlib.suppress(Exception):
+            self._client.close()
+
+
+def _processes(executor: Executor) -> list[Any]:
+    """The worker processes of a local pool (private attribute, read for diagnostics only)."""
+    procs = getattr(executor, "_processes", None)
+    return list(procs.values()) if isinstance(procs, dict) else []
+
+
+def _death_message(processes: Iterable[Any]) -> str:
+    """Why a pool's worker died, from the workers' exit codes (the others were SIGTERMed by the
+    pool after the death, so a code other than -SIGTERM names the culprit)."""
+    codes = [p.exitcode for p in processes if getattr(p, "exitcode", None) is not None]
+    chosen = next((c for c in codes if c != -signal.SIGTERM), codes[0] if codes else None)
+    if chosen is None:
+        return "worker process died abruptly"
+    if chosen < 0:
+        try:
+            name = signal.Signals(-chosen).name
+        except ValueError:
+            name = f"signal {-chosen}"
+        return f"worker process died: killed by {name}"
+    return f"worker process died: exit code {chosen}"
+
+
+def _shutdown(executor: Executor | None, *, kill: bool = False) -> None:
+    """Shut an executor down; ``kill`` also terminates its workers (on an abnormal exit)."""
+    if executor is None:
+        return
+    processes = _processes(executor)
+    executor.shutdown(wait=not kill, cancel_futures=True)
+    if kill:
+        for process in processes:
+            with contextlib.suppress(Exception):
+                process.terminate()
+        for process in processes:
+            with contextlib.suppress(Exception):
+                process.join(timeout=5.0)
+                if process.is_alive():
+                    process.kill()
+                    process.join(timeout=5.0)
+
+
+class _Runner:
+    """The state of one :func:`run_tasks` call."""
+
+    def __init__(self, run_fn: RunFunction, backend: Backend, max_attempts: int) -> None:
+        self.run_fn = run_fn
+        self.backend = backend
+        self.max_attempts = max_attempts
+        self.attempts: dict[tuple[int, str], int] = {}
+        self.pending: deque[CampaignTask] = deque()
+        self.executor: Executor | None = None
+
+    # -- bookkeeping ---------------------------------------------------------------------
+
+    def _failed(self, task: CampaignTask, message: str, wall_s: float) -> TaskOutcome | None:
+        """Charge a failed attempt; the final outcome, or None when the task will be retried."""
+        n = self.attempts[task.key] = self.attempts.get(task.key, 0) + 1
+        if n < self.max_attempts:
+            log.warning("run %d %s failed (%s); retrying", task.index, task.strategy, message)
+            return None
+        log.warning("run %d %s failed %d times: %s", task.index, task.strategy, n, message)
+        return TaskOutcome(task, None, message, n, wall_s)
+
+    def _finished(self, task: CampaignTask, attempt: _Attempt) -> TaskOutcome | None:
+        if attempt.error is None:
+            n = self.attempts[task.key] = self.attempts.get(task.key, 0) + 1
+            return TaskOutcome(task, attempt.result, None, n, attempt.wall_s)
+        if attempt.detail:
+            log.debug("run %d %s raised:\n%s", task.index, task.strategy, attempt.detail)
+        outcome = self._failed(task, attempt.error, attempt.wall_s)
+        if outcome is None:
+            self.pending.appendleft(task)  # an ordinary exception: retry in the pool
+        return outcome
+
+    # -- the main loop -------------------------------------------------------------------
+
+    def run(self, tasks: Iterable[CampaignTask]) -> Iterator[TaskOutcome]:
+        self.pending.extend(tasks)
+        seen = {task.key for task in self.pending}
+        if len(seen) != len(self.pending):
+            raise CampaignError("a (run index, strategy) pair appears twice in the tasks")
+        inflight: dict[Future[_Attempt], CampaignTask] = {}
+        sterile_breaks = 0
+        ok = False
+        try:
+            while self.pending or inflight:
+                if self.executor is None:
+                    self.executor = self.backend.new_executor()
+                broken = False
+                while self.pending and len(inflight) < self.backend.slots:
+                    task = self.pending.popleft()
+                    try:
+                        future = self.executor.submit(_attempt, self.run_fn, task)
+                    except BrokenProcessPool:  # broke while nothing of ours was running
+                        self.pending.appendleft(task)
+                        broken = True
+                        break
+                    inflight[future] = task
+                suspects: list[CampaignTask] = []
+                if inflight:
+                    done, _ = wait(inflight, return_when=FIRST_COMPLETED)
+                    if any(isinstance(f.exception(), BrokenProcessPool) for f in done):
+                        broken = True
+                        wait(inflight, timeout=_BROKEN_SETTLE_S)  # they all fail together
+                        done = {f for f in inflight if f.done()}
+                        suspects = [inflight.pop(f) for f in list(inflight) if not f.done()]
+                    for future in done:
+                        task = inflight.pop(future)
+                        error = future.exception()
+                        if isinstance(error, BrokenProcessPool):
+                            suspects.append(task)
+                            continue
+                        if error is not None:  # the executor itself failed (e.g. KilledWorker)
+                            outcome = self._failed(task, _one_line(error), 0.0)
+                            if outcome is None:
+                                self.pending.appendleft(task)
+                        else:
+                            outcome = self._finished(task, future.result())
+                        if outcome is not None:
+                            sterile_breaks = 0
+                            yield outcome
+                if broken:
+                    processes = _processes(self.executor)
+                    _shutdown(self.executor)
+                    self.executor = None
+                    if not suspects:
+                        sterile_breaks += 1
+                        if sterile_breaks >= _MAX_STERILE_BREAKS:
+                            raise CampaignError(
+                                "the worker processes keep dying before running anything: "
+                                "they cannot start (is the run function importable?)"
+                            )
+                        continue
+                    yield from self._resolve(suspects, _death_message(processes))
+            ok = True
+        finally:
+            _shutdown(self.executor, kill=not ok)
+            self.executor = None
+
+    def _resolve(self, suspects: list[CampaignTask], message: str) -> Iterator[TaskOutcome]:
+        """Find which of the tasks in flight when the pool broke killed it."""
+        suspects.sort(key=lambda task: task.key)
+        alone: deque[CampaignTask] = deque()
+        if len(suspects) == 1:  # it was running alone: it is the culprit
+            task = suspects[0]
+            log.warning("run %d %s: %s", task.index, task.strategy, message)
+            outcome = self._failed(task, message, 0.0)
+            if outcome is not None:
+                yield outcome
+            else:
+                alone.append(task)
+        else:
+            log.warning("%s; re-running the %d tasks in flight one by one", message, len(suspects))
+            alone.extend(suspects)
+        executor: Executor | None = None
+        ok = False
+        try:
+            while alone:
+                task = alone.popleft()
+                if executor is None:
+                    executor = self.backend.new_executor(workers=1)
+                future = executor.submit(_attempt, self.run_fn, task)
+                wait([future])
+                error = future.exception()
+                if isinstance(error, BrokenProcessPool):
+                    death = _death_message(_processes(executor))
+                    _shutdown(executor)
+                    executor = None
+                    log.warning("run %d %s: %s", task.index, task.strategy, death)
+                    outcome = self._failed(task, death, 0.0)
+                    if outcome is None:
+                        alone.appendleft(task)  # a known killer is retried alone
+                elif error is not None:
+                    outcome = self._failed(task, _one_line(error), 0.0)
+                    if outcome is None:
+                        self.pending.appendleft(task)
+                else:
+                    outcome = self._finished(task, future.result())
+                if outcome is not None:
+                    yield outcome
+            ok = True
+        finally:
+            _shutdown(executor, kill=not ok)
+
+
+def run_tasks(
+    run_fn: RunFunction,
+    tasks: Iterable[CampaignTask],
+    backend: Backend,
+    *,
+    max_attempts: int = 2,
+) -> Iterator[TaskOutcome]:
+    """Run every task on ``backend``; yield one :class:`TaskOutcome` per task as it finishes.
+
+    ``max_attempts`` = 2 means a failing task is retried once. Closing the iterator early
+    cancels the queued tasks and terminates local workers.
+    """
+    if max_attempts < 1:
+        raise CampaignError(f"max_attempts must be >= 1, got {max_attempts}")
+    return _Runner(run_fn, backend, max_attempts).run(tasks)
