@@ -1,0 +1,23 @@
+"""Run logs for Foxglove: the MCAP writer (:mod:`.mcap_log`, the only ``import mcap``), the
+topics and their messages (:mod:`.topics`), frames (:mod:`.frames`) and ``sna inspect``
+(:mod:`.inspect`)."""
+
+from sna.telemetry.mcap_log import RunLogger
+from sna.telemetry.topics import (
+    TOPICS,
+    EventLevel,
+    GeoOrigin,
+    ObstacleKind,
+    PathKind,
+    SceneObstacle,
+)
+
+__all__ = [
+    "TOPICS",
+    "EventLevel",
+    "GeoOrigin",
+    "ObstacleKind",
+    "PathKind",
+    "RunLogger",
+    "SceneObstacle",
+]

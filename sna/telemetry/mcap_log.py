@@ -1,0 +1,756 @@
+"""The MCAP adapter: writes a run's log for Foxglove and reads logs back (the only module of sna
+that imports ``mcap``).
+
+Writing (:class:`RunLogger`): the loop hands over plain SI values at whatever rate it likes; the
+logger keeps each topic to its rate (:data:`sna.telemetry.topics.TOPICS`), converts with the
+functions of :mod:`sna.telemetry.topics` and writes protobuf messages with Foxglove's schemas.
+
+- Deterministic bytes: fixed writer library string (:data:`LIBRARY`), every time from simulated
+  time on a fixed epoch (log time = publish time = the message's timestamp, never the wall
+  clock: the ``mcap_protobuf`` writer helper would fill missing times with it, so it is not
+  used), channels registered in the order of first use, metadata keys sorted, zstd chunks.
+- Crash safety: the log is written to ``<final>.part`` and renamed on :meth:`RunLogger.close`,
+  so a finished log is recognisable; every ``flush_period_s`` of simulated time the open chunk
+  is closed and handed to the OS, so a process killed with SIGKILL leaves a file readable by
+  streaming up to the last simulated second; :func:`recover_log` rebuilds a whole log from it.
+
+Reading (:func:`scan_log`, :func:`read_messages`, :func:`recover_log`) streams the records, so it
+works on truncated files and stops cleanly at the first unreadable record.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import logging
+import math
+import os
+import platform
+import struct
+import zlib
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+from google.protobuf.message import Message
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
+from mcap.records import Attachment, Channel, Footer, Header, Metadata, Schema
+from mcap.records import Message as McapMessage
+from mcap.stream_reader import StreamReader
+from mcap.well_known import MessageEncoding, SchemaEncoding
+from mcap.writer import CompressionType, Writer
+from mcap_protobuf.decoder import DecoderFactory
+from mcap_protobuf.schema import build_file_descriptor_set
+
+from sna.dynamics.interface import AircraftState
+from sna.errors import LogFileError
+from sna.telemetry import topics as tp
+
+__all__ = [
+    "LIBRARY",
+    "PART_SUFFIX",
+    "AttachmentScan",
+    "ChannelScan",
+    "LogScan",
+    "LoggedMessage",
+    "RunLogger",
+    "read_messages",
+    "recover_log",
+    "scan_log",
+]
+
+logger = logging.getLogger(__name__)
+
+LIBRARY = "sna-telemetry/1"
+"""The writer library string recorded in every header (fixed, for byte-identical logs)."""
+PART_SUFFIX = ".part"
+"""A log being written is ``<final>.part`` until :meth:`RunLogger.close` renames it."""
+PROFILE = ""
+_MAGIC = b"\x89MCAP0\r\n"
+_CHUNK_SIZE = 4 * 1024 * 1024  # chunks are closed by the once-a-second flush, not by size
+_TRAIL_SAMPLE_HZ = 2.0
+_TRAIL_MAX_POINTS = 150
+_PATH_MAX_POINTS = 500
+_GRID_MAX_CELLS = 200
+_VERSIONED = ("sna", "numpy", "jsbsim", "mcap", "protobuf", "foxglove-schemas-protobuf")
+
+
+def _version(dist: str) -> str:
+    try:
+        return importlib.metadata.version(dist)
+    except importlib.metadata.PackageNotFoundError:
+        return "absent"
+
+
+class RunLogger:
+    """Writes one run's MCAP log.
+
+    Usage from the loop (all times ``t_s`` are simulated seconds)::
+
+        log = RunLogger(run_dir / "run.mcap", origin=GeoOrigin(52.3, 10.5, 80.0))
+        log.open(seed=seed, scenario_name="demo", scenario_text=text)
+        log.log_obstacles(0.0, obstacles)          # once, and again when they change
+        log.log_path(0.0, "planned", PathKind.PLANNED, points_enu_m)
+        for each step:
+            log.log_state(state, cmd_roll_rad=..., cross_track_m=..., alt_error_m=...)
+        log.log_event(t_s, EventLevel.INFO, "...")
+        log.log_outcome(t_s, "completed", {"min_separation_m": 41.2})
+        log.close()                                # renames run.mcap.part → run.mcap
+
+    Every ``log_*`` method may be called as often as convenient: it writes only when the
+    topic is due under its rate (``rates`` overrides the defaults of ``TOPICS`` by key;
+    a rate of 0 switches a topic off). :meth:`due` tells the loop whether building the
+    arguments is worth it.
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        *,
+        origin: tp.GeoOrigin,
+        rates: Mapping[str, float] | None = None,
+        epoch_ns: int = tp.SIM_EPOCH_NS,
+        flush_period_s: float = 1.0,
+        laser_offset_flu_m: tuple[float, float, float] = (0.3, 0.0, 0.0),
+        laser_quat_flu: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0),
+        laser_max_range_m: float = 360.0,
+    ) -> None:
+        self.path = Path(path)
+        self.part_path = self.path.with_name(self.path.name + PART_SUFFIX)
+        self.origin = origin
+        self.epoch_ns = int(epoch_ns)
+        unknown = sorted(set(rates or {}) - set(tp.TOPICS))
+        if unknown:
+            raise ValueError(f"unknown topic keys in rates: {unknown}; known: {list(tp.TOPICS)}")
+        self._period_ns: dict[str, int | None] = {}
+        for key, topic in tp.TOPICS.items():
+            rate = (rates or {}).get(key, topic.rate_hz)
+            if rate is not None and (not math.isfinite(rate) or rate < 0):
+                raise ValueError(f"rate of {key!r} must be finite and >= 0, got {rate}")
+            self._period_ns[key] = None if rate is None else (0 if rate == 0 else -1)
+            if rate:
+                self._period_ns[key] = max(1, round(1e9 / rate))
+        if not flush_period_s > 0:
+            raise ValueError(f"flush_period_s must be > 0, got {flush_period_s}")
+        self._flush_period_ns = round(flush_period_s * 1e9)
+        norm = math.sqrt(sum(c * c for c in laser_quat_flu))
+        if not 0.999 < norm < 1.001:
+            raise ValueError(f"laser_quat_flu must be a unit quaternion, got {laser_quat_flu}")
+        self.laser_offset_flu_m = tuple(float(v) for v in laser_offset_flu_m)
+        self.laser_quat_flu = tuple(float(v) / norm for v in laser_quat_flu)
+        self.laser_max_range_m = float(laser_max_range_m)
+
+        self._stream: IO[bytes] | None = None
+        self._writer: Writer | None = None
+        self._closed = False
+        self._schema_ids: dict[str, int] = {}
+        self._channel_ids: dict[str, int] = {}
+        self._sequence: dict[str, int] = {}
+        self._next_ns: dict[str, int] = {}
+        self._next_flush_ns = self.epoch_ns + self._flush_period_ns
+        self._last_ns = self.epoch_ns
+        self._trail: list[tuple[float, float, float]] = []
+        self._trail_stride = 1
+        self._trail_ticks = 0
+        self._next_trail_sample_ns = self.epoch_ns
+        self._static: dict[str, tp.SceneObstacle] = {}
+        self._moving_ids: tuple[str, ...] = ()
+        self._paths: dict[str, tuple[tp.PathKind, np.ndarray]] = {}
+        self._hits: list[tuple[float, float, float]] = []
+        self._outcome: dict[str, str] | None = None
+        self.message_count = 0
+
+    # --- life cycle ---------------------------------------------------------------------------
+
+    def open(
+        self,
+        *,
+        seed: int,
+        scenario_name: str,
+        scenario_text: str,
+        scenario_file_name: str = "scenario.toml",
+        metadata: Mapping[str, str] | None = None,
+    ) -> RunLogger:
+        """Create ``<path>.part``, write the header, the run's metadata record ``sna.run``
+        (scenario text, seed, versions, origin, epoch) and the scenario file as an attachment
+        (at simulated time 0), and flush them to disk."""
+        if self._writer is not None or self._closed:
+            raise RuntimeError("RunLogger.open() called twice")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._stream = open(self.part_path, "wb")  # closed in close()
+        self._writer = Writer(
+            self._stream, chunk_size=_CHUNK_SIZE, compression=CompressionType.ZSTD
+        )
+        self._writer.start(profile=PROFILE, library=LIBRARY)
+        record = {
+            "scenario_name": scenario_name,
+            "scenario_text": scenario_text,
+            "seed": str(int(seed)),
+            "epoch_ns": str(self.epoch_ns),
+            "origin_lat_deg": repr(self.origin.lat_deg),
+            "origin_lon_deg": repr(self.origin.lon_deg),
+            "origin_alt_m": repr(self.origin.alt_m),
+            "python": platform.python_version(),
+            **{f"version.{d}": _version(d) for d in _VERSIONED},
+            **dict(metadata or {}),
+        }
+        self._writer.add_metadata("sna.run", {k: str(record[k]) for k in sorted(record)})
+        self._writer.add_attachment(
+            create_time=self.epoch_ns,
+            log_time=self.epoch_ns,
+            name=scenario_file_name,
+            media_type="application/toml",
+            data=scenario_text.encode("utf-8"),
+        )
+        self._writer.flush()
+        return self
+
+    def __enter__(self) -> RunLogger:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def flush(self) -> None:
+        """Close the open chunk and hand everything to the OS (called by the logger itself
+        every ``flush_period_s`` of simulated time)."""
+        if self._writer is not None and not self._closed:
+            self._writer.flush()
+
+    def close(self) -> Path:
+        """Write the outcome metadata (if any), the summary and footer, close the file and
+        rename it to its final name. Idempotent. Returns the final path."""
+        if self._closed:
+            return self.path
+        self._closed = True
+        if self._writer is None:
+            return self.path
+        if self._outcome is not None:
+            self._writer.add_metadata("sna.outcome", self._outcome)
+        self._writer.finish()
+        assert self._stream is not None
+        self._stream.close()
+        os.replace(self.part_path, self.path)
+        logger.info("wrote %s (%d messages)", self.path, self.message_count)
+        return self.path
+
+    # --- rate keeping -------------------------------------------------------------------------
+
+    def due(self, key: str, t_s: float) -> bool:
+        """Would the topic ``key`` be written at ``t_s``? (No state changes.)"""
+        period = self._period_ns[key]
+        if period == 0:
+            return False
+        if period is None:
+            return True
+        return tp.time_ns(t_s, self.epoch_ns) >= self._next_ns.get(key, self.epoch_ns)
+
+    def _take(self, key: str, t_ns: int) -> bool:
+        """Due check that also books the next slot (slots on a fixed grid from the epoch)."""
+        period = self._period_ns[key]
+        if period == 0:
+            return False
+        if period is None:
+            return True
+        if t_ns < self._next_ns.get(key, self.epoch_ns):
+            return False
+        self._next_ns[key] = self.epoch_ns + ((t_ns - self.epoch_ns) // period + 1) * period
+        return True
+
+    def _write(self, key: str, msg: Message, t_ns: int) -> None:
+        writer = self._writer
+        if writer is None or self._closed:
+            raise RuntimeError("RunLogger is not open")
+        if t_ns >= self._next_flush_ns:
+            writer.flush()
+            k = (t_ns - self.epoch_ns) // self._flush_period_ns + 1
+            self._next_flush_ns = self.epoch_ns + k * self._flush_period_ns
+        channel_id = self._channel_ids.get(key)
+        if channel_id is None:
+            topic = tp.TOPICS[key]
+            type_name = topic.message_type.DESCRIPTOR.full_name
+            schema_id = self._schema_ids.get(type_name)
+            if schema_id is None:
+                schema_id = writer.register_schema(
+                    name=type_name,
+                    encoding=SchemaEncoding.Protobuf,
+                    data=build_file_descriptor_set(topic.message_type).SerializeToString(),
+                )
+                self._schema_ids[type_name] = schema_id
+            channel_id = writer.register_channel(
+                topic=topic.name, message_encoding=MessageEncoding.Protobuf, schema_id=schema_id
+            )
+            self._channel_ids[key] = channel_id
+        sequence = self._sequence.get(key, 0)
+        self._sequence[key] = sequence + 1
+        writer.add_message(
+            channel_id=channel_id,
+            log_time=t_ns,
+            publish_time=t_ns,
+            data=msg.SerializeToString(),
+            sequence=sequence,
+        )
+        self._last_ns = max(self._last_ns, t_ns)
+        self.message_count += 1
+
+    # --- the aircraft ---------------------------------------------------------------------------
+
+    def log_state(self, state: AircraftState, **extras: float) -> None:
+        """Transforms, telemetry, location fix and trail from one aircraft state (call every
+        step). ``extras``: guidance values named in ``topics.STATE_EXTRA_FIELDS``
+        (``cmd_roll_rad``, ``cmd_alt_msl_m``, ``cross_track_m``, ``alt_error_m``, ...)."""
+        t_ns = tp.time_ns(state.t_s, self.epoch_ns)
+        if self._take("tf", t_ns):
+            msg = tp.frame_transforms(state, t_ns, self.laser_offset_flu_m, self.laser_quat_flu)
+            self._write("tf", msg, t_ns)
+        if self._take("state", t_ns):
+            unknown = set(extras) - set(tp.STATE_EXTRA_FIELDS)
+            if unknown:
+                raise ValueError(f"unknown state extras {sorted(unknown)}")
+            self._write("state", tp.telemetry(state, extras, t_ns), t_ns)
+        if self._take("fix", t_ns):
+            self._write("fix", tp.location_fix(state, self.origin, t_ns), t_ns)
+        if t_ns >= self._next_trail_sample_ns:
+            self._sample_trail(state, t_ns)
+        if self._take("trail", t_ns):
+            points = np.array([*self._trail, (state.east_m, state.north_m, state.up_m)])
+            self._write("trail", tp.trail_scene(points, t_ns), t_ns)
+
+    def _sample_trail(self, state: AircraftState, t_ns: int) -> None:
+        period = round(1e9 / _TRAIL_SAMPLE_HZ)
+        k = (t_ns - self.epoch_ns) // period + 1
+        self._next_trail_sample_ns = self.epoch_ns + k * period
+        if self._trail_ticks % self._trail_stride == 0:
+            self._trail.append((state.east_m, state.north_m, state.up_m))
+            if len(self._trail) >= _TRAIL_MAX_POINTS:
+                # Halve the resolution of the whole trail: bounded size for any run length.
+                self._trail = self._trail[::2]
+                self._trail_stride *= 2
+                self._trail_ticks = 0
+        self._trail_ticks += 1
+
+    # --- the world --------------------------------------------------------------------------
+
+    def log_obstacles(self, t_s: float, obstacles: Sequence[tp.SceneObstacle]) -> None:
+        """The obstacles now. Static ones (``moving=False``) are written to
+        ``/scene/obstacles`` whenever they differ from the last write (so once, normally);
+        moving ones to ``/scene/obstacles_moving`` at its rate, all of them in each message."""
+        t_ns = tp.time_ns(t_s, self.epoch_ns)
+        static = {o.obstacle_id: o for o in obstacles if not o.moving}
+        if static != self._static and self._take("obstacles", t_ns):
+            gone = sorted(set(self._static) - set(static))
+            current = [static[i] for i in sorted(static)]
+            self._write("obstacles", tp.obstacles_scene(current, t_ns, gone), t_ns)
+            self._static = static
+        moving = sorted((o for o in obstacles if o.moving), key=lambda o: o.obstacle_id)
+        moving_ids = tuple(o.obstacle_id for o in moving)
+        if (moving or self._moving_ids) and self._take("moving", t_ns):
+            gone = sorted(set(self._moving_ids) - set(moving_ids))
+            self._write("moving", tp.obstacles_scene(moving, t_ns, gone), t_ns)
+            self._moving_ids = moving_ids
+
+    def log_path(
+        self, t_s: float, path_id: str, kind: tp.PathKind, points_enu_m: np.ndarray
+    ) -> None:
+        """Add or replace the path ``path_id`` (points (N, 3), world frame, N >= 2; decimated
+        to at most 500) and write all current paths to ``/scene/paths``."""
+        points = np.asarray(points_enu_m, dtype=float)
+        if points.ndim != 2 or points.shape[1] != 3 or len(points) < 2:
+            raise ValueError(f"points_enu_m must have shape (N >= 2, 3), got {points.shape}")
+        if len(points) > _PATH_MAX_POINTS:
+            idx = np.unique(np.linspace(0, len(points) - 1, _PATH_MAX_POINTS).round().astype(int))
+            points = points[idx]
+        self._paths[path_id] = (kind, points)
+        self._write_paths(t_s, ())
+
+    def clear_path(self, t_s: float, path_id: str) -> None:
+        """Remove the path ``path_id`` (no-op if absent)."""
+        if self._paths.pop(path_id, None) is not None:
+            self._write_paths(t_s, (path_id,))
+
+    def _write_paths(self, t_s: float, deleted: Sequence[str]) -> None:
+        t_ns = tp.time_ns(t_s, self.epoch_ns)
+        if self._take("paths", t_ns):
+            self._write("paths", tp.paths_scene(self._paths, t_ns, deleted), t_ns)
+
+    # --- sensing and mapping ----------------------------------------------------------------
+
+    def log_laser(
+        self,
+        t_s: float,
+        range_m: float,
+        has_return: bool,
+        hit_enu_m: tuple[float, float, float] | np.ndarray | None = None,
+    ) -> None:
+        """One laser sample (call at the sensor rate): the range for the Plot panel, the beam in
+        the 3D panel, and the return point ``hit_enu_m`` (world frame) collected into
+        ``/laser/hits`` point clouds."""
+        t_ns = tp.time_ns(t_s, self.epoch_ns)
+        if has_return and hit_enu_m is not None:
+            x, y, z = (float(v) for v in hit_enu_m)
+            self._hits.append((x, y, z))
+        if self._take("range", t_ns):
+            self._write("range", tp.laser_range(t_s, range_m, has_return, t_ns), t_ns)
+        if self._take("beam", t_ns):
+            length = range_m if has_return else self.laser_max_range_m
+            self._write("beam", tp.beam_scene(length, has_return, t_ns), t_ns)
+        if self._hits and self._take("hits", t_ns):
+            self._write("hits", tp.hits_cloud(np.array(self._hits), t_ns), t_ns)
+            self._hits.clear()
+
+    def log_danger_map(
+        self,
+        t_s: float,
+        danger: np.ndarray,
+        origin_enu_m: tuple[float, float],
+        cell_size_m: float,
+        up_m: float = 0.0,
+    ) -> None:
+        """The danger map (values in [0, 1], ``danger[row, col]``, rows north, columns east,
+        cell (0, 0)'s south-west corner at ``origin_enu_m``) as a Grid at its rate. Maps
+        larger than 200 cells a side are reduced by block maxima (danger is never hidden)."""
+        t_ns = tp.time_ns(t_s, self.epoch_ns)
+        if not self._take("grid", t_ns):
+            return
+        values = np.asarray(danger, dtype=float)
+        factor = max(1, math.ceil(max(values.shape) / _GRID_MAX_CELLS))
+        if factor > 1:
+            rows, cols = (-(-n // factor) * factor for n in values.shape)
+            padded = np.zeros((rows, cols))
+            padded[: values.shape[0], : values.shape[1]] = np.nan_to_num(values, nan=0.0)
+            values = padded.reshape(rows // factor, factor, cols // factor, factor).max(axis=(1, 3))
+        grid = tp.danger_grid(values, origin_enu_m, cell_size_m * factor, up_m, t_ns)
+        self._write("grid", grid, t_ns)
+
+    # --- events -------------------------------------------------------------------------------
+
+    def log_event(self, t_s: float, level: tp.EventLevel, text: str, source: str = "sna") -> None:
+        """A line in the Log panel (and in ``sna inspect``'s event list)."""
+        t_ns = tp.time_ns(t_s, self.epoch_ns)
+        if self._take("events", t_ns):
+            self._write("events", tp.log_entry(level, text, source, t_ns), t_ns)
+
+    def log_detection(
+        self, t_s: float, category: str, range_m: float, bearing_rad: float, obstacle: str = ""
+    ) -> None:
+        """A detection (Table 2 category, range, bearing relative to the nose, clockwise)."""
+        what = f" {obstacle}" if obstacle else ""
+        text = (
+            f"detection{what}: category {category}, range {range_m:.1f} m, "
+            f"bearing {math.degrees(bearing_rad):+.1f} deg"
+        )
+        self.log_event(t_s, tp.EventLevel.WARNING, text, "detection")
+
+    def log_advisory(self, t_s: float, text: str) -> None:
+        """An advisory (traffic / resolution advisory text)."""
+        self.log_event(t_s, tp.EventLevel.WARNING, text, "advisory")
+
+    def log_manoeuvre(self, t_s: float, phase: str, text: str = "") -> None:
+        """Manoeuvre ``phase``: ``start``, ``end`` or ``rejoin``."""
+        if phase not in ("start", "end", "rejoin"):
+            raise ValueError(f"phase must be start, end or rejoin, got {phase!r}")
+        text = f"manoeuvre {phase}: {text}" if text else f"manoeuvre {phase}"
+        self.log_event(t_s, tp.EventLevel.INFO, text, "manoeuvre")
+
+    def log_outcome(
+        self, t_s: float, outcome: str, details: Mapping[str, Any] | None = None
+    ) -> None:
+        """The run's outcome: a Log event now and the metadata record ``sna.outcome`` at close."""
+        fields = {"outcome": outcome, "t_s": repr(float(t_s))}
+        fields.update({k: str(v) for k, v in (details or {}).items()})
+        self._outcome = {k: fields[k] for k in sorted(fields)}
+        extra = ", ".join(f"{k}={fields[k]}" for k in sorted(fields) if k not in ("outcome", "t_s"))
+        level = tp.EventLevel.INFO if outcome in ("completed", "success") else tp.EventLevel.ERROR
+        text = f"outcome: {outcome}" + (f" ({extra})" if extra else "")
+        self.log_event(t_s, level, text, "outcome")
+
+
+# --- reading --------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class ChannelScan:
+    """What streaming found on one channel."""
+
+    topic: str
+    schema_name: str
+    message_encoding: str
+    count: int
+    first_log_time_ns: int
+    last_log_time_ns: int
+
+
+@dataclass(frozen=True, slots=True)
+class AttachmentScan:
+    name: str
+    media_type: str
+    size_bytes: int
+    log_time_ns: int
+
+
+@dataclass(frozen=True, slots=True)
+class LoggedMessage:
+    """One message read back: topic, schema name, times (ns) and the decoded protobuf (or
+    ``None`` when not decoded)."""
+
+    topic: str
+    schema_name: str
+    log_time_ns: int
+    publish_time_ns: int
+    data: bytes
+    decoded: Any = None
+
+
+@dataclass(frozen=True, slots=True)
+class LogScan:
+    """Everything streaming a log found, up to where it could read.
+
+    ``complete`` is True when the footer and the closing magic were read; otherwise
+    ``stop_reason`` says why reading stopped and ``readable_bytes`` how far it got.
+    ``collected`` holds the messages whose schema name was asked for, in file order.
+    """
+
+    path: str
+    file_bytes: int
+    readable_bytes: int
+    library: str
+    profile: str
+    channels: tuple[ChannelScan, ...]
+    metadata: tuple[tuple[str, tuple[tuple[str, str], ...]], ...]
+    attachments: tuple[AttachmentScan, ...]
+    collected: tuple[LoggedMessage, ...]
+    complete: bool
+    stop_reason: str | None
+
+
+_READ_ERRORS = (McapError, struct.error, EOFError, ValueError, zlib.error, KeyError, IndexError)
+
+
+def _check_file(path: Path) -> int:
+    if not path.exists():
+        raise LogFileError(f"{path}: no such file")
+    if not path.is_file():
+        raise LogFileError(f"{path}: not a file")
+    size = path.stat().st_size
+    if size == 0:
+        raise LogFileError(f"{path}: empty file (0 bytes), not an MCAP log")
+    with open(path, "rb") as f:
+        head = f.read(len(_MAGIC))
+    if head != _MAGIC:
+        raise LogFileError(f"{path}: not an MCAP file (no MCAP magic at the start)")
+    return size
+
+
+class _Counter:
+    """Counts how many bytes the stream reader consumed (to report how far a file is readable)."""
+
+    def __init__(self, f: IO[bytes]) -> None:
+        self._f = f
+        self.offset = 0
+
+    def read(self, n: int = -1) -> bytes:
+        data = self._f.read(n)
+        self.offset += len(data)
+        return data
+
+
+def _records(path: Path) -> Iterator[tuple[Any, int]]:
+    """Stream the records of ``path`` with the byte offset after each top-level record; stops
+    at the first unreadable record, raising the underlying error."""
+    with open(path, "rb") as f:
+        counter = _Counter(f)
+        reader = StreamReader(counter, validate_crcs=True)  # type: ignore[arg-type]
+        yield from ((record, counter.offset) for record in reader.records)
+
+
+def scan_log(path: str | os.PathLike[str], *, collect: Sequence[str] = ()) -> LogScan:
+    """Stream ``path`` and report what is readable; messages whose schema name is in
+    ``collect`` are returned (raw bytes). Raises :class:`LogFileError` for a missing, empty or
+    non-MCAP file; a truncated one is reported with ``complete=False``."""
+    p = Path(path)
+    size = _check_file(p)
+    header: Header | None = None
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
+    counts: dict[int, list[int]] = {}
+    metadata: list[tuple[str, tuple[tuple[str, str], ...]]] = []
+    attachments: list[AttachmentScan] = []
+    collected: list[LoggedMessage] = []
+    complete = False
+    stop_reason: str | None = None
+    readable = len(_MAGIC)
+    try:
+        # The stream reader yields a chunk's records only after the whole chunk was read and its
+        # CRC checked, so every record seen here is sound.
+        for record, offset in _records(p):
+            readable = offset
+            if isinstance(record, Header):
+                header = record
+            elif isinstance(record, Schema):
+                schemas[record.id] = record
+            elif isinstance(record, Channel):
+                channels[record.id] = record
+            elif isinstance(record, McapMessage):
+                c = counts.setdefault(record.channel_id, [0, record.log_time, record.log_time])
+                c[0] += 1
+                c[1] = min(c[1], record.log_time)
+                c[2] = max(c[2], record.log_time)
+                ch = channels.get(record.channel_id)
+                schema = schemas.get(ch.schema_id) if ch else None
+                if ch is not None and schema is not None and schema.name in collect:
+                    collected.append(
+                        LoggedMessage(
+                            ch.topic, schema.name, record.log_time, record.publish_time, record.data
+                        )
+                    )
+            elif isinstance(record, Metadata):
+                metadata.append((record.name, tuple(sorted(record.metadata.items()))))
+            elif isinstance(record, Attachment):
+                attachments.append(
+                    AttachmentScan(
+                        record.name, record.media_type, len(record.data), record.log_time
+                    )
+                )
+            elif isinstance(record, Footer):
+                complete = True
+    except _READ_ERRORS as exc:
+        stop_reason = f"{type(exc).__name__}: {exc}".strip() or type(exc).__name__
+    if complete and readable < size:
+        readable = size  # the closing magic
+    if header is None:
+        raise LogFileError(f"{p}: not a readable MCAP log (no header record)")
+    out_channels = tuple(
+        ChannelScan(
+            topic=ch.topic,
+            schema_name=schemas[ch.schema_id].name if ch.schema_id in schemas else "",
+            message_encoding=ch.message_encoding,
+            count=counts.get(cid, [0, 0, 0])[0],
+            first_log_time_ns=counts.get(cid, [0, 0, 0])[1],
+            last_log_time_ns=counts.get(cid, [0, 0, 0])[2],
+        )
+        for cid, ch in sorted(channels.items())
+    )
+    return LogScan(
+        path=str(p),
+        file_bytes=size,
+        readable_bytes=readable,
+        library=header.library,
+        profile=header.profile,
+        channels=out_channels,
+        metadata=tuple(metadata),
+        attachments=tuple(attachments),
+        collected=tuple(collected),
+        complete=complete,
+        stop_reason=None if complete else (stop_reason or "end of file before the footer"),
+    )
+
+
+def read_messages(
+    path: str | os.PathLike[str], topics: Sequence[str] | None = None, *, decode: bool = True
+) -> Iterator[LoggedMessage]:
+    """The messages of a finished log in log-time order (indexed reading), decoded to protobuf
+    objects when ``decode``. Raises :class:`LogFileError` if the file is not a whole log."""
+    p = Path(path)
+    _check_file(p)
+    try:
+        with open(p, "rb") as f:
+            reader = make_reader(f, decoder_factories=[DecoderFactory()])
+            if reader.get_summary() is None:
+                raise LogFileError(f"{p}: no summary (truncated?); use `sna inspect --recover`")
+            if decode:
+                for schema, channel, message, obj in reader.iter_decoded_messages(topics=topics):
+                    yield LoggedMessage(
+                        channel.topic,
+                        schema.name if schema else "",
+                        message.log_time,
+                        message.publish_time,
+                        message.data,
+                        obj,
+                    )
+            else:
+                for schema, channel, message in reader.iter_messages(topics=topics):
+                    yield LoggedMessage(
+                        channel.topic,
+                        schema.name if schema else "",
+                        message.log_time,
+                        message.publish_time,
+                        message.data,
+                    )
+    except _READ_ERRORS as exc:
+        raise LogFileError(f"{p}: unreadable MCAP log ({type(exc).__name__}: {exc})") from exc
+
+
+def recover_log(broken: str | os.PathLike[str], fixed: str | os.PathLike[str]) -> LogScan:
+    """Rebuild a whole, indexed log at ``fixed`` from everything readable in ``broken`` (a
+    truncated log, e.g. the ``.part`` of a killed run): same header, schemas, channels,
+    messages (times and sequence numbers kept), metadata and attachments. Returns the scan of
+    the rebuilt file. Raises :class:`LogFileError` if ``broken`` has no readable header."""
+    src = Path(broken)
+    dst = Path(fixed)
+    _check_file(src)
+    if src.resolve() == dst.resolve():
+        raise LogFileError(f"{dst}: the recovered log must not overwrite the broken one")
+    tmp = dst.with_name(dst.name + PART_SUFFIX)
+    schema_map: dict[int, int] = {}
+    channel_map: dict[int, int] = {}
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
+    header: Header | None = None
+    writer: Writer | None = None
+    readable = len(_MAGIC)
+    dst.parent.mkdir(parents=True, exist_ok=True)
+
+    def emit(record: Any, w: Writer) -> None:
+        if isinstance(record, Schema):
+            schemas[record.id] = record
+        elif isinstance(record, Channel):
+            channels[record.id] = record
+        elif isinstance(record, McapMessage):
+            ch = channels[record.channel_id]
+            if record.channel_id not in channel_map:
+                if ch.schema_id and ch.schema_id not in schema_map:
+                    s = schemas[ch.schema_id]
+                    schema_map[ch.schema_id] = w.register_schema(s.name, s.encoding, s.data)
+                channel_map[record.channel_id] = w.register_channel(
+                    ch.topic, ch.message_encoding, schema_map.get(ch.schema_id, 0), ch.metadata
+                )
+            w.add_message(
+                channel_map[record.channel_id],
+                record.log_time,
+                record.data,
+                record.publish_time,
+                record.sequence,
+            )
+        elif isinstance(record, Metadata):
+            w.add_metadata(record.name, dict(record.metadata))
+        elif isinstance(record, Attachment):
+            w.add_attachment(
+                record.create_time, record.log_time, record.name, record.media_type, record.data
+            )
+
+    with open(tmp, "wb") as out:
+        try:
+            for record, offset in _records(src):
+                if isinstance(record, Header):
+                    header = record
+                    writer = Writer(out, chunk_size=1024 * 1024, compression=CompressionType.ZSTD)
+                    writer.start(profile=record.profile, library=record.library)
+                    readable = offset
+                    continue
+                if writer is None:
+                    break
+                if isinstance(record, Footer):
+                    break
+                emit(record, writer)
+                readable = offset
+        except _READ_ERRORS as exc:
+            logger.info("%s: stopped reading at byte %d (%s)", src, readable, exc)
+        if writer is None or header is None:
+            out.close()
+            tmp.unlink(missing_ok=True)
+            raise LogFileError(f"{src}: not a readable MCAP log (no header record)")
+        writer.finish()
+    os.replace(tmp, dst)
+    return scan_log(dst)

@@ -1,0 +1,487 @@
+"""The topics of a run log: names, schemas, default rates, and sna values → protobuf messages.
+
+Every topic is one :class:`Topic` in :data:`TOPICS`: a key the logger uses, the topic name
+Foxglove shows, the protobuf message class (its schema), the default maximum rate and a line of
+description. Adding a topic is local: add a ``Topic`` here, a converter function below that
+turns plain SI values into the message, and a ``log_*`` method on
+:class:`sna.telemetry.mcap_log.RunLogger` that calls it.
+
+Conventions of every message (see :mod:`sna.telemetry.frames`):
+
+- Times: simulated time on the fixed epoch :data:`SIM_EPOCH_NS` (never the wall clock); each
+  message's own ``timestamp`` equals its MCAP log and publish time.
+- Frames: ``world`` is ENU about the scenario origin, ``base_link`` the FLU body, ``laser`` the
+  range finder's mount (x along the beam).
+- Colours always have alpha > 0, quaternions are unit (``w = 1`` for "no rotation").
+
+The Plot panel's messages (``sna.AircraftTelemetry``, ``sna.LaserRange``) are built at run time
+with ``descriptor_pb2``/``message_factory`` (no protoc): every field is SI with its unit in the
+name; angles are radians (Foxglove's ``.@degrees`` path modifier shows them in degrees).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from enum import Enum
+from typing import Any
+
+import numpy as np
+from foxglove_schemas_protobuf.Color_pb2 import Color
+from foxglove_schemas_protobuf.CubePrimitive_pb2 import CubePrimitive
+from foxglove_schemas_protobuf.CylinderPrimitive_pb2 import CylinderPrimitive
+from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
+from foxglove_schemas_protobuf.Grid_pb2 import Grid
+from foxglove_schemas_protobuf.LinePrimitive_pb2 import LinePrimitive
+from foxglove_schemas_protobuf.LocationFix_pb2 import LocationFix
+from foxglove_schemas_protobuf.Log_pb2 import Log
+from foxglove_schemas_protobuf.PackedElementField_pb2 import PackedElementField
+from foxglove_schemas_protobuf.PointCloud_pb2 import PointCloud
+from foxglove_schemas_protobuf.Pose_pb2 import Pose
+from foxglove_schemas_protobuf.SceneEntity_pb2 import SceneEntity
+from foxglove_schemas_protobuf.SceneEntityDeletion_pb2 import SceneEntityDeletion
+from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
+from foxglove_schemas_protobuf.SpherePrimitive_pb2 import SpherePrimitive
+from google.protobuf import descriptor_pb2, descriptor_pool, message_factory, timestamp_pb2
+from google.protobuf.message import Message
+
+from sna.dynamics.interface import AircraftState
+from sna.telemetry.frames import enu_to_geodetic, quat_enu_from_flu, quat_from_yaw
+
+__all__ = [
+    "BODY_FRAME",
+    "LASER_FRAME",
+    "SIM_EPOCH_NS",
+    "STATE_EXTRA_FIELDS",
+    "TELEMETRY_FIELDS",
+    "TOPICS",
+    "WORLD_FRAME",
+    "AircraftTelemetry",
+    "EventLevel",
+    "GeoOrigin",
+    "LaserRange",
+    "ObstacleKind",
+    "PathKind",
+    "SceneObstacle",
+    "Topic",
+    "beam_scene",
+    "danger_grid",
+    "frame_transforms",
+    "hits_cloud",
+    "laser_range",
+    "location_fix",
+    "log_entry",
+    "obstacles_scene",
+    "paths_scene",
+    "telemetry",
+    "time_ns",
+    "trail_scene",
+]
+
+SIM_EPOCH_NS = 1_735_689_600 * 1_000_000_000
+"""Simulated time zero: 2025-01-01T00:00:00Z in ns since the Unix epoch (fixed, never "now")."""
+
+WORLD_FRAME = "world"
+BODY_FRAME = "base_link"
+LASER_FRAME = "laser"
+
+
+def time_ns(t_s: float, epoch_ns: int = SIM_EPOCH_NS) -> int:
+    """Simulated time ``t_s`` (s) as integer ns on the epoch ``epoch_ns``."""
+    return epoch_ns + round(t_s * 1e9)
+
+
+def _stamp(msg_timestamp: Any, t_ns: int) -> None:
+    msg_timestamp.seconds = t_ns // 1_000_000_000
+    msg_timestamp.nanos = t_ns % 1_000_000_000
+
+
+# --- messages built at run time for the Plot panel ------------------------------------------
+
+TELEMETRY_FIELDS: tuple[str, ...] = (
+    *AircraftState._fields,
+    "groundspeed_mps",
+    "course_rad",
+    "flight_path_rad",
+)
+"""Fields of ``sna.AircraftTelemetry`` copied or derived from the aircraft state (doubles)."""
+
+STATE_EXTRA_FIELDS: tuple[str, ...] = (
+    "cmd_roll_rad",
+    "cmd_pitch_rad",
+    "cmd_course_rad",
+    "cmd_alt_msl_m",
+    "cmd_airspeed_mps",
+    "cross_track_m",
+    "alt_error_m",
+    "airspeed_error_mps",
+    "along_track_m",
+)
+"""Guidance and autopilot values the loop may add to each state sample (NaN when not given)."""
+
+_DOUBLE = descriptor_pb2.FieldDescriptorProto.TYPE_DOUBLE
+_BOOL = descriptor_pb2.FieldDescriptorProto.TYPE_BOOL
+_MESSAGE = descriptor_pb2.FieldDescriptorProto.TYPE_MESSAGE
+_OPTIONAL = descriptor_pb2.FieldDescriptorProto.LABEL_OPTIONAL
+
+_POOL = descriptor_pool.DescriptorPool()
+_POOL.Add(descriptor_pb2.FileDescriptorProto.FromString(timestamp_pb2.DESCRIPTOR.serialized_pb))
+
+
+def _runtime_message(name: str, fields: Sequence[tuple[str, int]]) -> type[Message]:
+    """A proto3 message ``sna.<name>`` with a ``timestamp`` field 1 and then ``fields`` (name,
+    scalar type), in its own file ``sna/<name>.proto``."""
+    file_proto = descriptor_pb2.FileDescriptorProto(
+        name=f"sna/{name}.proto",
+        package="sna",
+        syntax="proto3",
+        dependency=["google/protobuf/timestamp.proto"],
+    )
+    message = file_proto.message_type.add(name=name)
+    message.field.add(
+        name="timestamp",
+        number=1,
+        type=_MESSAGE,
+        type_name=".google.protobuf.Timestamp",
+        label=_OPTIONAL,
+    )
+    for number, (field_name, field_type) in enumerate(fields, start=2):
+        message.field.add(name=field_name, number=number, type=field_type, label=_OPTIONAL)
+    _POOL.Add(file_proto)
+    return message_factory.GetMessageClass(_POOL.FindMessageTypeByName(f"sna.{name}"))
+
+
+AircraftTelemetry = _runtime_message(
+    "AircraftTelemetry", [(f, _DOUBLE) for f in (*TELEMETRY_FIELDS, *STATE_EXTRA_FIELDS)]
+)
+"""``sna.AircraftTelemetry``: the aircraft state plus guidance values, SI, for the Plot panel."""
+
+LaserRange = _runtime_message(
+    "LaserRange", [("t_s", _DOUBLE), ("range_m", _DOUBLE), ("has_return", _BOOL)]
+)
+"""``sna.LaserRange``: one laser sample, range in m (NaN without a return)."""
+
+
+# --- the registry ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class Topic:
+    """One topic of the log. ``rate_hz`` is the default maximum rate; ``None`` means every call
+    is written (events, on-change scenes)."""
+
+    key: str
+    name: str
+    message_type: type[Message]
+    rate_hz: float | None
+    description: str
+
+
+TOPICS: Mapping[str, Topic] = {
+    t.key: t
+    for t in (
+        Topic("tf", "/tf", FrameTransforms, 25.0, "world (ENU) → base_link (FLU) → laser"),
+        Topic("state", "/aircraft/state", AircraftTelemetry, 25.0, "state, commands, errors"),
+        Topic("fix", "/aircraft/fix", LocationFix, 5.0, "flat-earth geodetic position (Map)"),
+        Topic("trail", "/scene/trail", SceneUpdate, 1.0, "the flown trail (line strip)"),
+        Topic("obstacles", "/scene/obstacles", SceneUpdate, None, "static obstacles, on change"),
+        Topic("moving", "/scene/obstacles_moving", SceneUpdate, 5.0, "moving obstacles"),
+        Topic("paths", "/scene/paths", SceneUpdate, None, "planned/adapted paths, on change"),
+        Topic("beam", "/scene/laser_beam", SceneUpdate, 10.0, "the laser beam (laser frame)"),
+        Topic("range", "/laser/range", LaserRange, 25.0, "laser range samples (Plot)"),
+        Topic("hits", "/laser/hits", PointCloud, 2.0, "laser returns in the world frame"),
+        Topic("grid", "/map/danger", Grid, 0.5, "the danger map while a map is active"),
+        Topic("events", "/events", Log, None, "detections, advisories, manoeuvres, outcome"),
+    )
+}
+"""All topics, by key, in a fixed order."""
+
+
+# --- plain values the loop hands over --------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class GeoOrigin:
+    """Geodetic position of the ENU origin (for the Map panel): degrees and metres MSL."""
+
+    lat_deg: float
+    lon_deg: float
+    alt_m: float = 0.0
+
+
+class ObstacleKind(Enum):
+    """Shapes the 3D panel draws."""
+
+    CYLINDER = "cylinder"
+    BOX = "box"
+    SPHERE = "sphere"
+
+
+@dataclass(frozen=True, slots=True)
+class SceneObstacle:
+    """An obstacle as the 3D panel shows it.
+
+    ``center_enu_m`` is the centre of the shape in the world frame; ``size_m`` its full extents
+    along its own x, y, z axes (cylinder: (2r, 2r, height); sphere: (2r, 2r, 2r); box: edge
+    lengths); ``yaw_enu_rad`` rotates it about the up axis, counter-clockwise from east.
+    """
+
+    obstacle_id: str
+    kind: ObstacleKind
+    center_enu_m: tuple[float, float, float]
+    size_m: tuple[float, float, float]
+    yaw_enu_rad: float = 0.0
+    moving: bool = False
+
+
+class PathKind(Enum):
+    """What a path drawn on ``/scene/paths`` is (sets its colour)."""
+
+    PLANNED = "planned"
+    ADAPTED = "adapted"
+    REPLANNED = "replanned"
+
+
+class EventLevel(Enum):
+    """Severity of a Log-panel event (values of ``foxglove.Log.Level``)."""
+
+    DEBUG = 1
+    INFO = 2
+    WARNING = 3
+    ERROR = 4
+    FATAL = 5
+
+
+_RGBA: Mapping[str, tuple[float, float, float, float]] = {
+    "obstacle": (0.85, 0.25, 0.2, 0.65),
+    "moving": (1.0, 0.6, 0.1, 0.75),
+    "planned": (0.2, 0.5, 1.0, 0.9),
+    "adapted": (0.2, 0.9, 0.3, 0.95),
+    "replanned": (0.9, 0.3, 0.9, 0.95),
+    "trail": (1.0, 0.95, 0.3, 0.9),
+    "beam_hit": (1.0, 0.1, 0.1, 0.95),
+    "beam_miss": (0.3, 1.0, 0.3, 0.35),
+}
+
+
+def _color(target: Color, key: str) -> None:
+    target.r, target.g, target.b, target.a = _RGBA[key]
+
+
+def _identity(pose: Pose) -> None:
+    pose.orientation.w = 1.0
+
+
+# --- converters: plain SI values → protobuf messages ------------------------------------------
+
+
+def frame_transforms(
+    state: AircraftState,
+    t_ns: int,
+    laser_offset_flu_m: tuple[float, float, float],
+    laser_quat_flu: tuple[float, float, float, float],
+) -> FrameTransforms:
+    """``world → base_link`` from the state (FRD/NED Euler angles converted to FLU in ENU) and
+    the fixed ``base_link → laser`` mount."""
+    msg = FrameTransforms()
+    body = msg.transforms.add(parent_frame_id=WORLD_FRAME, child_frame_id=BODY_FRAME)
+    _stamp(body.timestamp, t_ns)
+    body.translation.x, body.translation.y, body.translation.z = (
+        state.east_m,
+        state.north_m,
+        state.up_m,
+    )
+    q = quat_enu_from_flu(state.roll_rad, state.pitch_rad, state.heading_rad)
+    body.rotation.x, body.rotation.y, body.rotation.z, body.rotation.w = q
+    laser = msg.transforms.add(parent_frame_id=BODY_FRAME, child_frame_id=LASER_FRAME)
+    _stamp(laser.timestamp, t_ns)
+    laser.translation.x, laser.translation.y, laser.translation.z = laser_offset_flu_m
+    laser.rotation.x, laser.rotation.y, laser.rotation.z, laser.rotation.w = laser_quat_flu
+    return msg
+
+
+def telemetry(state: AircraftState, extras: Mapping[str, float], t_ns: int) -> Message:
+    """``sna.AircraftTelemetry`` from the state and the guidance ``extras`` (keys from
+    :data:`STATE_EXTRA_FIELDS`; missing ones are NaN)."""
+    values: dict[str, float] = dict(zip(AircraftState._fields, state, strict=True))
+    values["groundspeed_mps"] = math.hypot(state.v_east_mps, state.v_north_mps)
+    values["course_rad"] = math.atan2(state.v_east_mps, state.v_north_mps)
+    values["flight_path_rad"] = math.atan2(state.v_up_mps, values["groundspeed_mps"])
+    for name in STATE_EXTRA_FIELDS:
+        values[name] = float(extras.get(name, math.nan))
+    msg = AircraftTelemetry(**values)
+    _stamp(msg.timestamp, t_ns)
+    return msg
+
+
+def location_fix(state: AircraftState, origin: GeoOrigin, t_ns: int) -> LocationFix:
+    """Flat-earth geodetic fix of the aircraft (see :func:`frames.enu_to_geodetic`); altitude
+    is the state's MSL altitude (the geoid–ellipsoid offset is ignored)."""
+    lat_deg, lon_deg, _ = enu_to_geodetic(
+        state.east_m, state.north_m, state.up_m, origin.lat_deg, origin.lon_deg, origin.alt_m
+    )
+    msg = LocationFix(
+        frame_id=BODY_FRAME,
+        latitude=lat_deg,
+        longitude=lon_deg,
+        altitude=state.alt_msl_m,
+        position_covariance=[0.0] * 9,
+        position_covariance_type=LocationFix.PositionCovarianceType.UNKNOWN,
+    )
+    _stamp(msg.timestamp, t_ns)
+    return msg
+
+
+def _entity(update: SceneUpdate, entity_id: str, frame_id: str, t_ns: int) -> SceneEntity:
+    entity = update.entities.add(id=entity_id, frame_id=frame_id)
+    _stamp(entity.timestamp, t_ns)
+    return entity
+
+
+def obstacles_scene(
+    obstacles: Iterable[SceneObstacle], t_ns: int, deleted_ids: Iterable[str] = ()
+) -> SceneUpdate:
+    """One entity per obstacle (id ``obstacle/<id>``), plus deletions of vanished ones."""
+    update = SceneUpdate()
+    for obstacle_id in deleted_ids:
+        deletion = update.deletions.add(
+            type=SceneEntityDeletion.Type.MATCHING_ID, id=f"obstacle/{obstacle_id}"
+        )
+        _stamp(deletion.timestamp, t_ns)
+    for obs in obstacles:
+        entity = _entity(update, f"obstacle/{obs.obstacle_id}", WORLD_FRAME, t_ns)
+        kind = {
+            ObstacleKind.CYLINDER: entity.cylinders,
+            ObstacleKind.BOX: entity.cubes,
+            ObstacleKind.SPHERE: entity.spheres,
+        }[obs.kind]
+        prim: CylinderPrimitive | CubePrimitive | SpherePrimitive = kind.add()
+        prim.pose.position.x, prim.pose.position.y, prim.pose.position.z = obs.center_enu_m
+        q = quat_from_yaw(obs.yaw_enu_rad)
+        prim.pose.orientation.x, prim.pose.orientation.y = q[0], q[1]
+        prim.pose.orientation.z, prim.pose.orientation.w = q[2], q[3]
+        prim.size.x, prim.size.y, prim.size.z = obs.size_m
+        if isinstance(prim, CylinderPrimitive):
+            prim.bottom_scale = 1.0
+            prim.top_scale = 1.0
+        _color(prim.color, "moving" if obs.moving else "obstacle")
+    return update
+
+
+def _line(entity: SceneEntity, points: np.ndarray, color: str, thickness_px: float) -> None:
+    line = entity.lines.add(
+        type=LinePrimitive.Type.LINE_STRIP, thickness=thickness_px, scale_invariant=True
+    )
+    _identity(line.pose)
+    for x, y, z in points.tolist():
+        line.points.add(x=x, y=y, z=z)
+    _color(line.color, color)
+
+
+def paths_scene(
+    paths: Mapping[str, tuple[PathKind, np.ndarray]], t_ns: int, deleted_ids: Iterable[str] = ()
+) -> SceneUpdate:
+    """Every current path as a line strip in the world frame (id ``path/<id>``), sorted by id."""
+    update = SceneUpdate()
+    for path_id in deleted_ids:
+        deletion = update.deletions.add(
+            type=SceneEntityDeletion.Type.MATCHING_ID, id=f"path/{path_id}"
+        )
+        _stamp(deletion.timestamp, t_ns)
+    for path_id in sorted(paths):
+        kind, points = paths[path_id]
+        entity = _entity(update, f"path/{path_id}", WORLD_FRAME, t_ns)
+        entity.metadata.add(key="kind", value=kind.value)
+        _line(entity, points, kind.value, 3.0 if kind is PathKind.PLANNED else 4.0)
+    return update
+
+
+def trail_scene(points_enu_m: np.ndarray, t_ns: int) -> SceneUpdate:
+    """The flown trail as one line strip (id ``trail``) in the world frame."""
+    update = SceneUpdate()
+    entity = _entity(update, "trail", WORLD_FRAME, t_ns)
+    _line(entity, points_enu_m, "trail", 2.0)
+    return update
+
+
+def beam_scene(beam_length_m: float, has_return: bool, t_ns: int) -> SceneUpdate:
+    """The laser beam as a line along the laser frame's x axis, ``beam_length_m`` long (the
+    measured range with a return, the maximum range without one)."""
+    update = SceneUpdate()
+    entity = _entity(update, "beam", LASER_FRAME, t_ns)
+    _line(
+        entity,
+        np.array(((0.0, 0.0, 0.0), (beam_length_m, 0.0, 0.0))),
+        "beam_hit" if has_return else "beam_miss",
+        2.0,
+    )
+    return update
+
+
+def laser_range(t_s: float, range_m: float, has_return: bool, t_ns: int) -> Message:
+    """``sna.LaserRange`` for the Plot panel."""
+    msg = LaserRange(t_s=t_s, range_m=range_m if has_return else math.nan, has_return=has_return)
+    _stamp(msg.timestamp, t_ns)
+    return msg
+
+
+_XYZ_FIELDS = tuple(
+    PackedElementField(name=n, offset=4 * i, type=PackedElementField.NumericType.FLOAT32)
+    for i, n in enumerate("xyz")
+)
+
+
+def hits_cloud(points_enu_m: np.ndarray, t_ns: int) -> PointCloud:
+    """Laser returns, shape (N, 3) in the world frame, as a float32 x, y, z point cloud."""
+    msg = PointCloud(frame_id=WORLD_FRAME, point_stride=12, fields=_XYZ_FIELDS)
+    _stamp(msg.timestamp, t_ns)
+    _identity(msg.pose)
+    msg.data = np.ascontiguousarray(points_enu_m, dtype="<f4").reshape(-1, 3).tobytes()
+    return msg
+
+
+def danger_grid(
+    danger: np.ndarray,
+    origin_enu_m: tuple[float, float],
+    cell_size_m: float,
+    up_m: float,
+    t_ns: int,
+) -> Grid:
+    """The danger map as a ``foxglove.Grid`` of uint8 cells (field ``danger``).
+
+    ``danger[row, col]`` in [0, 1]: rows go north (y), columns east (x); cell (0, 0) has its
+    south-west corner at ``origin_enu_m``, drawn at height ``up_m``. Values are quantised to
+    0..255 (NaN → 0).
+    """
+    values = np.nan_to_num(np.asarray(danger, dtype=float), nan=0.0)
+    cells = np.rint(np.clip(values, 0.0, 1.0) * 255.0).astype(np.uint8)
+    cols = cells.shape[1]
+    msg = Grid(
+        frame_id=WORLD_FRAME,
+        column_count=cols,
+        row_stride=cols,
+        cell_stride=1,
+        fields=[
+            PackedElementField(name="danger", offset=0, type=PackedElementField.NumericType.UINT8)
+        ],
+        data=np.ascontiguousarray(cells).tobytes(),
+    )
+    _stamp(msg.timestamp, t_ns)
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = (
+        origin_enu_m[0],
+        origin_enu_m[1],
+        up_m,
+    )
+    msg.pose.orientation.w = 1.0
+    msg.cell_size.x = cell_size_m
+    msg.cell_size.y = cell_size_m
+    return msg
+
+
+def log_entry(level: EventLevel, text: str, name: str, t_ns: int) -> Log:
+    """A ``foxglove.Log`` line for the Log panel; ``name`` is the source (``detection``,
+    ``advisory``, ``manoeuvre``, ``outcome``, ...)."""
+    msg = Log(level=level.value, message=text, name=name)
+    _stamp(msg.timestamp, t_ns)
+    return msg
