@@ -1,0 +1,22 @@
+"""Sensing: the RS 400 laser range finder model (Table 1) and the scan coverage metric."""
+
+from sna.sensing.coverage import corridor_coverage, segments_from_samples
+from sna.sensing.laser import (
+    LaserConfig,
+    LaserRangeFinder,
+    LaserSample,
+    PerceivedSample,
+    SensorConfigError,
+    interpolate_pose,
+)
+
+__all__ = [
+    "LaserConfig",
+    "LaserRangeFinder",
+    "LaserSample",
+    "PerceivedSample",
+    "SensorConfigError",
+    "corridor_coverage",
+    "interpolate_pose",
+    "segments_from_samples",
+]

@@ -1,0 +1,129 @@
+"""Scan coverage: how much of the corridor ahead the beam has looked at (issue 4, section 4).
+
+Definition (horizontal plane, ENU metres). At evaluation time ``t_s`` the *corridor* is the
+rectangle ahead of the aircraft along ``heading_rad`` (the path tangent, clockwise from north):
+along-track distance ``s`` in ``[near_m, far_m]`` (default 150-360 m: Table 2's closest
+category to the laser's range, Table 1) and cross-track offset ``l`` in ``[-width_m/2,
++width_m/2]``, measured from ``position_en_m``. It is cut into ``n_along x n_across`` equal
+cells. Each laser sample taken in the window ``t_s - window_s < t <= t_s`` is a *beam segment*:
+from its origin to its return point, or to its full ``max_range_m`` when it had no return (the
+beam did look that far and saw nothing), projected onto the horizontal plane. A cell is *swept*
+when at least one beam segment crosses it (exact segment-rectangle test). Coverage is the
+fraction of swept cells, in [0, 1].
+
+Consequences, on purpose: a beam that ends on an obstacle or on the ground before the corridor
+sweeps nothing behind that point (occlusion); a beam that points far up or down still projects
+onto the plane (altitude is not part of the corridor); a steady beam along the tangent sweeps one
+column of cells, so straight flight gives about ``1 / n_across`` -- the paper's point-sensor
+problem that the scan weave answers.
+
+Pure: arrays in, a float out. The caller picks the samples (only perceived fields are used:
+time, origin, direction, measured range).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+
+import numpy as np
+
+from sna.sensing.laser import LaserSample, PerceivedSample
+
+__all__ = ["corridor_coverage", "segments_from_samples"]
+
+
+def segments_from_samples(
+    samples: Iterable[LaserSample | PerceivedSample], max_range_m: float = 360.0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(t_s (n,), start_en_m (n, 2), end_en_m (n, 2))`` of the samples' horizontal beam
+    segments (return point, or full ``max_range_m`` for a no-return)."""
+    ts, a, b = [], [], []
+    for smp in samples:
+        o, d = smp.origin_enu_m, smp.direction_enu
+        r = max_range_m if smp.range_m is None else smp.range_m
+        ts.append(smp.t_s)
+        a.append((o[0], o[1]))
+        b.append((o[0] + r * d[0], o[1] + r * d[1]))
+    return (
+        np.asarray(ts, dtype=np.float64),
+        np.asarray(a, dtype=np.float64).reshape(-1, 2),
+        np.asarray(b, dtype=np.float64).reshape(-1, 2),
+    )
+
+
+def corridor_coverage(
+    t_s: float,
+    position_en_m: tuple[float, float],
+    heading_rad: float,
+    sample_t_s: np.ndarray,
+    start_en_m: np.ndarray,
+    end_en_m: np.ndarray,
+    *,
+    window_s: float,
+    width_m: float,
+    near_m: float = 150.0,
+    far_m: float = 360.0,
+    n_along: int = 21,
+    n_across: int = 20,
+) -> float:
+    """Fraction of the corridor's cells swept by beam segments of the last ``window_s``
+    seconds (see the module docstring for the exact definition). ``sample_t_s`` (n,),
+    ``start_en_m`` / ``end_en_m`` (n, 2) as from :func:`segments_from_samples`."""
+    if not (window_s > 0.0 and width_m > 0.0 and 0.0 <= near_m < far_m):
+        raise ValueError(
+            f"corridor_coverage: need window_s > 0, width_m > 0, 0 <= near_m < far_m; got "
+            f"{window_s}, {width_m}, {near_m}, {far_m}"
+        )
+    if n_along < 1 or n_across < 1:
+        raise ValueError("corridor_coverage: n_along and n_across must be >= 1")
+    ts = np.asarray(sample_t_s, dtype=np.float64).reshape(-1)
+    keep = (ts > t_s - window_s) & (ts <= t_s)
+    if not keep.any():
+        return 0.0
+    a = np.asarray(start_en_m, dtype=np.float64).reshape(-1, 2)[keep]
+    b = np.asarray(end_en_m, dtype=np.float64).reshape(-1, 2)[keep]
+    # corridor frame: s along heading, l to the right of it
+    ex, ey = math.sin(heading_rad), math.cos(heading_rad)
+    px, py = position_en_m
+    s0 = (a[:, 0] - px) * ex + (a[:, 1] - py) * ey
+    l0 = (a[:, 0] - px) * ey - (a[:, 1] - py) * ex
+    s1 = (b[:, 0] - px) * ex + (b[:, 1] - py) * ey
+    l1 = (b[:, 0] - px) * ey - (b[:, 1] - py) * ex
+    reach = (
+        (np.maximum(s0, s1) >= near_m)
+        & (np.minimum(s0, s1) <= far_m)
+        & (np.maximum(l0, l1) >= -0.5 * width_m)
+        & (np.minimum(l0, l1) <= 0.5 * width_m)
+    )
+    if not reach.any():
+        return 0.0
+    s0, l0, s1, l1 = s0[reach], l0[reach], s1[reach], l1[reach]
+    ds = (far_m - near_m) / n_along
+    dl = width_m / n_across
+    cs_lo = near_m + ds * np.arange(n_along)
+    cl_lo = -0.5 * width_m + dl * np.arange(n_across)
+    # Liang-Barsky clip of every segment (axis 0) against every cell (axes 1, 2)
+    S0 = s0[:, None, None]
+    L0 = l0[:, None, None]
+    DS = (s1 - s0)[:, None, None]
+    DL = (l1 - l0)[:, None, None]
+    lo = np.zeros((s0.shape[0], n_along, n_across))
+    hi = np.ones_like(lo)
+    for org, dd, low, size in (
+        (S0, DS, cs_lo[None, :, None], ds),
+        (L0, DL, cl_lo[None, None, :], dl),
+    ):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ta = (low - org) / dd
+            tb = (low + size - org) / dd
+        tmin = np.minimum(ta, tb)
+        tmax = np.maximum(ta, tb)
+        par = np.broadcast_to(dd == 0.0, lo.shape)
+        inside = (org >= low) & (org <= low + size)
+        tmin = np.where(par, np.where(inside, -np.inf, np.inf), tmin)
+        tmax = np.where(par, np.where(inside, np.inf, -np.inf), tmax)
+        lo = np.maximum(lo, tmin)
+        hi = np.minimum(hi, tmax)
+    swept = (lo <= hi).any(axis=0)
+    return float(swept.mean())

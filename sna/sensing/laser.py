@@ -1,0 +1,370 @@
+"""The RS 400 laser range finder of Table 1 (issue 4, section 3).
+
+Table 1: max. range 360 m, accuracy +-1 m, 10-200 Hz, divergence 5 x 5 cm at 100 m. The sensor
+is fixed to the airframe along the body x-axis (mount offset and boresight angles configurable),
+so the beam follows the full attitude: in a climb, dive or bank it leaves the horizon and may hit
+the ground.
+
+Frames: the pose is an :class:`~sna.dynamics.interface.AircraftState` (ENU position; FRD body
+attitude as Euler angles relative to NED). The beam direction is the body vector
+``(cos el cos az, cos el sin az, -sin el)`` (FRD; ``az`` > 0 to the right, ``el`` > 0 up)
+rotated body -> NED by ``Rz(heading) Ry(pitch) Rx(roll)`` and then NED -> ENU.
+
+Measurement model (stated, per sample, in this order):
+
+1. Exact geometry: the nearest return of the beam within ``max_range_m`` (see
+   :mod:`sna.world.raycast`). With ``divergence_rad`` > 0 the beam is a thin cone of that full
+   angle (Table 1: 0.05 m / 100 m = 5e-4 rad), cast as its centre ray plus ``n_rim_rays`` rays
+   evenly spaced on its rim; the nearest of their returns is the return, so a footprint that
+   clips an edge returns the edge.
+2. Dropout: with probability ``dropout_probability`` the return is lost (no return).
+3. Noise: ``measured = clip(true + clip(sigma * z, -clip_m, +clip_m), 0, max_range_m)`` with
+   ``z ~ N(0, 1)``; default ``sigma = 0.5 m`` and ``clip_m = 1 m`` (the +-1 m of Table 1 as a
+   hard bound, so about 4.6 % of samples sit exactly on +-1 m).
+4. Nothing within range, or a dropout: the sample has ``range_m = None``. A no-return is never
+   reported as a fake maximum range.
+
+Randomness: only from the generator passed in, which should be ``sna.randomness.stream(seed,
+"laser")``. Every sample draws exactly one uniform and one normal whether or not it hits, so the
+stream stays aligned whatever the world looks like.
+
+Timing: samples are taken at exact sensor times ``t_first_s + k / rate_hz`` whatever the
+dynamics rate. The loop asks :attr:`LaserRangeFinder.next_sample_time_s`, builds the pose at that
+time (:func:`interpolate_pose` between two dynamics steps) and calls
+:meth:`LaserRangeFinder.sample`; or it calls :meth:`LaserRangeFinder.samples_between` with the
+states before and after a dynamics step, which does both.
+
+Truth and perception stay apart: :class:`LaserSample` carries ``truth_obstacle_id``,
+``truth_range_m`` and ``dropped`` for metrics and evaluation ONLY. Mapping and avoidance must
+never read them; hand them :attr:`LaserSample.perceived` (a :class:`PerceivedSample` without
+any truth field).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from sna.dynamics.interface import AircraftState
+from sna.errors import InputError
+from sna.world.raycast import Raycaster
+
+__all__ = [
+    "RATE_MAX_HZ",
+    "RATE_MIN_HZ",
+    "LaserConfig",
+    "LaserRangeFinder",
+    "LaserSample",
+    "PerceivedSample",
+    "SensorConfigError",
+    "beam_direction_enu",
+    "beam_origin_enu_m",
+    "interpolate_pose",
+]
+
+RATE_MIN_HZ = 10.0
+"""Lowest measuring frequency of the RS 400 (Table 1)."""
+RATE_MAX_HZ = 200.0
+"""Highest measuring frequency of the RS 400 (Table 1)."""
+
+Vec3 = tuple[float, float, float]
+_TIME_TOL_S = 1e-9
+_BLOCK = 256
+
+
+class SensorConfigError(InputError):
+    """A laser configuration value out of range; the message starts with the field name."""
+
+
+@dataclass(frozen=True, slots=True)
+class LaserConfig:
+    """Configuration of the RS 400 model (SI units, radians; the scenario file uses ``_deg``).
+
+    - ``rate_hz``: measuring frequency, 10-200 Hz (Table 1); default 10 Hz as in Fig. 7.
+    - ``max_range_m``: 360 m (Table 1).
+    - ``noise_sigma_m`` / ``noise_clip_m``: Gaussian range noise and its hard clip (+-1 m).
+    - ``dropout_probability``: chance that a sample's return is lost, in [0, 1].
+    - ``divergence_rad``: full cone angle, 0 = a thin line; Table 1's 5 cm at 100 m is
+      :attr:`TABLE1_DIVERGENCE_RAD`. ``n_rim_rays`` rays on the rim when it is on.
+    - ``mount_offset_body_m``: sensor position in the body frame FRD from the reference point.
+    - ``boresight_azimuth_rad`` (> 0 right) / ``boresight_elevation_rad`` (> 0 up): the beam's
+      angles from the body x-axis.
+    - ``t_first_s``: sim time of the first sample.
+    """
+
+    rate_hz: float = 10.0
+    max_range_m: float = 360.0
+    noise_sigma_m: float = 0.5
+    noise_clip_m: float = 1.0
+    dropout_probability: float = 0.0
+    divergence_rad: float = 0.0
+    n_rim_rays: int = 4
+    mount_offset_body_m: Vec3 = (0.0, 0.0, 0.0)
+    boresight_azimuth_rad: float = 0.0
+    boresight_elevation_rad: float = 0.0
+    t_first_s: float = 0.0
+
+    TABLE1_DIVERGENCE_RAD = 0.05 / 100.0
+
+    def __post_init__(self) -> None:
+        def num(name: str) -> float:
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+                raise SensorConfigError(f"{name}: must be a finite number, got {v!r}")
+            object.__setattr__(self, name, float(v))
+            return float(v)
+
+        rate = num("rate_hz")
+        if not RATE_MIN_HZ <= rate <= RATE_MAX_HZ:
+            raise SensorConfigError(
+                f"rate_hz: must be within {RATE_MIN_HZ:g}-{RATE_MAX_HZ:g} Hz (Table 1), "
+                f"got {rate:g}"
+            )
+        if num("max_range_m") <= 0.0:
+            raise SensorConfigError(f"max_range_m: must be > 0, got {self.max_range_m:g}")
+        for name in ("noise_sigma_m", "noise_clip_m", "divergence_rad"):
+            if num(name) < 0.0:
+                raise SensorConfigError(f"{name}: must be >= 0, got {getattr(self, name):g}")
+        if not 0.0 <= num("dropout_probability") <= 1.0:
+            raise SensorConfigError(
+                f"dropout_probability: must be within [0, 1], got {self.dropout_probability:g}"
+            )
+        if self.divergence_rad >= 0.1:
+            raise SensorConfigError(
+                f"divergence_rad: a thin cone must be < 0.1 rad, got {self.divergence_rad:g}"
+            )
+        if isinstance(self.n_rim_rays, bool) or not isinstance(self.n_rim_rays, int):
+            raise SensorConfigError(f"n_rim_rays: must be an integer, got {self.n_rim_rays!r}")
+        if self.n_rim_rays < 3:
+            raise SensorConfigError(f"n_rim_rays: must be >= 3, got {self.n_rim_rays}")
+        for name in ("boresight_azimuth_rad", "boresight_elevation_rad", "t_first_s"):
+            num(name)
+        try:
+            off = tuple(float(c) for c in self.mount_offset_body_m)
+        except (TypeError, ValueError):
+            raise SensorConfigError(
+                f"mount_offset_body_m: must be 3 numbers, got {self.mount_offset_body_m!r}"
+            ) from None
+        if len(off) != 3 or not all(math.isfinite(c) for c in off):
+            raise SensorConfigError(
+                f"mount_offset_body_m: must be 3 finite numbers, got {self.mount_offset_body_m!r}"
+            )
+        object.__setattr__(self, "mount_offset_body_m", off)
+
+    @property
+    def period_s(self) -> float:
+        """Time between samples."""
+        return 1.0 / self.rate_hz
+
+
+class PerceivedSample(NamedTuple):
+    """What the aircraft's side may see of a sample: time, beam geometry (ENU) and the
+    measured range (``None`` = no return)."""
+
+    t_s: float
+    origin_enu_m: Vec3
+    direction_enu: Vec3
+    range_m: float | None
+
+
+@dataclass(frozen=True, slots=True)
+class LaserSample:
+    """One measurement at sim time ``t_s``: beam origin (ENU m), unit direction (ENU), the
+    measured range (``None`` = no return) and, TRUTH SIDE ONLY (metrics, evaluation; never
+    avoidance or mapping), the exact range and id of what the beam hit and whether a return
+    was lost to a dropout."""
+
+    t_s: float
+    origin_enu_m: Vec3
+    direction_enu: Vec3
+    range_m: float | None
+    truth_range_m: float | None
+    truth_obstacle_id: int | None
+    dropped: bool = False
+
+    @property
+    def has_return(self) -> bool:
+        """True when the sensor reported a range."""
+        return self.range_m is not None
+
+    @property
+    def point_enu_m(self) -> Vec3 | None:
+        """The measured return point ``origin + range * direction`` (ENU m), or ``None``."""
+        if self.range_m is None:
+            return None
+        o, d, r = self.origin_enu_m, self.direction_enu, self.range_m
+        return (o[0] + r * d[0], o[1] + r * d[1], o[2] + r * d[2])
+
+    @property
+    def perceived(self) -> PerceivedSample:
+        """The sample without its truth fields: what mapping and avoidance may read."""
+        return PerceivedSample(self.t_s, self.origin_enu_m, self.direction_enu, self.range_m)
+
+
+# ------------------------------------------------------------------------------------ geometry
+
+
+def _body_to_enu(roll: float, pitch: float, heading: float, v: Vec3) -> Vec3:
+    """Rotate an FRD body vector into ENU (body -> NED by Rz(psi) Ry(theta) Rx(phi))."""
+    cf, sf = math.cos(roll), math.sin(roll)
+    ct, st = math.cos(pitch), math.sin(pitch)
+    cp, sp = math.cos(heading), math.sin(heading)
+    x, y, z = v
+    n = ct * cp * x + (sf * st * cp - cf * sp) * y + (cf * st * cp + sf * sp) * z
+    e = ct * sp * x + (sf * st * sp + cf * cp) * y + (cf * st * sp - sf * cp) * z
+    d = -st * x + sf * ct * y + cf * ct * z
+    return (e, n, -d)
+
+
+def beam_direction_enu(pose: AircraftState, config: LaserConfig) -> Vec3:
+    """Unit beam direction in ENU for the attitude of ``pose`` and the boresight of
+    ``config``."""
+    az, el = config.boresight_azimuth_rad, config.boresight_elevation_rad
+    ce = math.cos(el)
+    body = (ce * math.cos(az), ce * math.sin(az), -math.sin(el))
+    return _body_to_enu(pose.roll_rad, pose.pitch_rad, pose.heading_rad, body)
+
+
+def beam_origin_enu_m(pose: AircraftState, config: LaserConfig) -> Vec3:
+    """Beam origin in ENU metres: the pose's position plus the rotated mount offset."""
+    ox, oy, oz = _body_to_enu(
+        pose.roll_rad, pose.pitch_rad, pose.heading_rad, config.mount_offset_body_m
+    )
+    return (pose.east_m + ox, pose.north_m + oy, pose.up_m + oz)
+
+
+_ANGLE_FIELDS = ("roll_rad", "heading_rad")
+
+
+def interpolate_pose(a: AircraftState, b: AircraftState, t_s: float) -> AircraftState:
+    """The state at ``t_s`` in ``[a.t_s, b.t_s]``, linear in every field between two
+    consecutive dynamics steps; roll and heading along the shorter way round (wrapped to
+    (-pi, pi]). Exact at the ends. Raises ``ValueError`` outside the interval."""
+    ta, tb = a.t_s, b.t_s
+    if not (ta - _TIME_TOL_S <= t_s <= tb + _TIME_TOL_S):
+        raise ValueError(f"interpolate_pose: t_s = {t_s!r} outside [{ta!r}, {tb!r}]")
+    if tb - ta <= 0.0:
+        return b
+    w = min(max((t_s - ta) / (tb - ta), 0.0), 1.0)
+    if w == 0.0:
+        return a._replace(t_s=t_s)
+    if w == 1.0:
+        return b._replace(t_s=t_s)
+    vals = []
+    for name, va, vb in zip(AircraftState._fields, a, b, strict=True):
+        if name == "t_s":
+            vals.append(t_s)
+        elif name in _ANGLE_FIELDS:
+            dv = math.remainder(vb - va, 2.0 * math.pi)
+            v = math.remainder(va + w * dv, 2.0 * math.pi)
+            vals.append(math.pi if v == -math.pi else v)
+        else:
+            vals.append(va + w * (vb - va))
+    return AircraftState(*vals)
+
+
+def _rim_directions(d: Vec3, half_angle: float, n: int) -> list[Vec3]:
+    dx, dy, dz = d
+    # a unit vector perpendicular to d, then the second one by a cross product
+    if abs(dz) < 0.9:
+        ex, ey, ez = -dy, dx, 0.0
+    else:
+        ex, ey, ez = 0.0, -dz, dy
+    ne = math.sqrt(ex * ex + ey * ey + ez * ez)
+    ex, ey, ez = ex / ne, ey / ne, ez / ne
+    fx, fy, fz = dy * ez - dz * ey, dz * ex - dx * ez, dx * ey - dy * ex
+    ca, sa = math.cos(half_angle), math.sin(half_angle)
+    out = []
+    for k in range(n):
+        phi = 2.0 * math.pi * k / n
+        c, s = math.cos(phi), math.sin(phi)
+        out.append(
+            (
+                ca * dx + sa * (c * ex + s * fx),
+                ca * dy + sa * (c * ey + s * fy),
+                ca * dz + sa * (c * ez + s * fz),
+            )
+        )
+    return out
+
+
+# -------------------------------------------------------------------------------------- sensor
+
+
+class LaserRangeFinder:
+    """The RS 400 model: explicit state (next sample index, noise buffers), stepped by the loop.
+
+    Contract with the loop: :attr:`next_sample_time_s` says when the next sample is due; the
+    loop passes the pose AT that time to :meth:`sample` (which then advances), or lets
+    :meth:`samples_between` interpolate between two dynamics steps.
+    """
+
+    __slots__ = ("_k", "_pos", "_rng", "_u", "_z", "config", "raycaster")
+
+    def __init__(self, config: LaserConfig, raycaster: Raycaster, rng: np.random.Generator) -> None:
+        self.config = config
+        self.raycaster = raycaster
+        self._rng = rng
+        self._k = 0
+        self._pos = _BLOCK
+        self._u = np.empty(0)
+        self._z = np.empty(0)
+
+    @property
+    def next_sample_time_s(self) -> float:
+        """Sim time of the next sample, ``t_first_s + k / rate_hz`` (no accumulated drift)."""
+        return self.config.t_first_s + self._k / self.config.rate_hz
+
+    def _draw(self) -> tuple[float, float]:
+        if self._pos >= _BLOCK:
+            self._u = self._rng.random(_BLOCK)
+            self._z = self._rng.standard_normal(_BLOCK)
+            self._pos = 0
+        p = self._pos
+        self._pos += 1
+        return float(self._u[p]), float(self._z[p])
+
+    def sample(self, pose: AircraftState) -> LaserSample:
+        """Measure at ``pose.t_s``, which must equal :attr:`next_sample_time_s` (within 1 ns);
+        then advance to the next sample time. Raises ``ValueError`` otherwise."""
+        due = self.next_sample_time_s
+        if abs(pose.t_s - due) > _TIME_TOL_S:
+            raise ValueError(f"laser sample due at t = {due!r} s, got a pose at {pose.t_s!r} s")
+        cfg = self.config
+        origin = beam_origin_enu_m(pose, cfg)
+        d = beam_direction_enu(pose, cfg)
+        ox, oy, oz = origin
+        rng_max = cfg.max_range_m
+        cast = self.raycaster.cast_range
+        r, oid = cast(ox, oy, oz, d[0], d[1], d[2], due, rng_max)
+        if cfg.divergence_rad > 0.0:
+            for rd in _rim_directions(d, 0.5 * cfg.divergence_rad, cfg.n_rim_rays):
+                rr, rid = cast(ox, oy, oz, rd[0], rd[1], rd[2], due, rng_max)
+                if rr < r:
+                    r, oid = rr, rid
+        u, z = self._draw()
+        self._k += 1
+        if r == math.inf:
+            return LaserSample(due, origin, d, None, None, None, False)
+        if u < cfg.dropout_probability:
+            return LaserSample(due, origin, d, None, r, int(oid), True)
+        clip = cfg.noise_clip_m
+        noise = min(max(cfg.noise_sigma_m * z, -clip), clip)
+        measured = min(max(r + noise, 0.0), rng_max)
+        return LaserSample(due, origin, d, measured, r, int(oid), False)
+
+    def samples_between(self, before: AircraftState, after: AircraftState) -> list[LaserSample]:
+        """Every sample due in ``(before.t_s, after.t_s]`` (and at ``before.t_s`` if it is
+        still due), each at its exact time from poses interpolated between the two states."""
+        out = []
+        while self.next_sample_time_s <= after.t_s + _TIME_TOL_S:
+            t = self.next_sample_time_s
+            if t < before.t_s - _TIME_TOL_S:
+                raise ValueError(
+                    f"laser sample due at t = {t!r} s was missed (states from {before.t_s!r} s)"
+                )
+            out.append(self.sample(interpolate_pose(before, after, t)))
+        return out
