@@ -427,7 +427,7 @@ class _Runner:
                             yield outcome
                 if broken:
                     processes = _processes(self.executor)
-                    _shutdown(self.executor)
+                    _shutdown(self.executor)  # joins the workers: their exit codes are known after
                     self.executor = None
                     if not suspects:
                         sterile_breaks += 1
@@ -469,8 +469,9 @@ class _Runner:
                 wait([future])
                 error = future.exception()
                 if isinstance(error, BrokenProcessPool):
-                    death = _death_message(_processes(executor))
-                    _shutdown(executor)
+                    processes = _processes(executor)
+                    _shutdown(executor)  # joins the workers: their exit codes are known after
+                    death = _death_message(processes)
                     executor = None
                     log.warning("run %d %s: %s", task.index, task.strategy, death)
                     outcome = self._failed(task, death, 0.0)
