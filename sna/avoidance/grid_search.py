@@ -238,12 +238,12 @@ def _sees(
             return False
         if ix == ex and iy == ey:
             return True
-        if tmx < tmy:
-            ix += sx
-            tmx += tdx
-        elif tmy < tmx:
+        if ix == ex or (iy != ey and tmy < tmx):
             iy += sy
             tmy += tdy
+        elif iy == ey or tmx < tmy:
+            ix += sx
+            tmx += tdx
         else:
             # Through a corner: the two side cells touch the segment at one point only; check
             # them anyway, so the waypoint segment never slips between two blocked cells.

@@ -19,7 +19,7 @@ Log-odds ``l = log(p / (1 - p))`` per cell start at 0 (p = 0.5, unknown) and are
 ``[min_log_odds, max_log_odds]``; a cell is occupied iff ``l > occupied_log_odds``. The defaults
 are OctoMap's (Hornung et al. 2013): hit p = 0.7 (+0.847), miss p = 0.4 (-0.405), clamping
 p in [0.12, 0.97] (-1.992 ... +3.476), threshold p = 0.5 (0). So one hit makes an unknown cell
-occupied, two misses free a cell hit once, and a saturated obstacle needs nine misses.
+occupied, three misses free a cell hit once, and a saturated obstacle needs nine misses.
 
 A known obstacle matrix (the offline map of the paper's Fig. 2) is a ``.npy`` file holding a 2-D
 array indexed like this grid, ``[iy, ix]`` with row 0 at the SOUTH (flip an image with
@@ -195,21 +195,19 @@ def _walk(
     out[n, 1] = ix
     n += 1
     while (ix != ex or iy != ey) and n < cap:
-        if tmx < tmy:
-            ix += sx
-            tmx += tdx
-        elif tmy < tmx:
+        # An axis already at its end index never steps again: round-off at t = 1 (an end point
+        # on a cell boundary) cannot walk past the end cell.
+        if ix == ex or (iy != ey and tmy < tmx):
             iy += sy
             tmy += tdy
+        elif iy == ey or tmx < tmy:
+            ix += sx
+            tmx += tdx
         else:  # exactly through a corner: diagonal step
             ix += sx
             iy += sy
             tmx += tdx
             tmy += tdy
-        if tmx > 1.0 and tmy > 1.0 and (ix != ex or iy != ey):
-            # float round-off overshot the end: jump to it (at most one cell off)
-            ix = ex
-            iy = ey
         out[n, 0] = iy
         out[n, 1] = ix
         n += 1
