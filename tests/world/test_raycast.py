@@ -358,3 +358,19 @@ def test_moving_world_equals_the_static_world_frozen_at_that_time(
     assert (a is None) == (b is None)
     if a is not None:
         assert a.range_m == pytest.approx(b.range_m, abs=1e-7)
+
+
+@pytest.mark.parametrize("cell_m", [1.0, 2.0, 7.0, None])
+def test_nearer_obstacle_behind_a_farther_ones_footprint_is_found(cell_m) -> None:
+    # a thin diagonal slab whose footprint box covers the beam from y = 9 on, crossed at y = 30,
+    # and a small ball at y = 20 that lives only in later index cells: the ball must win
+    slab = Box(1, (0.0, 30.0, 10.0), (60.0, 1.0, 20.0), yaw_rad=math.pi / 4)
+    ball = Sphere(2, (0.0, 20.0, 10.0), 1.0)
+    far = Sphere(3, (40.0, 80.0, 10.0), 1.0)  # widens the index grid
+    w = World((slab, ball, far), ground=None)
+    hit = Raycaster(w, index_cell_m=cell_m).cast((0.0, 0.0, 10.0), (0.0, 1.0, 0.0))
+    assert hit is not None and hit.obstacle_id == 2 and hit.range_m == pytest.approx(19.0)
+    w2 = World((slab, far), ground=None)
+    hit2 = Raycaster(w2, index_cell_m=cell_m).cast((0.0, 0.0, 10.0), (0.0, 1.0, 0.0))
+    assert hit2 is not None and hit2.obstacle_id == 1
+    assert hit2.range_m == pytest.approx(30.0 - 0.5 * math.sqrt(2.0))
