@@ -34,7 +34,7 @@ from typing import IO, Any
 
 import numpy as np
 from google.protobuf.message import Message
-from mcap.exceptions import McapError
+from mcap.exceptions import EndOfFile, McapError
 from mcap.reader import make_reader
 from mcap.records import Attachment, Channel, Footer, Header, Metadata, Schema
 from mcap.records import Message as McapMessage
@@ -528,6 +528,16 @@ class LogScan:
 _READ_ERRORS = (McapError, struct.error, EOFError, ValueError, zlib.error, KeyError, IndexError)
 
 
+def _describe(exc: BaseException, offset: int) -> str:
+    """One line on why streaming stopped after byte ``offset``."""
+    if isinstance(exc, EndOfFile | EOFError | struct.error):
+        return f"the file ends inside the record after byte {offset}"
+    text = " ".join(str(exc).split())
+    return (
+        f"unreadable record after byte {offset} ({type(exc).__name__}{': ' + text if text else ''})"
+    )
+
+
 def _check_file(path: Path) -> int:
     if not path.exists():
         raise LogFileError(f"{path}: no such file")
@@ -616,7 +626,7 @@ def scan_log(path: str | os.PathLike[str], *, collect: Sequence[str] = ()) -> Lo
             elif isinstance(record, Footer):
                 complete = True
     except _READ_ERRORS as exc:
-        stop_reason = f"{type(exc).__name__}: {exc}".strip() or type(exc).__name__
+        stop_reason = _describe(exc, readable)
     if complete and readable < size:
         readable = size  # the closing magic
     if header is None:
