@@ -1,0 +1,757 @@
+"""The JSBSim adapter: the P 200 6-DOF model behind the :class:`~sna.dynamics.interface.Dynamics`
+protocol. The only module of sna that imports ``jsbsim``.
+
+Outside this module everything is SI, radians and the scenario's local ENU frame (x east,
+y north, z up about the scenario origin). Inside, JSBSim works in feet, slugs and geodetic
+coordinates on the WGS84 Earth; the conversion to ENU is the local tangent-plane map at the
+origin (east = dlon (N0 + h0) cos lat0, north = dlat (M0 + h0), up = h_msl - h0), which is exact
+at the origin and off by less than 0.1 % of the distance within 10 km of it. It is applied the
+same way in both directions, so a position set through :meth:`JSBSimFDM.trim` reads back exactly.
+
+Each :class:`JSBSimFDM` runs in its own temporary directory (JSBSim's root and output path), so
+no file appears in the user's working directory. The JSBSim banner is silenced
+(``JSBSIM_DEBUG=0`` before the first ``FGFDMExec``) and JSBSim's messages go to the Python
+logger ``sna.dynamics.jsbsim_fdm.jsbsim`` (JSBSim errors at WARNING, warnings at INFO, the rest
+at DEBUG: the errors that matter surface as sna exceptions anyway).
+
+Propulsion is the thrust map of ``aircraft/p200/Systems/thrust_map.xml`` (see
+``aircraft/p200/README.md``): ``propulsion/p200/thrust-n`` and ``propulsion/p200/battery-power-w``
+are functions of throttle, airspeed and density, so trim and linearization see no rotor state.
+The battery is :class:`sna.dynamics.battery.BatteryPack`, integrated here once per step; when it
+is empty the motor is cut (``propulsion/p200/motor-enabled`` = 0) and thrust ends.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import shutil
+import tempfile
+import time
+import weakref
+from dataclasses import dataclass
+from enum import Enum
+from pathlib import Path
+from typing import ClassVar
+
+import numpy as np
+
+from sna.dynamics.battery import DEFAULT_USABLE_CAPACITY_WH, BatteryPack
+from sna.dynamics.interface import AircraftState, SurfaceCommand
+from sna.errors import AircraftFileError, SimulationDiverged, TrimError
+from sna.randomness import stream_int
+
+os.environ.setdefault("JSBSIM_DEBUG", "0")  # before the first FGFDMExec: no banner
+
+import jsbsim  # (after setting the environment variable)
+
+__all__ = [
+    "FdmConfig",
+    "JSBSimFDM",
+    "LinearModel",
+    "TrimPoint",
+    "Turbulence",
+    "bare_step_seconds",
+    "default_aircraft_root",
+]
+
+_LOG = logging.getLogger(__name__)
+_JSBSIM_LOG = logging.getLogger(__name__ + ".jsbsim")
+
+FT_M = 0.3048
+LBF_N = 4.4482216152605
+KG_LB = 0.45359237
+SLUGFT2_KGM2 = 1.3558179483314
+_WGS84_A_M = 6378137.0
+_WGS84_E2 = 6.69437999014e-3
+_TWO_PI = 2.0 * math.pi
+
+#: JSBSim's trim modes used here.
+_TRIM_FULL = 1
+_TRIM_TURN = 5
+
+
+def default_aircraft_root() -> Path:
+    """The repository's ``aircraft/`` folder (holding ``p200/p200.xml``), found from this file."""
+    return Path(__file__).resolve().parents[2] / "aircraft"
+
+
+class Turbulence(Enum):
+    """Turbulence through JSBSim's MIL-F-8785C (Dryden, "milspec") model.
+
+    The value is (severity index, wind speed at 20 ft AGL in m/s) as in MIL-F-8785C fig. 11:
+    light 15 kt, moderate 30 kt, severe 45 kt.
+    """
+
+    NONE = (0, 0.0)
+    LIGHT = (1, 15 * 0.514444)
+    MODERATE = (3, 30 * 0.514444)
+    SEVERE = (4, 45 * 0.514444)
+
+
+@dataclass(frozen=True, slots=True)
+class FdmConfig:
+    """How to build one flight-dynamics model.
+
+    ``rate_hz``: the integration rate. 120 Hz is the default because it is stable and accurate
+    for a 5 kg airframe (roll subsidence -19 1/s, short period -7 ± 6j 1/s at 20 m/s: the
+    fastest pole times dt is 0.16; against a 960 Hz reference the peak rate errors were
+    1-2.6 %, ../shared/NOTES.md) while a step costs only ~10 µs, and the benchmarks compare
+    at 120 Hz. Use 240 Hz for sub-percent rate accuracy.
+
+    ``origin_*``: the scenario's ENU origin (geodetic WGS84 latitude/longitude in degrees, as
+    typed in the scenario file, and its altitude MSL, which is also the terrain elevation that
+    JSBSim's contact points see). Default: Braunschweig (the P 200's home), 80 m MSL.
+
+    ``wind_from_rad``: direction the wind blows FROM, clockwise from north; ``wind_speed_mps``
+    its speed (steady, uniform). ``turbulence`` adds JSBSim's Dryden turbulence, seeded from
+    ``seed`` through the named stream ``"jsbsim"``.
+    """
+
+    model: str = "p200"
+    aircraft_root: Path | None = None
+    rate_hz: float = 120.0
+    payload_kg: float = 1.0
+    origin_lat_deg: float = 52.3192
+    origin_lon_deg: float = 10.5568
+    origin_alt_msl_m: float = 80.0
+    wind_from_rad: float = 0.0
+    wind_speed_mps: float = 0.0
+    turbulence: Turbulence = Turbulence.NONE
+    seed: int = 0
+    battery_capacity_wh: float = DEFAULT_USABLE_CAPACITY_WH
+    battery_initial_soc: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not (self.rate_hz > 0.0 and math.isfinite(self.rate_hz)):
+            raise ValueError(f"rate_hz must be > 0, got {self.rate_hz}")
+        if not (0.0 <= self.payload_kg <= 1.0):
+            raise ValueError(f"payload_kg must be between 0 and 1, got {self.payload_kg}")
+        if not (self.wind_speed_mps >= 0.0 and math.isfinite(self.wind_speed_mps)):
+            raise ValueError(f"wind_speed_mps must be >= 0, got {self.wind_speed_mps}")
+        if not -90.0 < self.origin_lat_deg < 90.0:
+            raise ValueError(f"origin_lat_deg must be in (-90, 90), got {self.origin_lat_deg}")
+
+
+@dataclass(frozen=True, slots=True)
+class TrimPoint:
+    """A trimmed (steady) flight condition. SI units, radians, normalized controls.
+
+    ``thrust_n`` along the body x axis; ``lift_n``/``drag_n`` the aerodynamic forces
+    perpendicular/parallel to the relative wind (thrust excluded), so ``lift_n / drag_n`` is the
+    airframe's glide ratio at this condition. ``battery_power_w`` is the electrical power drawn
+    from the pack (motor through the ESC plus the avionics).
+    """
+
+    airspeed_mps: float
+    alt_msl_m: float
+    heading_rad: float
+    flight_path_rad: float
+    bank_rad: float
+    alpha_rad: float
+    beta_rad: float
+    pitch_rad: float
+    throttle_norm: float
+    elevator_norm: float
+    aileron_norm: float
+    rudder_norm: float
+    thrust_n: float
+    lift_n: float
+    drag_n: float
+    battery_power_w: float
+    mass_kg: float
+
+    @property
+    def lift_to_drag(self) -> float:
+        """Aerodynamic lift over drag at this condition."""
+        return self.lift_n / self.drag_n
+
+
+@dataclass(frozen=True, slots=True)
+class LinearModel:
+    """x' = A x + B u, y = C x + D u about a trim point, SI units.
+
+    States (and outputs, y = x): ``airspeed_mps, alpha_rad, pitch_rad, q_radps, beta_rad,
+    roll_rad, p_radps, heading_rad, r_radps, north_m, east_m, alt_msl_m`` (deviations from
+    ``x0``; north/east in the local tangent plane, p, q, r body FRD rates). Inputs:
+    ``throttle_norm, aileron_norm, elevator_norm, rudder_norm`` (signs as in
+    :mod:`sna.dynamics.interface`: positive aileron rolls right, positive elevator pitches nose
+    down, positive rudder yaws nose left). From JSBSim's ``FGLinearization`` (central
+    differences), converted from its feet-based units; a propeller ``Rpm`` state, if any,
+    is dropped.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    state_names: tuple[str, ...]
+    input_names: tuple[str, ...]
+    output_names: tuple[str, ...]
+    x0: np.ndarray
+    u0: np.ndarray
+
+    def subsystem(self, states: tuple[str, ...], inputs: tuple[str, ...]) -> LinearModel:
+        """The model restricted to ``states`` and ``inputs`` (e.g. the longitudinal part)."""
+        si = [self.state_names.index(s) for s in states]
+        ui = [self.input_names.index(u) for u in inputs]
+        return LinearModel(
+            A=self.A[np.ix_(si, si)],
+            B=self.B[np.ix_(si, ui)],
+            C=np.eye(len(si)),
+            D=np.zeros((len(si), len(ui))),
+            state_names=tuple(states),
+            input_names=tuple(inputs),
+            output_names=tuple(states),
+            x0=self.x0[si],
+            u0=self.u0[ui],
+        )
+
+
+LONGITUDINAL_STATES = ("airspeed_mps", "alpha_rad", "pitch_rad", "q_radps")
+LATERAL_STATES = ("beta_rad", "roll_rad", "p_radps", "r_radps")
+
+_JSB_STATES = {
+    "Vt": ("airspeed_mps", FT_M),
+    "Alpha": ("alpha_rad", 1.0),
+    "Theta": ("pitch_rad", 1.0),
+    "Q": ("q_radps", 1.0),
+    "Beta": ("beta_rad", 1.0),
+    "Phi": ("roll_rad", 1.0),
+    "P": ("p_radps", 1.0),
+    "Psi": ("heading_rad", 1.0),
+    "R": ("r_radps", 1.0),
+    "Latitude": ("north_m", None),  # scale: meridional radius
+    "Longitude": ("east_m", None),  # scale: prime-vertical radius times cos(latitude)
+    "Alt": ("alt_msl_m", FT_M),
+}
+_JSB_INPUTS = {
+    "ThtlCmd": "throttle_norm",
+    "DaCmd": "aileron_norm",
+    "DeCmd": "elevator_norm",
+    "DrCmd": "rudder_norm",
+}
+
+
+class _LoggingBridge(jsbsim.FGLogger):
+    """Routes JSBSim's log records into Python ``logging`` (never the console)."""
+
+    _LEVELS: ClassVar[dict[jsbsim.LogLevel, int]] = {
+        jsbsim.LogLevel.FATAL: logging.WARNING,
+        jsbsim.LogLevel.ERROR: logging.WARNING,
+        jsbsim.LogLevel.WARN: logging.INFO,
+    }
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._level = logging.DEBUG
+        self._parts: list[str] = []
+        self._where = ""
+        self.last_error = ""
+
+    def set_level(self, level: jsbsim.LogLevel) -> None:
+        self._level = self._LEVELS.get(level, logging.DEBUG)
+        self._parts = []
+        self._where = ""
+
+    def file_location(self, filename: str, line: int) -> None:
+        self._where = f"{filename}:{line}: "
+
+    def message(self, message: str) -> None:
+        self._parts.append(message)
+
+    def format(self, format: jsbsim.LogFormat) -> None:
+        pass
+
+    def flush(self) -> None:
+        text = " ".join("".join(self._parts).split())
+        self._parts = []
+        if not text:
+            return
+        if self._level >= logging.WARNING:
+            self.last_error = self._where + text
+        _JSBSIM_LOG.log(self._level, "%s%s", self._where, text)
+
+
+_BRIDGE = _LoggingBridge()
+
+
+def _install_logger() -> None:
+    # The logger is thread-local in JSBSim: install it in every thread that builds an FDM.
+    if jsbsim.get_logger() is not _BRIDGE:
+        jsbsim.set_logger(_BRIDGE)
+
+
+class JSBSimFDM:
+    """One P 200 (or other JSBSim model) flying in its own sandbox. Implements ``Dynamics``.
+
+    Typical use::
+
+        fdm = JSBSimFDM(FdmConfig(payload_kg=1.0))
+        tp = fdm.trim(east_m=0, north_m=0, alt_msl_m=180, heading_rad=0, airspeed_mps=20)
+        state = fdm.step(SurfaceCommand(tp.aileron_norm, tp.elevator_norm, tp.rudder_norm,
+                                        tp.throttle_norm))
+        fdm.close()
+
+    The model must be trimmed (:meth:`trim`) before it is stepped. Not thread-safe; one
+    instance per thread or process.
+    """
+
+    def __init__(self, config: FdmConfig | None = None) -> None:
+        self.config = config = config or FdmConfig()
+        root = (config.aircraft_root or default_aircraft_root()).resolve()
+        self.model_file = root / config.model / f"{config.model}.xml"
+        if not self.model_file.is_file():
+            raise AircraftFileError(f"{self.model_file}: aircraft file not found")
+        self._dt = 1.0 / config.rate_hz
+        self._battery = BatteryPack(config.battery_capacity_wh, config.battery_initial_soc)
+        self._sandbox = Path(tempfile.mkdtemp(prefix="sna-jsbsim-"))
+        self._finalizer = weakref.finalize(self, shutil.rmtree, self._sandbox, ignore_errors=True)
+        _install_logger()
+        _BRIDGE.last_error = ""
+        try:
+            fdm = jsbsim.FGFDMExec(str(self._sandbox))
+            fdm.set_output_path(str(self._sandbox))
+            fdm.set_aircraft_path(str(root))
+            fdm.set_engine_path(str(root))
+            fdm.set_systems_path(str(root))
+            loaded = fdm.load_model(config.model)
+        except Exception as error:  # JSBSim raises on some malformed XML
+            self.close()
+            raise AircraftFileError(f"{self.model_file}: cannot load: {error}") from error
+        if not loaded:
+            self.close()
+            detail = _BRIDGE.last_error or "JSBSim rejected the model"
+            raise AircraftFileError(f"{self.model_file}: cannot load: {detail}")
+        self._fdm = fdm
+        fdm.set_dt(self._dt)
+        fdm["inertia/pointmass-weight-lbs[0]"] = config.payload_kg / KG_LB
+        fdm["simulation/randomseed"] = stream_int(config.seed, "jsbsim")
+        wind_to = config.wind_from_rad + math.pi
+        fdm["atmosphere/wind-north-fps"] = config.wind_speed_mps * math.cos(wind_to) / FT_M
+        fdm["atmosphere/wind-east-fps"] = config.wind_speed_mps * math.sin(wind_to) / FT_M
+        severity, w20_mps = config.turbulence.value
+        if config.turbulence is not Turbulence.NONE:
+            fdm["atmosphere/turb-type"] = 3  # MIL-F-8785C Dryden ("milspec")
+            fdm["atmosphere/turbulence/milspec/severity"] = severity
+            fdm["atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps"] = w20_mps / FT_M
+        else:
+            fdm["atmosphere/turb-type"] = 0
+        # local tangent-plane map at the origin
+        lat0 = math.radians(config.origin_lat_deg)
+        s2 = math.sin(lat0) ** 2
+        w = math.sqrt(1.0 - _WGS84_E2 * s2)
+        self._lat0, self._lon0 = lat0, math.radians(config.origin_lon_deg)
+        self._h0_m = config.origin_alt_msl_m
+        self._m_per_rad_lat = _WGS84_A_M * (1.0 - _WGS84_E2) / w**3 + self._h0_m
+        self._m_per_rad_lon = (_WGS84_A_M / w + self._h0_m) * math.cos(lat0)
+        fdm["ic/terrain-elevation-ft"] = self._h0_m / FT_M
+        self._energy_used_wh = 0.0
+        self._motor_on = not self._battery.is_empty(0.0)
+        self._trimmed = False
+        self._last_command: tuple[float, ...] = ()
+        self._clipped = (0.0, 0.0, 0.0, 0.0)
+        self._bind_nodes()
+
+    # ------------------------------------------------------------------ properties
+    def _bind_nodes(self) -> None:
+        pm = self._fdm.get_property_manager()
+
+        def node(name: str) -> jsbsim.FGPropertyNode:
+            n = pm.get_node(name)
+            if n is None:
+                raise AircraftFileError(f"{self.model_file}: property {name} missing")
+            return n
+
+        self._set_aileron = node("fcs/aileron-cmd-norm").set_double_value
+        self._set_elevator = node("fcs/elevator-cmd-norm").set_double_value
+        self._set_rudder = node("fcs/rudder-cmd-norm").set_double_value
+        self._set_throttle = node("fcs/throttle-cmd-norm").set_double_value
+        self._set_motor = node("propulsion/p200/motor-enabled").set_double_value
+        self._get_power = node("propulsion/p200/battery-power-w").get_double_value
+        names = (
+            "simulation/sim-time-sec",
+            "position/lat-geod-rad",
+            "position/long-gc-rad",
+            "position/h-sl-ft",
+            "velocities/v-east-fps",
+            "velocities/v-north-fps",
+            "velocities/v-down-fps",
+            "attitude/phi-rad",
+            "attitude/theta-rad",
+            "attitude/psi-rad",
+            "velocities/p-rad_sec",
+            "velocities/q-rad_sec",
+            "velocities/r-rad_sec",
+            "velocities/vt-fps",
+            "aero/alpha-rad",
+            "aero/beta-rad",
+        )
+        self._getters = tuple(node(n).get_double_value for n in names)
+        self._run = self._fdm.run
+
+    @property
+    def dt_s(self) -> float:
+        """The integration step, s (1 / ``rate_hz``)."""
+        return self._dt
+
+    @property
+    def battery(self) -> BatteryPack:
+        """The battery pack model."""
+        return self._battery
+
+    @property
+    def energy_used_wh(self) -> float:
+        """Energy drawn from the pack since construction, Wh."""
+        return self._energy_used_wh
+
+    @property
+    def mass_kg(self) -> float:
+        """Total mass (airframe + payload), kg."""
+        return self._fdm["inertia/mass-slugs"] * 14.59390294
+
+    def inertia_kgm2(self) -> tuple[float, float, float, float]:
+        """(Ixx, Iyy, Izz, Ixz) about the CG in body axes, kg·m², payload included."""
+        f = self._fdm
+        return (
+            f["inertia/ixx-slugs_ft2"] * SLUGFT2_KGM2,
+            f["inertia/iyy-slugs_ft2"] * SLUGFT2_KGM2,
+            f["inertia/izz-slugs_ft2"] * SLUGFT2_KGM2,
+            f["inertia/ixz-slugs_ft2"] * SLUGFT2_KGM2,
+        )
+
+    def property_value(self, name: str) -> float:
+        """Read any JSBSim property (JSBSim units; for diagnostics and the datasheet)."""
+        return float(self._fdm[name])
+
+    # ------------------------------------------------------------------ state
+    def state(self) -> AircraftState:
+        """The current state (no stepping), SI units and the scenario ENU frame."""
+        (t, lat, lon, h_ft, ve, vn, vd, phi, theta, psi, p, q, r, vt, alpha, beta) = (
+            g() for g in self._getters
+        )
+        dlon = lon - self._lon0
+        if dlon > math.pi:
+            dlon -= _TWO_PI
+        elif dlon < -math.pi:
+            dlon += _TWO_PI
+        if psi > math.pi:
+            psi -= _TWO_PI
+        h_m = h_ft * FT_M
+        f = self._fdm
+        return AircraftState(
+            t,
+            dlon * self._m_per_rad_lon,
+            (lat - self._lat0) * self._m_per_rad_lat,
+            h_m - self._h0_m,
+            ve * FT_M,
+            vn * FT_M,
+            -vd * FT_M,
+            phi,
+            theta,
+            psi,
+            p,
+            q,
+            r,
+            vt * FT_M,
+            alpha,
+            beta,
+            h_m,
+            f["fcs/aileron-cmd-norm"],
+            f["fcs/elevator-cmd-norm"],
+            f["fcs/rudder-cmd-norm"],
+            f["fcs/throttle-cmd-norm"],
+            self._battery.soc(self._energy_used_wh),
+            self._get_power(),
+            self._energy_used_wh,
+        )
+
+    def step(self, command: SurfaceCommand) -> AircraftState:
+        """Advance one step of :attr:`dt_s` with ``command`` held; return the new state.
+
+        Commands are clipped to their ranges (surfaces [-1, 1], throttle [0, 1]); once the
+        battery is empty the motor is off whatever the throttle says. The battery is drained
+        by the power drawn during the step. Raises :class:`SimulationDiverged` when JSBSim fails
+        or the state is not finite.
+        """
+        if command != self._last_command:  # setting a property costs more than comparing
+            a, e, r, t = command
+            a = -1.0 if a < -1.0 else (1.0 if a > 1.0 else a)
+            e = -1.0 if e < -1.0 else (1.0 if e > 1.0 else e)
+            r = -1.0 if r < -1.0 else (1.0 if r > 1.0 else r)
+            t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+            self._set_aileron(a)
+            self._set_elevator(e)
+            self._set_rudder(r)
+            self._set_throttle(t)
+            self._last_command = command
+            self._clipped = (a, e, r, t)
+        else:
+            a, e, r, t = self._clipped
+        try:
+            ok = self._run()
+        except Exception as error:
+            raise SimulationDiverged(f"JSBSim failed: {error}") from error
+        if not ok:
+            raise SimulationDiverged("JSBSim stopped the run")
+        power_w = self._get_power()
+        used = self._energy_used_wh + (power_w if power_w > 0.0 else 0.0) * self._dt / 3600.0
+        available = self._battery.available_wh
+        if used >= available:
+            used = available
+            if self._motor_on:
+                self._motor_on = False
+                self._set_motor(0.0)
+                _LOG.info(
+                    "battery empty at t = %.2f s: motor off", self._fdm["simulation/sim-time-sec"]
+                )
+        self._energy_used_wh = used
+        (
+            g_t,
+            g_lat,
+            g_lon,
+            g_h,
+            g_ve,
+            g_vn,
+            g_vd,
+            g_phi,
+            g_th,
+            g_psi,
+            g_p,
+            g_q,
+            g_r,
+            g_vt,
+            g_a,
+            g_b,
+        ) = self._getters
+        tt, lat, lon, h_ft, ve, vn, vd = g_t(), g_lat(), g_lon(), g_h(), g_ve(), g_vn(), g_vd()
+        phi, theta, psi, p, q, rr = g_phi(), g_th(), g_psi(), g_p(), g_q(), g_r()
+        vt, alpha, beta = g_vt(), g_a(), g_b()
+        if not math.isfinite(
+            lat + lon + h_ft + ve + vn + vd + phi + theta + psi + p + q + rr + vt + alpha + beta
+        ):
+            raise SimulationDiverged(f"non-finite state at t = {tt:.3f} s")
+        dlon = lon - self._lon0
+        if dlon > math.pi:
+            dlon -= _TWO_PI
+        elif dlon < -math.pi:
+            dlon += _TWO_PI
+        if psi > math.pi:
+            psi -= _TWO_PI
+        h_m = h_ft * FT_M
+        return AircraftState(
+            tt,
+            dlon * self._m_per_rad_lon,
+            (lat - self._lat0) * self._m_per_rad_lat,
+            h_m - self._h0_m,
+            ve * FT_M,
+            vn * FT_M,
+            -vd * FT_M,
+            phi,
+            theta,
+            psi,
+            p,
+            q,
+            rr,
+            vt * FT_M,
+            alpha,
+            beta,
+            h_m,
+            a,
+            e,
+            r,
+            t if self._motor_on else 0.0,
+            (available - used) / self._battery.usable_capacity_wh,
+            power_w,
+            used,
+        )
+
+    # ------------------------------------------------------------------ trim
+    def trim(
+        self,
+        *,
+        east_m: float = 0.0,
+        north_m: float = 0.0,
+        alt_msl_m: float,
+        heading_rad: float,
+        airspeed_mps: float,
+        flight_path_rad: float = 0.0,
+        bank_rad: float = 0.0,
+    ) -> TrimPoint:
+        """Put the aircraft at a position (ENU m, altitude MSL m), heading (rad, clockwise from
+        north) and true airspeed (m/s), and trim it: steady straight flight on the flight-path
+        angle ``flight_path_rad`` (climb positive) or, with ``bank_rad`` != 0, a steady level
+        coordinated turn at that bank (positive right). Uses JSBSim's full / turn trim; the
+        trimmed controls become the held commands (trim offsets folded in). Simulation time and
+        battery are not reset. Raises :class:`TrimError` when no trim is found.
+        """
+        f = self._fdm
+        values = (east_m, north_m, alt_msl_m, heading_rad, airspeed_mps, flight_path_rad, bank_rad)
+        if not all(math.isfinite(v) for v in values) or airspeed_mps <= 0.0:
+            raise TrimError(f"trim needs finite values and airspeed > 0, got {values}")
+        f["ic/lat-geod-rad"] = self._lat0 + north_m / self._m_per_rad_lat
+        f["ic/long-gc-rad"] = self._lon0 + east_m / self._m_per_rad_lon
+        f["ic/h-sl-ft"] = alt_msl_m / FT_M
+        f["ic/psi-true-rad"] = heading_rad % _TWO_PI
+        f["ic/phi-rad"] = bank_rad
+        f["ic/theta-rad"] = 0.0
+        f["ic/beta-rad"] = 0.0
+        f["ic/p-rad_sec"] = 0.0
+        f["ic/q-rad_sec"] = 0.0
+        f["ic/r-rad_sec"] = 0.0
+        f["ic/vt-fps"] = airspeed_mps / FT_M
+        f["ic/gamma-rad"] = flight_path_rad
+        for name in ("fcs/pitch-trim-cmd-norm", "fcs/roll-trim-cmd-norm", "fcs/yaw-trim-cmd-norm"):
+            f[name] = 0.0
+        self._set_motor(1.0 if self._motor_on else 0.0)
+        try:
+            f.run_ic()
+            f["propulsion/engine[0]/set-running"] = 1
+            f.do_trim(_TRIM_TURN if bank_rad != 0.0 else _TRIM_FULL)
+        except Exception as error:  # jsbsim.TrimFailureError and friends
+            self._trimmed = False
+            raise TrimError(
+                f"no trim at {airspeed_mps:.2f} m/s, {alt_msl_m:.0f} m MSL, "
+                f"flight path {math.degrees(flight_path_rad):.1f} deg, "
+                f"bank {math.degrees(bank_rad):.1f} deg: {error}"
+            ) from error
+        elevator = _clip(f["fcs/elevator-cmd-norm"] + f["fcs/pitch-trim-cmd-norm"], -1.0, 1.0)
+        aileron = _clip(f["fcs/aileron-cmd-norm"] + f["fcs/roll-trim-cmd-norm"], -1.0, 1.0)
+        rudder = _clip(f["fcs/rudder-cmd-norm"] + f["fcs/yaw-trim-cmd-norm"], -1.0, 1.0)
+        for name in ("fcs/pitch-trim-cmd-norm", "fcs/roll-trim-cmd-norm", "fcs/yaw-trim-cmd-norm"):
+            f[name] = 0.0
+        self._set_elevator(elevator)
+        self._set_aileron(aileron)
+        self._set_rudder(rudder)
+        self._last_command = ()  # the next step() writes its command whatever it is
+        throttle = f["fcs/throttle-cmd-norm"]
+        alpha, beta = f["aero/alpha-rad"], f["aero/beta-rad"]
+        fx, fz = f["forces/fbx-aero-lbs"] * LBF_N, f["forces/fbz-aero-lbs"] * LBF_N
+        fy = f["forces/fby-aero-lbs"] * LBF_N
+        ca, sa, cb, sb = math.cos(alpha), math.sin(alpha), math.cos(beta), math.sin(beta)
+        lift = fx * sa - fz * ca
+        drag = -(fx * ca * cb + fy * sb + fz * sa * cb)
+        point = TrimPoint(
+            airspeed_mps=f["velocities/vt-fps"] * FT_M,
+            alt_msl_m=f["position/h-sl-ft"] * FT_M,
+            heading_rad=heading_rad,
+            flight_path_rad=flight_path_rad,
+            bank_rad=f["attitude/phi-rad"],
+            alpha_rad=alpha,
+            beta_rad=beta,
+            pitch_rad=f["attitude/theta-rad"],
+            throttle_norm=throttle,
+            elevator_norm=elevator,
+            aileron_norm=aileron,
+            rudder_norm=rudder,
+            thrust_n=f["propulsion/engine[0]/thrust-lbs"] * LBF_N,
+            lift_n=lift,
+            drag_n=drag,
+            battery_power_w=self._get_power(),
+            mass_kg=self.mass_kg,
+        )
+        numbers = [getattr(point, n) for n in TrimPoint.__slots__]
+        if not all(math.isfinite(v) for v in numbers) or not (0.0 <= throttle <= 1.0):
+            self._trimmed = False
+            raise TrimError(f"trim at {airspeed_mps:.2f} m/s gave an invalid point: {point}")
+        self._trimmed = True
+        return point
+
+    # ------------------------------------------------------------------ linearization
+    def linearize(self) -> LinearModel:
+        """The linear model about the current (trimmed) state, SI units (see
+        :class:`LinearModel`). Call right after :meth:`trim`. The integration step is restored
+        afterwards (JSBSim's linearization leaves it at 0)."""
+        if not self._trimmed:
+            raise TrimError("linearize() needs a successful trim() first")
+        lat = self._fdm["position/lat-geod-rad"]
+        try:
+            lin = jsbsim.FGLinearization(self._fdm)
+            a, b = np.array(lin.system_matrix), np.array(lin.input_matrix)
+            c, d = np.array(lin.output_matrix), np.array(lin.feedforward_matrix)
+            x0, u0 = np.array(lin.x0), np.array(lin.u0)
+            x_names, u_names, y_names = lin.x_names, lin.u_names, lin.y_names
+        finally:
+            self._fdm.set_dt(self._dt)
+        s2 = math.sin(lat) ** 2
+        w = math.sqrt(1.0 - _WGS84_E2 * s2)
+        h_m = self._fdm["position/h-sl-ft"] * FT_M
+        radius = {
+            "Latitude": _WGS84_A_M * (1.0 - _WGS84_E2) / w**3 + h_m,
+            "Longitude": (_WGS84_A_M / w + h_m) * math.cos(lat),
+        }
+
+        def convert(names: tuple[str, ...]) -> tuple[list[int], list[str], np.ndarray]:
+            keep, out, scale = [], [], []
+            for i, n in enumerate(names):
+                if n.startswith("Rpm"):
+                    continue  # a propeller speed state is meaningless here (NOTES)
+                if n not in _JSB_STATES:
+                    raise TrimError(f"unexpected linearization state {n!r}")
+                si_name, k = _JSB_STATES[n]
+                keep.append(i)
+                out.append(si_name)
+                scale.append(radius[n] if k is None else k)
+            return keep, out, np.array(scale)
+
+        xi, xs, tx = convert(x_names)
+        yi, ys, ty = convert(y_names)
+        ui = list(range(len(u_names)))
+        us = [_JSB_INPUTS.get(n, n) for n in u_names]
+        a = a[np.ix_(xi, xi)] * tx[:, None] / tx[None, :]
+        b = b[np.ix_(xi, ui)] * tx[:, None]
+        c = c[np.ix_(yi, xi)] * ty[:, None] / tx[None, :]
+        d = d[np.ix_(yi, ui)] * ty[:, None]
+        return LinearModel(
+            A=a,
+            B=b,
+            C=c,
+            D=d,
+            state_names=tuple(xs),
+            input_names=tuple(us),
+            output_names=tuple(ys),
+            x0=x0[xi] * tx,
+            u0=u0[ui],
+        )
+
+    # ------------------------------------------------------------------ life cycle
+    def close(self) -> None:
+        """Release JSBSim and remove the sandbox directory. Idempotent."""
+        self._fdm = None  # type: ignore[assignment]
+        self._finalizer()
+
+    def __enter__(self) -> JSBSimFDM:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _clip(x: float, lo: float, hi: float) -> float:
+    return lo if x < lo else (hi if x > hi else x)
+
+
+def bare_step_seconds(n_steps: int = 20000, rate_hz: float = 120.0, repeats: int = 5) -> float:
+    """Seconds per bare ``FGFDMExec.run()`` of the P 200 trimmed at 20 m/s, 100 m MSL, MTOW.
+
+    The baseline other benchmarks divide by. Robust: 2000 warm-up steps, then the best of
+    ``repeats`` timed runs of ``n_steps`` each, re-trimmed before each run (so every run flies
+    the same calm, trimmed condition).
+    """
+    fdm = JSBSimFDM(FdmConfig(rate_hz=rate_hz, origin_alt_msl_m=0.0))
+    try:
+        best = math.inf
+        run = fdm._fdm.run
+        for i in range(repeats + 1):
+            fdm.trim(alt_msl_m=100.0, heading_rad=0.0, airspeed_mps=20.0)
+            n = 2000 if i == 0 else n_steps
+            t0 = time.perf_counter()
+            for _ in range(n):
+                run()
+            elapsed = time.perf_counter() - t0
+            if i > 0:
+                best = min(best, elapsed / n)
+        return best
+    finally:
+        fdm.close()
