@@ -11,11 +11,13 @@ Fault tolerance, per task (one ``(run index, strategy)`` pair):
   an ``error`` with the exception's message;
 * a task whose worker process dies (SIGKILL, a segfault, ``os._exit``) breaks a local process
   pool (``BrokenProcessPool``: every future of the pool fails at once). The pool is rebuilt and
-  the unfinished tasks resubmitted. Only the tasks that were in flight can have caused the
-  break; when there is more than one, each is re-run **alone** in a one-worker pool to find the
-  culprit, so the innocent ones are not charged an attempt. The culprit is retried once (alone),
-  then recorded as an ``error`` naming the signal or exit code. Tasks that were queued but not
-  in flight are simply resubmitted. No task is lost, and each task yields exactly one outcome.
+  the unfinished tasks resubmitted; only the task that died is charged an attempt. Each worker
+  notes the task it runs in a marker file named by its pid, and the pool SIGTERMs the other
+  workers after a death, so the worker that ended otherwise names the culprit. When that cannot
+  be told (a worker killed by SIGTERM from outside, no marker yet), the tasks that were in
+  flight are re-run **alone** one by one in a one-worker pool to find it. The culprit is retried
+  once, then recorded as an ``error`` naming the signal or exit code. Innocent tasks are never
+  charged; no task is lost, and each task yields exactly one outcome.
 * Dask re-runs a task whose worker died by itself (``distributed.scheduler.allowed-failures``
   times, default 3) before failing it with ``KilledWorker``; that failure then counts as one
   attempt here like any exception.
@@ -33,8 +35,10 @@ import logging
 import math
 import multiprocessing
 import os
+import shutil
 import signal
 import sys
+import tempfile
 import threading
 import time
 import traceback
@@ -171,8 +175,15 @@ def _one_line(error: BaseException) -> str:
     return f"{type(error).__name__}: {text}" if text else type(error).__name__
 
 
-def _attempt(run_fn: RunFunction, task: CampaignTask) -> _Attempt:
-    """Run one task in a worker; never raises for what the run function does."""
+def _attempt(run_fn: RunFunction, task: CampaignTask, marker_dir: str | None = None) -> _Attempt:
+    """Run one task in a worker; never raises for what the run function does.
+
+    With ``marker_dir``, first records which task this worker process runs (the file
+    ``marker_dir/<pid>``), so a dead worker's task can be named from its pid.
+    """
+    if marker_dir is not None:
+        with open(os.path.join(marker_dir, str(os.getpid())), "w", encoding="utf-8") as marker:
+            marker.write(f"{task.index}\t{task.strategy}")
     start = time.perf_counter()
     try:
         result = normalize_result(run_fn(task))
@@ -208,6 +219,8 @@ class Backend(Protocol):
     ``breaks`` says whether a dead worker breaks the executor (a local process pool)."""
 
     description: str
+    marker_dir: str | None
+    """A folder where each worker names the task it runs (local pools), else None."""
 
     @property
     def slots(self) -> int: ...
@@ -244,6 +257,7 @@ class ProcessBackend:
             raise CampaignError(f"unknown multiprocessing start method {mp_context!r}")
         self.workers = workers
         self._context = multiprocessing.get_context(mp_context)
+        self.marker_dir: str | None = tempfile.mkdtemp(prefix="sna-campaign-")
         self.description = f"{workers} local worker process{'es' if workers > 1 else ''}"
 
     @property
@@ -259,7 +273,15 @@ class ProcessBackend:
         )
 
     def close(self) -> None:
-        pass
+        if self.marker_dir is not None:
+            shutil.rmtree(self.marker_dir, ignore_errors=True)
+            self.marker_dir = None
+
+    def __enter__(self) -> ProcessBackend:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
 
 class DaskBackend:
@@ -270,6 +292,7 @@ class DaskBackend:
     """
 
     breaks = False
+    marker_dir = None
 
     def __init__(self, address: str, timeout_s: float = 10.0) -> None:
         try:
@@ -311,6 +334,45 @@ def _processes(executor: Executor) -> list[Any]:
     return list(procs.values()) if isinstance(procs, dict) else []
 
 
+def _exit_message(code: int) -> str:
+    if code < 0:
+        try:
+            name = signal.Signals(-code).name
+        except ValueError:
+            name = f"signal {-code}"
+        return f"worker process died: killed by {name}"
+    return f"worker process died: exit code {code}"
+
+
+def _culprits(
+    processes: Iterable[Any], marker_dir: str | None, suspects: Iterable[CampaignTask]
+) -> dict[tuple[int, str], str]:
+    """The suspects whose own worker died, by the worker's pid marker: key -> message.
+
+    After a death the pool SIGTERMs the other workers, so a worker that ended with any other
+    code is a culprit. Empty when that cannot be told (no markers, a worker killed by SIGTERM,
+    a death before the task started): the caller then runs the suspects alone.
+    """
+    if marker_dir is None:
+        return {}
+    keys = {task.key for task in suspects}
+    found: dict[tuple[int, str], str] = {}
+    for process in processes:
+        code = getattr(process, "exitcode", None)
+        if code is None or code == -signal.SIGTERM:
+            continue
+        try:
+            with open(os.path.join(marker_dir, str(process.pid)), encoding="utf-8") as marker:
+                index, strategy = marker.read().split("\t", 1)
+        except (OSError, ValueError):
+            return {}
+        key = (int(index), strategy)
+        if key not in keys:
+            return {}
+        found[key] = _exit_message(code)
+    return found
+
+
 def _death_message(processes: Iterable[Any]) -> str:
     """Why a pool's worker died, from the workers' exit codes (the others were SIGTERMed by the
     pool after the death, so a code other than -SIGTERM names the culprit)."""
@@ -318,13 +380,7 @@ def _death_message(processes: Iterable[Any]) -> str:
     chosen = next((c for c in codes if c != -signal.SIGTERM), codes[0] if codes else None)
     if chosen is None:
         return "worker process died abruptly"
-    if chosen < 0:
-        try:
-            name = signal.Signals(-chosen).name
-        except ValueError:
-            name = f"signal {-chosen}"
-        return f"worker process died: killed by {name}"
-    return f"worker process died: exit code {chosen}"
+    return _exit_message(chosen)
 
 
 def _shutdown(executor: Executor | None, *, kill: bool = False) -> None:
@@ -332,7 +388,10 @@ def _shutdown(executor: Executor | None, *, kill: bool = False) -> None:
     if executor is None:
         return
     processes = _processes(executor)
-    executor.shutdown(wait=not kill, cancel_futures=True)
+    if isinstance(executor, ProcessPoolExecutor):
+        executor.shutdown(wait=not kill, cancel_futures=True)
+    else:  # Dask's ClientExecutor has no cancel_futures; wait=False cancels what is pending
+        executor.shutdown(wait=not kill)
     if kill:
         for process in processes:
             with contextlib.suppress(Exception):
@@ -396,7 +455,9 @@ class _Runner:
                 while self.pending and len(inflight) < self.backend.slots:
                     task = self.pending.popleft()
                     try:
-                        future = self.executor.submit(_attempt, self.run_fn, task)
+                        future = self.executor.submit(
+                            _attempt, self.run_fn, task, self.backend.marker_dir
+                        )
                     except BrokenProcessPool:  # broke while nothing of ours was running
                         self.pending.appendleft(task)
                         broken = True
@@ -437,16 +498,33 @@ class _Runner:
                                 "they cannot start (is the run function importable?)"
                             )
                         continue
-                    yield from self._resolve(suspects, _death_message(processes))
+                    culprits = _culprits(processes, self.backend.marker_dir, suspects)
+                    yield from self._resolve(suspects, culprits, _death_message(processes))
             ok = True
         finally:
             _shutdown(self.executor, kill=not ok)
             self.executor = None
 
-    def _resolve(self, suspects: list[CampaignTask], message: str) -> Iterator[TaskOutcome]:
-        """Find which of the tasks in flight when the pool broke killed it."""
+    def _resolve(
+        self, suspects: list[CampaignTask], culprits: Mapping[tuple[int, str], str], message: str
+    ) -> Iterator[TaskOutcome]:
+        """Charge the task(s) whose worker died; resubmit the innocent ones uncharged.
+
+        ``culprits`` are the suspects known (by their worker's pid) to have died. When none is
+        known and several tasks were in flight, each suspect is re-run alone to find it.
+        """
         suspects.sort(key=lambda task: task.key)
         alone: deque[CampaignTask] = deque()
+        if culprits:
+            for task in reversed(suspects):
+                if task.key in culprits:
+                    log.warning("run %d %s: %s", task.index, task.strategy, culprits[task.key])
+                    outcome = self._failed(task, culprits[task.key], 0.0)
+                    if outcome is not None:
+                        yield outcome
+                        continue
+                self.pending.appendleft(task)  # innocent, or a culprit's retry
+            return
         if len(suspects) == 1:  # it was running alone: it is the culprit
             task = suspects[0]
             log.warning("run %d %s: %s", task.index, task.strategy, message)

@@ -64,8 +64,10 @@ def traced_task(
     ``sleep_s`` so tasks overlap, then behaves as ``plan[task.index]`` says:
 
     ``raise`` always raises; ``raise_once`` raises on its first start only; ``sigkill`` kills
-    its own process with SIGKILL; ``sigkill_once`` does so on its first start only; ``exit``
-    calls ``os._exit(3)``; ``segfault`` dereferences NULL; anything else returns normally.
+    its own process with SIGKILL; ``sigkill_once`` does so on its first start only; ``sigterm``
+    and ``sigterm_once`` likewise with SIGTERM (the signal the pool uses on the survivors of a
+    death, so the culprit cannot be told by exit code); ``exit`` calls ``os._exit(3)``;
+    ``segfault`` dereferences NULL; anything else returns normally.
     """
     base = Path(trace_dir) / f"{task.index}-{task.strategy}"
     starts = base.with_suffix(".starts")
@@ -78,6 +80,9 @@ def traced_task(
         raise ValueError(f"boom in run {task.index}")
     if action == "sigkill" or (action == "sigkill_once" and first):
         os.kill(os.getpid(), signal.SIGKILL)
+    if action == "sigterm" or (action == "sigterm_once" and first):
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(10)  # the signal ends the process first
     if action == "exit":
         os._exit(3)
     if action == "segfault":
@@ -172,3 +177,18 @@ def job_spec() -> Any:
         },
         seed=2026,
     )
+
+
+def campaign(out_dir: Path, run_fn: Callable[[CampaignTask], Any] = seeded_task, **kwargs: Any):
+    """``run_campaign`` of the test campaign (2 workers unless told otherwise)."""
+    options = {
+        "runs": JOB_RUNS,
+        "strategies": JOB_STRATEGIES,
+        "scenario_text": JOB_SCENARIO_TEXT,
+        "workers": 2,
+    }
+    options.update(kwargs)
+    spec = options.pop("spec", job_spec())
+    from sna.campaign import run_campaign
+
+    return run_campaign(spec, run_fn, out_dir, **options)

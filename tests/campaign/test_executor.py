@@ -101,6 +101,22 @@ def test_worker_deaths_are_charged_to_the_task_that_died_only(tmp_path: Path) ->
         assert wait_until(lambda pid=pid: not alive(pid), 5.0), f"worker {pid} still alive"
 
 
+def test_an_ambiguous_death_is_attributed_by_running_the_suspects_alone(tmp_path: Path) -> None:
+    plan = {1: "sigterm", 4: "sigterm_once"}
+    run_fn = functools.partial(traced_task, str(tmp_path), plan, 0.1)
+    outcomes = by_key(run_tasks(run_fn, make_tasks(6), ProcessBackend(2)))
+    dead = outcomes[(1, "none")]
+    assert (dead.error, dead.attempts) == ("worker process died: killed by SIGTERM", 2)
+    assert starts(tmp_path, 1, "none") >= 2
+    # a death that does not repeat alone cannot be pinned on anyone: nobody is charged
+    flaky = outcomes[(4, "none")]
+    assert flaky.ok and flaky.attempts in (1, 2)
+    for index in (0, 2, 3, 5):
+        outcome = outcomes[(index, "none")]
+        assert outcome.ok and outcome.attempts == 1
+        assert completions(tmp_path, index, "none") == 1
+
+
 def test_a_single_worker_pool_charges_its_only_task(tmp_path: Path) -> None:
     run_fn = functools.partial(traced_task, str(tmp_path), {0: "sigkill_once", 2: "sigkill"}, 0.0)
     outcomes = by_key(run_tasks(run_fn, make_tasks(3), ProcessBackend(1)))

@@ -16,6 +16,7 @@ from campaign_tasks import (
     JOB_SCENARIO_TEXT,
     JOB_STRATEGIES,
     alive,
+    campaign,
     job_spec,
     logging_task,
     pids,
@@ -29,24 +30,11 @@ from sna.campaign import (
     Uniform,
     campaign_task,
     rows_without_wall_clock,
-    run_campaign,
     run_seed,
 )
 from sna.errors import CampaignError
 
 HERE = Path(__file__).resolve().parent
-
-
-def campaign(out_dir: Path, run_fn=seeded_task, **kwargs):
-    options = {
-        "runs": JOB_RUNS,
-        "strategies": JOB_STRATEGIES,
-        "scenario_text": JOB_SCENARIO_TEXT,
-        "workers": 2,
-    }
-    options.update(kwargs)
-    spec = options.pop("spec", job_spec())
-    return run_campaign(spec, run_fn, out_dir, **options)
 
 
 def snapshot(folder: Path) -> dict[str, bytes]:

@@ -1,0 +1,83 @@
+"""The same campaign on a real Dask cluster: a scheduler and two worker processes on 127.0.0.1."""
+
+from __future__ import annotations
+
+import functools
+import os
+import socket
+import sys
+from pathlib import Path
+
+import pytest
+from campaign_tasks import (
+    JOB_RUNS,
+    JOB_STRATEGIES,
+    campaign,
+    child_processes,
+    pids,
+    starts,
+    traced_task,
+    wait_until,
+)
+
+from sna.campaign import rows_without_wall_clock
+from sna.campaign.executor import DaskBackend
+from sna.errors import CampaignError
+
+distributed = pytest.importorskip("distributed", reason="the dask extra is installed by make test")
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    before = set(child_processes())
+    with distributed.LocalCluster(
+        host="127.0.0.1",
+        n_workers=2,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=None,
+        silence_logs=40,
+    ) as local:
+        yield local
+    assert wait_until(lambda: set(child_processes()) <= before, 10.0), "Dask workers left behind"
+
+
+def test_a_dask_campaign_equals_the_local_one(reference_campaign, cluster, tmp_path) -> None:
+    trace = tmp_path / "trace"
+    trace.mkdir()
+    run_fn = functools.partial(traced_task, str(trace), {3: "raise"}, 0.02)
+    on_dask = campaign(tmp_path / "dask", run_fn, scheduler=cluster.scheduler_address)
+    assert "Dask scheduler" in on_dask.backend
+    assert len(on_dask.rows) == JOB_RUNS * len(JOB_STRATEGIES)
+    expected = rows_without_wall_clock(reference_campaign.rows)
+    got = rows_without_wall_clock(on_dask.rows)
+    for want, row in zip(expected, got, strict=True):
+        if row["index"] == 3:  # raised on every attempt: retried once, then an error row
+            assert row["outcome"] == "error" and row["attempts"] == 2
+            assert row["error"] == "ValueError: boom in run 3"
+            assert starts(trace, 3, row["strategy"]) == 2
+        else:
+            assert row == want
+    ran_in = pids(trace)  # both Dask worker processes ran tasks, this process none
+    assert len(ran_in) == 2 and os.getpid() not in ran_in
+
+
+def _free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def test_an_unreachable_scheduler_is_a_clear_error(tmp_path: Path) -> None:
+    address = f"tcp://127.0.0.1:{_free_port()}"
+    with pytest.raises(CampaignError, match="cannot reach the Dask scheduler at tcp://127"):
+        DaskBackend(address, timeout_s=1.0)
+    with pytest.raises(CampaignError, match="cannot reach"):
+        campaign(tmp_path / "out", scheduler=address, scheduler_timeout_s=1.0)
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_missing_dask_extra_is_a_clear_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(sys.modules, "distributed", None)  # `import distributed` fails
+    with pytest.raises(CampaignError, match=r"install the dask extra"):
+        DaskBackend("tcp://127.0.0.1:1", timeout_s=1.0)
