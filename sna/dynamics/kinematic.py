@@ -1,0 +1,320 @@
+"""The kinematic twin: a point mass in coordinated turns (issue 3, section 5).
+
+For the paper's geometric figures and fast campaigns. The aircraft flies at true airspeed ``V``
+through an air mass that moves with a constant wind (ENU vector). Its states are position,
+heading, bank, airspeed and climb rate; bank, airspeed and climb rate follow their commands as
+first-order lags with rate and magnitude limits, and the heading follows the coordinated-turn
+relation::
+
+    d(heading)/dt = g tan(bank) / V          (heading clockwise from north, bank > 0 = right)
+    d(pos_enu)/dt = V cos(gamma) (sin heading, cos heading, 0) + (0, 0, climb) + wind_enu
+
+with ``sin(gamma) = climb / V``. Angle of attack and sideslip are zero, the pitch angle equals
+the flight-path angle, control surfaces are zero. Battery: a constant electrical power draw
+(``KinematicParams.power_w``) against a usable capacity.
+
+It has the shape of the :class:`~sna.dynamics.interface.Dynamics` protocol (``dt_s``,
+``state()``, ``step(command)``) but its command is the guidance-level :class:`KinematicCommand`
+(bank, airspeed, altitude or climb rate) instead of control-surface positions. ``step`` uses
+plain floats only.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+from sna.dynamics.interface import AircraftState
+from sna.errors import InputError, SimulationDiverged
+
+__all__ = ["KinematicAircraft", "KinematicCommand", "KinematicParams"]
+
+GRAVITY_MPS2 = 9.80665
+
+
+class KinematicCommand(NamedTuple):
+    """What the kinematic twin follows (a guidance-level command).
+
+    ``alt_cmd_msl_m`` finite: hold that altitude (climb rate from the altitude error through
+    ``KinematicParams.altitude_gain_1ps``, within the climb limits). NaN: follow
+    ``climb_rate_mps`` (m/s, > 0 up) instead.
+    """
+
+    bank_rad: float
+    airspeed_mps: float
+    alt_cmd_msl_m: float = math.nan
+    climb_rate_mps: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class KinematicParams:
+    """Response limits and time constants of the twin (SI units).
+
+    The defaults are physically sensible for a 2 m span, 5 kg electric UAV such as the P 200
+    (see ../shared/NOTES.md validation targets); the lead derives the final numbers from the
+    JSBSim model. Bank: roll time constant <= 1 s and 60° of bank in about 1.3 s. Airspeed: a
+    few seconds with ~2 m/s² of excess thrust. Climb: ~3 m/s with 150–200 W at 20 m/s.
+    """
+
+    dt_s: float = 1.0 / 120.0
+    """Integration step (the scenario's ``sim.fdm_rate_hz`` sets it)."""
+    bank_tau_s: float = 0.35
+    """Time constant of the bank response to its command."""
+    bank_rate_max_radps: float = math.radians(75.0)
+    """Largest roll rate."""
+    bank_max_rad: float = math.radians(45.0)
+    """Hard bank limit of the airframe (the guidance limit is lower, 35° by default)."""
+    airspeed_tau_s: float = 2.5
+    """Time constant of the airspeed response."""
+    airspeed_accel_max_mps2: float = 2.0
+    """Largest |dV/dt|."""
+    airspeed_min_mps: float = 13.0
+    """Lowest commandable airspeed (stall is 10–12.5 m/s)."""
+    airspeed_max_mps: float = 28.0
+    """Highest commandable airspeed."""
+    climb_tau_s: float = 1.0
+    """Time constant of the climb-rate response."""
+    climb_max_mps: float = 3.0
+    """Largest climb rate."""
+    sink_max_mps: float = 4.0
+    """Largest sink rate (positive number)."""
+    altitude_gain_1ps: float = 0.25
+    """Climb rate per metre of altitude error in altitude hold; with ``climb_tau_s`` = 1 s this
+    gives a critically damped altitude response (gain · tau = 1/4)."""
+    power_w: float = 150.0
+    """Electrical power drawn from the battery (constant; P 200 in cruise: 120–200 W)."""
+    max_power_w: float = 400.0
+    """Power at full throttle (only for the ``throttle_norm`` estimate)."""
+    battery_capacity_wh: float = 118.0
+    """Usable battery energy (a 4S 10 Ah pack)."""
+
+    def __post_init__(self) -> None:
+        positive = (
+            "dt_s",
+            "bank_tau_s",
+            "bank_rate_max_radps",
+            "bank_max_rad",
+            "airspeed_tau_s",
+            "airspeed_accel_max_mps2",
+            "airspeed_min_mps",
+            "climb_tau_s",
+            "climb_max_mps",
+            "sink_max_mps",
+            "altitude_gain_1ps",
+            "max_power_w",
+            "battery_capacity_wh",
+        )
+        for name in positive:
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise InputError(f"kinematic parameter {name} must be > 0, got {value}")
+        if not self.bank_max_rad < math.radians(80.0):
+            raise InputError("kinematic parameter bank_max_rad must be < 80 deg")
+        if not self.airspeed_min_mps < self.airspeed_max_mps:
+            raise InputError("kinematic parameter airspeed_min_mps must be < airspeed_max_mps")
+        if not (math.isfinite(self.power_w) and self.power_w >= 0.0):
+            raise InputError(f"kinematic parameter power_w must be >= 0, got {self.power_w}")
+
+
+def _lag_factor(dt_s: float, tau_s: float) -> float:
+    """Exact first-order lag step: x += (cmd - x) · (1 - exp(-dt/tau))."""
+    return 1.0 - math.exp(-dt_s / tau_s)
+
+
+class KinematicAircraft:
+    """The kinematic twin's mutable state and its integrator (see the module docstring).
+
+    Positions in ENU metres about the scenario origin (``up_m = alt_msl_m - origin_alt_msl_m``),
+    wind as the ENU velocity of the air mass (m/s, the direction it blows TO).
+    """
+
+    __slots__ = (
+        "_airspeed",
+        "_bank",
+        "_climb",
+        "_east",
+        "_energy_wh",
+        "_heading",
+        "_k_bank",
+        "_k_climb",
+        "_k_speed",
+        "_north",
+        "_soc0",
+        "_state",
+        "_t",
+        "_up",
+        "origin_alt_msl_m",
+        "params",
+        "wind_enu_mps",
+    )
+
+    def __init__(
+        self,
+        params: KinematicParams,
+        *,
+        east_m: float,
+        north_m: float,
+        alt_msl_m: float,
+        heading_rad: float,
+        airspeed_mps: float,
+        origin_alt_msl_m: float = 0.0,
+        wind_enu_mps: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        battery_soc: float = 1.0,
+        bank_rad: float = 0.0,
+        t_s: float = 0.0,
+    ) -> None:
+        values = (east_m, north_m, alt_msl_m, heading_rad, airspeed_mps, origin_alt_msl_m, t_s)
+        if not all(math.isfinite(v) for v in (*values, *wind_enu_mps, bank_rad)):
+            raise InputError("kinematic initial state and wind must be finite")
+        if not params.airspeed_min_mps <= airspeed_mps <= params.airspeed_max_mps:
+            raise InputError(
+                f"initial airspeed {airspeed_mps} m/s outside "
+                f"[{params.airspeed_min_mps}, {params.airspeed_max_mps}]"
+            )
+        if not 0.0 < battery_soc <= 1.0:
+            raise InputError(f"battery_soc must be in (0, 1], got {battery_soc}")
+        self.params = params
+        self.origin_alt_msl_m = float(origin_alt_msl_m)
+        self.wind_enu_mps = tuple(float(w) for w in wind_enu_mps)
+        self._k_bank = _lag_factor(params.dt_s, params.bank_tau_s)
+        self._k_speed = _lag_factor(params.dt_s, params.airspeed_tau_s)
+        self._k_climb = _lag_factor(params.dt_s, params.climb_tau_s)
+        self._t = float(t_s)
+        self._east = float(east_m)
+        self._north = float(north_m)
+        self._up = float(alt_msl_m) - self.origin_alt_msl_m
+        self._heading = math.atan2(math.sin(heading_rad), math.cos(heading_rad))
+        self._airspeed = float(airspeed_mps)
+        lim = params.bank_max_rad
+        self._bank = min(max(float(bank_rad), -lim), lim)
+        self._climb = 0.0
+        self._soc0 = float(battery_soc)
+        self._energy_wh = 0.0
+        self._state = self._make_state(0.0, 0.0)
+
+    @property
+    def dt_s(self) -> float:
+        """The integration step."""
+        return self.params.dt_s
+
+    def state(self) -> AircraftState:
+        """The current state (no stepping)."""
+        return self._state
+
+    def step(self, command: KinematicCommand) -> AircraftState:
+        """Advance one step ``dt_s`` with ``command`` held; return the new state.
+
+        Raises :class:`SimulationDiverged` on a non-finite command or state.
+        """
+        p = self.params
+        dt = p.dt_s
+        bank_cmd, speed_cmd, alt_cmd, climb_cmd = command
+        if not (math.isfinite(bank_cmd) and math.isfinite(speed_cmd)):
+            raise SimulationDiverged(f"kinematic twin: non-finite command {command}")
+
+        # bank: first-order lag with rate and magnitude limits
+        lim = p.bank_max_rad
+        bank_cmd = -lim if bank_cmd < -lim else (lim if bank_cmd > lim else bank_cmd)
+        bank0 = self._bank
+        d_bank = (bank_cmd - bank0) * self._k_bank
+        max_d = p.bank_rate_max_radps * dt
+        d_bank = -max_d if d_bank < -max_d else (max_d if d_bank > max_d else d_bank)
+        bank1 = bank0 + d_bank
+
+        # airspeed
+        v0 = self._airspeed
+        lo, hi = p.airspeed_min_mps, p.airspeed_max_mps
+        speed_cmd = lo if speed_cmd < lo else (hi if speed_cmd > hi else speed_cmd)
+        d_v = (speed_cmd - v0) * self._k_speed
+        max_dv = p.airspeed_accel_max_mps2 * dt
+        d_v = -max_dv if d_v < -max_dv else (max_dv if d_v > max_dv else d_v)
+        v1 = v0 + d_v
+
+        # climb rate (altitude hold if a target is given)
+        if alt_cmd == alt_cmd:  # not NaN
+            climb_cmd = p.altitude_gain_1ps * (alt_cmd - self.origin_alt_msl_m - self._up)
+        elif not math.isfinite(climb_cmd):
+            raise SimulationDiverged(f"kinematic twin: non-finite command {command}")
+        climb_cmd = min(max(climb_cmd, -p.sink_max_mps), p.climb_max_mps)
+        c0 = self._climb
+        c1 = c0 + (climb_cmd - c0) * self._k_climb
+
+        # heading: coordinated turn with the mean bank and airspeed of the step
+        v_mid = 0.5 * (v0 + v1)
+        psi_rate = GRAVITY_MPS2 * math.tan(0.5 * (bank0 + bank1)) / v_mid
+        psi0 = self._heading
+        d_psi = psi_rate * dt
+        psi1 = psi0 + d_psi
+
+        # position: exact arc for a constant turn rate over the step, plus climb and wind
+        c_mid = 0.5 * (c0 + c1)
+        vh = math.sqrt(max(v_mid * v_mid - c_mid * c_mid, 0.0))
+        if abs(d_psi) > 1e-9:
+            radius = vh / psi_rate
+            de = radius * (math.cos(psi0) - math.cos(psi1))
+            dn = radius * (math.sin(psi1) - math.sin(psi0))
+        else:
+            de = vh * dt * math.sin(psi0 + 0.5 * d_psi)
+            dn = vh * dt * math.cos(psi0 + 0.5 * d_psi)
+        we, wn, wu = self.wind_enu_mps
+        self._east += de + we * dt
+        self._north += dn + wn * dt
+        self._up += c_mid * dt + wu * dt
+
+        self._t += dt
+        self._bank = bank1
+        self._airspeed = v1
+        self._climb = c1
+        self._heading = math.atan2(math.sin(psi1), math.cos(psi1))
+        self._energy_wh += p.power_w * dt / 3600.0
+        state = self._make_state(d_bank / dt, (c1 - c0) / dt)
+        if not (
+            math.isfinite(self._east) and math.isfinite(self._north) and math.isfinite(self._up)
+        ):
+            raise SimulationDiverged(f"kinematic twin: non-finite state at t = {self._t:.3f} s")
+        self._state = state
+        return state
+
+    def _make_state(self, bank_rate: float, climb_accel: float) -> AircraftState:
+        p = self.params
+        v = self._airspeed
+        bank = self._bank
+        heading = self._heading
+        climb = self._climb
+        gamma = math.asin(max(-1.0, min(1.0, climb / v)))
+        vh = v * math.cos(gamma)
+        we, wn, wu = self.wind_enu_mps
+        # Euler rates -> body rates (FRD): p = phi' - psi' sin(theta), q = theta' cos(phi) +
+        # psi' sin(phi) cos(theta), r = -theta' sin(phi) + psi' cos(phi) cos(theta)
+        psi_dot = GRAVITY_MPS2 * math.tan(bank) / v
+        theta_dot = climb_accel / (v * math.cos(gamma))
+        sin_phi, cos_phi = math.sin(bank), math.cos(bank)
+        sin_th, cos_th = math.sin(gamma), math.cos(gamma)
+        soc = self._soc0 - self._energy_wh / p.battery_capacity_wh
+        return AircraftState(
+            t_s=self._t,
+            east_m=self._east,
+            north_m=self._north,
+            up_m=self._up,
+            v_east_mps=vh * math.sin(heading) + we,
+            v_north_mps=vh * math.cos(heading) + wn,
+            v_up_mps=climb + wu,
+            roll_rad=bank,
+            pitch_rad=gamma,
+            heading_rad=heading,
+            p_radps=bank_rate - psi_dot * sin_th,
+            q_radps=theta_dot * cos_phi + psi_dot * sin_phi * cos_th,
+            r_radps=-theta_dot * sin_phi + psi_dot * cos_phi * cos_th,
+            airspeed_mps=v,
+            alpha_rad=0.0,
+            beta_rad=0.0,
+            alt_msl_m=self._up + self.origin_alt_msl_m,
+            aileron_norm=0.0,
+            elevator_norm=0.0,
+            rudder_norm=0.0,
+            throttle_norm=min(1.0, p.power_w / p.max_power_w),
+            battery_soc=soc,
+            battery_power_w=p.power_w,
+            energy_used_wh=self._energy_wh,
+        )

@@ -1,0 +1,155 @@
+"""The kinematic twin: coordinated turns, first-order responses, limits, wind, battery."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from sna.dynamics.interface import AircraftState
+from sna.dynamics.kinematic import KinematicAircraft, KinematicCommand, KinematicParams
+from sna.errors import InputError, SimulationDiverged
+
+G = 9.80665
+
+
+def make(**kwargs: float) -> KinematicAircraft:
+    params = kwargs.pop("params", KinematicParams())
+    init = {"east_m": 0.0, "north_m": 0.0, "alt_msl_m": 100.0, "heading_rad": 0.0}
+    init["airspeed_mps"] = 20.0
+    init.update(kwargs)
+    return KinematicAircraft(params, **init)
+
+
+def fly(ac: KinematicAircraft, cmd: KinematicCommand, seconds: float) -> list[AircraftState]:
+    return [ac.step(cmd) for _ in range(round(seconds / ac.dt_s))]
+
+
+def test_coordinated_turn_radius_and_rate() -> None:
+    ac = make()
+    bank = math.radians(30.0)
+    states = fly(ac, KinematicCommand(bank, 20.0, alt_cmd_msl_m=100.0), 40.0)
+    late = states[len(states) // 2 :]
+    xy = np.array([(s.east_m, s.north_m) for s in late])
+    # circle fit (algebraic): x² + y² = 2 a x + 2 b y + c
+    a_mat = np.column_stack((2 * xy[:, 0], 2 * xy[:, 1], np.ones(len(xy))))
+    sol, *_ = np.linalg.lstsq(a_mat, (xy**2).sum(axis=1), rcond=None)
+    radius = math.sqrt(sol[2] + sol[0] ** 2 + sol[1] ** 2)
+    assert radius == pytest.approx(20.0**2 / (G * math.tan(bank)), rel=1e-4)  # 70.6 m
+    assert np.ptp(np.hypot(xy[:, 0] - sol[0], xy[:, 1] - sol[1])) < 1e-3
+    rates = [s.r_radps / math.cos(s.roll_rad) for s in late]  # psi' = r / cos(phi) in level flight
+    np.testing.assert_allclose(rates, G * math.tan(bank) / 20.0, rtol=1e-9)
+    # right bank turns clockwise: heading increases
+    assert late[10].heading_rad != late[0].heading_rad
+    dpsi = (late[10].heading_rad - late[0].heading_rad + math.pi) % (2 * math.pi) - math.pi
+    assert dpsi > 0.0
+
+
+def test_bank_is_a_rate_limited_first_order_lag() -> None:
+    params = KinematicParams()
+    ac = make(params=params)
+    small = math.radians(5.0)
+    states = fly(ac, KinematicCommand(small, 20.0), params.bank_tau_s)
+    assert states[-1].roll_rad == pytest.approx(small * (1.0 - math.exp(-1.0)), rel=1e-9)
+    ac = make(params=params)
+    states = fly(ac, KinematicCommand(math.radians(90.0), 20.0), 3.0)
+    rolls = np.array([0.0] + [s.roll_rad for s in states])
+    assert np.max(np.diff(rolls)) <= params.bank_rate_max_radps * params.dt_s + 1e-12
+    assert np.max(np.diff(rolls)) == pytest.approx(params.bank_rate_max_radps * params.dt_s)
+    assert rolls.max() <= params.bank_max_rad + 1e-12
+    assert rolls[-1] == pytest.approx(params.bank_max_rad, rel=1e-3)
+    p_rate = [s.p_radps for s in states[:5]]
+    assert p_rate[0] == pytest.approx(params.bank_rate_max_radps, rel=1e-6)
+
+
+def test_airspeed_lag_and_limits() -> None:
+    params = KinematicParams()
+    ac = make(params=params, airspeed_mps=15.0)
+    states = fly(ac, KinematicCommand(0.0, 20.0), 20.0)
+    speeds = np.array([15.0] + [s.airspeed_mps for s in states])
+    assert np.max(np.diff(speeds)) <= params.airspeed_accel_max_mps2 * params.dt_s + 1e-12
+    assert speeds[-1] == pytest.approx(20.0, abs=0.01)
+    assert np.all(np.diff(speeds) >= 0.0)  # no overshoot
+    ac = make(params=params)
+    fly(ac, KinematicCommand(0.0, 99.0), 30.0)
+    assert ac.state().airspeed_mps == pytest.approx(params.airspeed_max_mps, abs=1e-3)
+
+
+def test_altitude_hold_step_without_overshoot_and_climb_limit() -> None:
+    params = KinematicParams()
+    ac = make(params=params)
+    states = fly(ac, KinematicCommand(0.0, 20.0, alt_cmd_msl_m=150.0), 60.0)
+    alts = np.array([s.alt_msl_m for s in states])
+    climbs = np.array([s.v_up_mps for s in states])
+    assert climbs.max() <= params.climb_max_mps + 1e-9
+    assert climbs.max() == pytest.approx(params.climb_max_mps, rel=0.02)  # 50 m: limit reached
+    assert alts.max() <= 150.0 + 0.05
+    assert alts[-1] == pytest.approx(150.0, abs=0.1)
+    assert states[-1].up_m == pytest.approx(states[-1].alt_msl_m)  # origin at 0 m MSL
+    # pitch equals the flight-path angle
+    k = int(np.argmax(climbs))
+    assert states[k].pitch_rad == pytest.approx(math.asin(climbs[k] / 20.0), rel=1e-9)
+
+
+def test_climb_rate_mode_when_no_altitude_target() -> None:
+    ac = make(origin_alt_msl_m=50.0)
+    fly(ac, KinematicCommand(0.0, 20.0, climb_rate_mps=-2.0), 10.0)
+    s = ac.state()
+    assert s.v_up_mps == pytest.approx(-2.0, abs=1e-3)
+    assert s.up_m == pytest.approx(s.alt_msl_m - 50.0)
+
+
+def test_constant_wind_adds_to_the_air_velocity() -> None:
+    ac = make(heading_rad=0.0, wind_enu_mps=(5.0, 0.0, 0.0))  # north through an eastward wind
+    states = fly(ac, KinematicCommand(0.0, 20.0, alt_cmd_msl_m=100.0), 10.0)
+    s = states[-1]
+    assert s.east_m == pytest.approx(50.0, rel=1e-9)
+    assert s.north_m == pytest.approx(200.0, rel=1e-9)
+    assert s.heading_rad == pytest.approx(0.0, abs=1e-12)
+    assert s.course_rad == pytest.approx(math.atan2(5.0, 20.0))
+    assert s.groundspeed_mps == pytest.approx(math.hypot(5.0, 20.0))
+
+
+def test_battery_constant_power() -> None:
+    params = KinematicParams(power_w=180.0, battery_capacity_wh=100.0)
+    ac = make(params=params, battery_soc=0.9)
+    fly(ac, KinematicCommand(0.0, 20.0), 60.0)
+    s = ac.state()
+    assert s.energy_used_wh == pytest.approx(180.0 * 60.0 / 3600.0, rel=1e-9)
+    assert s.battery_soc == pytest.approx(0.9 - 3.0 / 100.0, rel=1e-9)
+    assert s.battery_power_w == 180.0
+
+
+def test_state_is_complete_and_deterministic() -> None:
+    cmds = [KinematicCommand(math.radians(20 * math.sin(0.1 * k)), 18.0, 120.0) for k in range(500)]
+    runs = []
+    for _ in range(2):
+        ac = make()
+        runs.append([ac.step(c) for c in cmds])
+    assert runs[0] == runs[1]
+    s = runs[0][-1]
+    assert s.is_finite()
+    assert (s.alpha_rad, s.beta_rad, s.aileron_norm, s.elevator_norm, s.rudder_norm) == (0,) * 5
+    assert s.t_s == pytest.approx(500 * KinematicParams().dt_s)
+    assert ac.state() is runs[1][-1]  # state() does not step
+
+
+def test_non_finite_command_raises_simulation_diverged() -> None:
+    ac = make()
+    with pytest.raises(SimulationDiverged):
+        ac.step(KinematicCommand(math.nan, 20.0))
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [{"bank_tau_s": 0.0}, {"airspeed_min_mps": 30.0}, {"bank_max_rad": 1.5}, {"power_w": -1.0}],
+)
+def test_bad_parameters_are_input_errors(bad: dict[str, float]) -> None:
+    with pytest.raises(InputError):
+        KinematicParams(**bad)
+
+
+def test_bad_initial_state_is_an_input_error() -> None:
+    with pytest.raises(InputError, match="airspeed"):
+        make(airspeed_mps=5.0)
