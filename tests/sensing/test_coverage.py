@@ -1,0 +1,130 @@
+"""Corridor coverage: exact cases, a dense-sampling oracle and invariants."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from sna.randomness import stream
+from sna.sensing.coverage import corridor_coverage, segments_from_samples
+from sna.sensing.laser import LaserConfig, LaserRangeFinder
+from sna.world.raycast import Raycaster
+from sna.world.shapes import VerticalCylinder, World
+
+KW = {"window_s": 10.0, "width_m": 100.0}
+
+
+def fan(n: int, half_angle: float, r: float = 360.0, heading: float = 0.0):
+    """n beams from the origin at t = 0..n-1 ms spread over +-half_angle about heading."""
+    ang = heading + np.linspace(-half_angle, half_angle, n)
+    t = np.arange(n) * 1e-3
+    a = np.zeros((n, 2))
+    b = np.stack([r * np.sin(ang), r * np.cos(ang)], axis=1)
+    return t, a, b
+
+
+def test_straight_beam_sweeps_one_column() -> None:
+    t, a, b = fan(1, 0.0)
+    a[:, 0] = b[:, 0] = 2.5  # inside the 11th of 20 columns (each 5 m wide)
+    assert corridor_coverage(0.0, (0.0, 0.0), 0.0, t, a, b, **KW) == pytest.approx(1 / 20)
+
+
+def test_wide_fan_sweeps_everything_and_short_beams_nothing() -> None:
+    t, a, b = fan(400, math.radians(25.0))
+    assert corridor_coverage(0.5, (0.0, 0.0), 0.0, t, a, b, **KW) == 1.0
+    t, a, b = fan(400, math.radians(25.0), r=140.0)  # ended on something at 140 m
+    assert corridor_coverage(0.5, (0.0, 0.0), 0.0, t, a, b, **KW) == 0.0
+
+
+def test_window_forgets_old_samples() -> None:
+    t, a, b = fan(400, math.radians(25.0))
+    assert corridor_coverage(100.0, (0.0, 0.0), 0.0, t, a, b, **KW) == 0.0
+    assert corridor_coverage(0.2, (0.0, 0.0), 0.0, t, a, b, **KW) < 1.0  # future ones ignored
+    assert corridor_coverage(0.0, (0.0, 0.0), 0.0, t[:0], a[:0], b[:0], **KW) == 0.0
+
+
+def test_corridor_follows_position_and_heading() -> None:
+    t, a, b = fan(400, math.radians(25.0), heading=math.pi / 2)
+    a += (1000.0, 50.0)
+    b += (1000.0, 50.0)
+    assert corridor_coverage(0.5, (1000.0, 50.0), math.pi / 2, t, a, b, **KW) == 1.0
+    assert corridor_coverage(0.5, (1000.0, 50.0), 0.0, t, a, b, **KW) == 0.0
+
+
+def test_bad_arguments() -> None:
+    t, a, b = fan(3, 0.1)
+    with pytest.raises(ValueError, match="near_m < far_m"):
+        corridor_coverage(0.0, (0, 0), 0.0, t, a, b, window_s=1.0, width_m=10, near_m=400)
+
+
+def _dense_oracle(t_now, pos, heading, t, a, b, window, width, near, far, na, nc):
+    ex, ey = math.sin(heading), math.cos(heading)
+    swept = np.zeros((na, nc), dtype=bool)
+    for k in range(len(t)):
+        if not (t_now - window < t[k] <= t_now):
+            continue
+        u = np.linspace(0.0, 1.0, 20001)
+        p = a[k][None, :] + u[:, None] * (b[k] - a[k])[None, :]
+        s = (p[:, 0] - pos[0]) * ex + (p[:, 1] - pos[1]) * ey
+        lat = (p[:, 0] - pos[0]) * ey - (p[:, 1] - pos[1]) * ex
+        i = np.floor((s - near) / ((far - near) / na)).astype(int)
+        j = np.floor((lat + 0.5 * width) / (width / nc)).astype(int)
+        ok = (i >= 0) & (i < na) & (j >= 0) & (j < nc)
+        swept[i[ok], j[ok]] = True
+    return swept.mean()
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_against_dense_point_sampling(seed) -> None:
+    rng = np.random.default_rng(seed)
+    n = 25
+    t = np.sort(rng.uniform(0.0, 12.0, n))
+    a = rng.uniform(-50.0, 50.0, (n, 2))
+    ang = rng.uniform(-0.4, 0.4, n)
+    r = rng.uniform(100.0, 360.0, n)
+    b = a + np.stack([r * np.sin(ang), r * np.cos(ang)], axis=1)
+    args = (11.0, (5.0, -3.0), 0.05, t, a, b)
+    exact = corridor_coverage(*args, window_s=8.0, width_m=80.0, n_along=12, n_across=10)
+    dense = _dense_oracle(*args, 8.0, 80.0, 150.0, 360.0, 12, 10)
+    # sampling can only miss cells a segment merely clips at a corner
+    assert dense <= exact + 1e-12
+    assert exact - dense <= 2 / 120
+
+
+@settings(max_examples=50, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), rot=st.floats(-math.pi, math.pi))
+def test_more_samples_never_lower_coverage_and_rotation_is_invariant(seed, rot) -> None:
+    rng = np.random.default_rng(seed)
+    n = 30
+    t = np.sort(rng.uniform(0.0, 5.0, n))
+    a = rng.uniform(-30.0, 30.0, (n, 2))
+    ang = rng.uniform(-0.5, 0.5, n)
+    b = a + 360.0 * np.stack([np.sin(ang), np.cos(ang)], axis=1)
+    c0 = corridor_coverage(5.0, (0.0, 0.0), 0.0, t[: n // 2], a[: n // 2], b[: n // 2], **KW)
+    c1 = corridor_coverage(5.0, (0.0, 0.0), 0.0, t, a, b, **KW)
+    assert 0.0 <= c0 <= c1 <= 1.0
+    # rotate the samples and the corridor heading together (clockwise by rot)
+    cr, sr = math.cos(rot), math.sin(rot)
+
+    def turn(p: np.ndarray) -> np.ndarray:
+        return np.stack([cr * p[:, 0] + sr * p[:, 1], -sr * p[:, 0] + cr * p[:, 1]], axis=1)
+
+    c2 = corridor_coverage(5.0, (0.0, 0.0), rot, t, turn(a), turn(b), **KW)
+    assert c2 == pytest.approx(c1, abs=1.5 / 420)  # a corner touch may flip in rounding
+
+
+def test_from_laser_samples_occlusion_by_an_obstacle(pose) -> None:
+    tower = World((VerticalCylinder(1, (0.0, 120.0), 10.0, 300.0),), ground=None)
+    s = LaserRangeFinder(LaserConfig(rate_hz=100.0), Raycaster(tower), stream(0, "laser"))
+    smp = [s.sample(pose(s.next_sample_time_s)) for _ in range(20)]
+    t, a, b = segments_from_samples(smp)
+    assert corridor_coverage(0.19, (0.0, 0.0), 0.0, t, a, b, **KW) == 0.0  # all stop at 110 m
+    sky = LaserRangeFinder(LaserConfig(rate_hz=100.0), Raycaster(World(())), stream(0, "laser"))
+    smp = [sky.sample(pose(sky.next_sample_time_s, east_m=1.0)) for _ in range(20)]
+    t, a, b = segments_from_samples(smp)
+    # no return: the beam looked the full 360 m; 1 m east of the centre line is one column
+    assert corridor_coverage(0.19, (0.0, 0.0), 0.0, t, a, b, **KW) == pytest.approx(1 / 20)
