@@ -133,16 +133,22 @@ class KinematicAircraft:
         "_airspeed",
         "_bank",
         "_climb",
+        "_consts",
+        "_cos_heading",
         "_east",
         "_energy_wh",
         "_heading",
+        "_inv_capacity",
         "_k_bank",
         "_k_climb",
         "_k_speed",
         "_north",
+        "_power_w",
+        "_sin_heading",
         "_soc0",
         "_state",
         "_t",
+        "_throttle",
         "_up",
         "origin_alt_msl_m",
         "params",
@@ -191,6 +197,23 @@ class KinematicAircraft:
         self._climb = 0.0
         self._soc0 = float(battery_soc)
         self._energy_wh = 0.0
+        self._sin_heading = math.sin(self._heading)
+        self._cos_heading = math.cos(self._heading)
+        self._consts = (
+            params.dt_s,
+            params.bank_max_rad,
+            params.bank_rate_max_radps * params.dt_s,
+            params.airspeed_min_mps,
+            params.airspeed_max_mps,
+            params.airspeed_accel_max_mps2 * params.dt_s,
+            params.altitude_gain_1ps,
+            params.sink_max_mps,
+            params.climb_max_mps,
+            params.power_w * params.dt_s / 3600.0,
+        )
+        self._throttle = min(1.0, params.power_w / params.max_power_w)
+        self._inv_capacity = 1.0 / params.battery_capacity_wh
+        self._power_w = params.power_w
         self._state = self._make_state(0.0, 0.0)
 
     @property
@@ -207,36 +230,42 @@ class KinematicAircraft:
 
         Raises :class:`SimulationDiverged` on a non-finite command or state.
         """
-        p = self.params
-        dt = p.dt_s
+        (
+            dt,
+            bank_lim,
+            max_d_bank,
+            v_lo,
+            v_hi,
+            max_dv,
+            k_alt,
+            sink_max,
+            climb_max,
+            energy_per_step,
+        ) = self._consts
         bank_cmd, speed_cmd, alt_cmd, climb_cmd = command
-        if not (math.isfinite(bank_cmd) and math.isfinite(speed_cmd)):
+        if not (-1e9 < bank_cmd < 1e9 and -1e9 < speed_cmd < 1e9):  # False for NaN too
             raise SimulationDiverged(f"kinematic twin: non-finite command {command}")
 
         # bank: first-order lag with rate and magnitude limits
-        lim = p.bank_max_rad
-        bank_cmd = -lim if bank_cmd < -lim else (lim if bank_cmd > lim else bank_cmd)
+        bank_cmd = -bank_lim if bank_cmd < -bank_lim else min(bank_cmd, bank_lim)
         bank0 = self._bank
         d_bank = (bank_cmd - bank0) * self._k_bank
-        max_d = p.bank_rate_max_radps * dt
-        d_bank = -max_d if d_bank < -max_d else (max_d if d_bank > max_d else d_bank)
+        d_bank = -max_d_bank if d_bank < -max_d_bank else min(d_bank, max_d_bank)
         bank1 = bank0 + d_bank
 
         # airspeed
         v0 = self._airspeed
-        lo, hi = p.airspeed_min_mps, p.airspeed_max_mps
-        speed_cmd = lo if speed_cmd < lo else (hi if speed_cmd > hi else speed_cmd)
+        speed_cmd = v_lo if speed_cmd < v_lo else min(speed_cmd, v_hi)
         d_v = (speed_cmd - v0) * self._k_speed
-        max_dv = p.airspeed_accel_max_mps2 * dt
-        d_v = -max_dv if d_v < -max_dv else (max_dv if d_v > max_dv else d_v)
+        d_v = -max_dv if d_v < -max_dv else min(d_v, max_dv)
         v1 = v0 + d_v
 
         # climb rate (altitude hold if a target is given)
         if alt_cmd == alt_cmd:  # not NaN
-            climb_cmd = p.altitude_gain_1ps * (alt_cmd - self.origin_alt_msl_m - self._up)
-        elif not math.isfinite(climb_cmd):
+            climb_cmd = k_alt * (alt_cmd - self.origin_alt_msl_m - self._up)
+        elif not -1e9 < climb_cmd < 1e9:
             raise SimulationDiverged(f"kinematic twin: non-finite command {command}")
-        climb_cmd = min(max(climb_cmd, -p.sink_max_mps), p.climb_max_mps)
+        climb_cmd = -sink_max if climb_cmd < -sink_max else min(climb_cmd, climb_max)
         c0 = self._climb
         c1 = c0 + (climb_cmd - c0) * self._k_climb
 
@@ -246,75 +275,89 @@ class KinematicAircraft:
         psi0 = self._heading
         d_psi = psi_rate * dt
         psi1 = psi0 + d_psi
+        if psi1 > math.pi:
+            psi1 -= 2.0 * math.pi
+        elif psi1 <= -math.pi:
+            psi1 += 2.0 * math.pi
+        sin1 = math.sin(psi1)
+        cos1 = math.cos(psi1)
 
         # position: exact arc for a constant turn rate over the step, plus climb and wind
         c_mid = 0.5 * (c0 + c1)
         vh = math.sqrt(max(v_mid * v_mid - c_mid * c_mid, 0.0))
-        if abs(d_psi) > 1e-9:
+        if d_psi > 1e-9 or d_psi < -1e-9:
             radius = vh / psi_rate
-            de = radius * (math.cos(psi0) - math.cos(psi1))
-            dn = radius * (math.sin(psi1) - math.sin(psi0))
+            de = radius * (self._cos_heading - cos1)
+            dn = radius * (sin1 - self._sin_heading)
         else:
             de = vh * dt * math.sin(psi0 + 0.5 * d_psi)
             dn = vh * dt * math.cos(psi0 + 0.5 * d_psi)
         we, wn, wu = self.wind_enu_mps
-        self._east += de + we * dt
-        self._north += dn + wn * dt
-        self._up += c_mid * dt + wu * dt
+        east = self._east + de + we * dt
+        north = self._north + dn + wn * dt
+        up = self._up + (c_mid + wu) * dt
+        if not (-1e12 < east < 1e12 and -1e12 < north < 1e12 and -1e12 < up < 1e12):
+            raise SimulationDiverged(f"kinematic twin: non-finite state at t = {self._t:.3f} s")
 
         self._t += dt
+        self._east = east
+        self._north = north
+        self._up = up
         self._bank = bank1
         self._airspeed = v1
         self._climb = c1
-        self._heading = math.atan2(math.sin(psi1), math.cos(psi1))
-        self._energy_wh += p.power_w * dt / 3600.0
+        self._heading = psi1
+        self._sin_heading = sin1
+        self._cos_heading = cos1
+        self._energy_wh += energy_per_step
         state = self._make_state(d_bank / dt, (c1 - c0) / dt)
-        if not (
-            math.isfinite(self._east) and math.isfinite(self._north) and math.isfinite(self._up)
-        ):
-            raise SimulationDiverged(f"kinematic twin: non-finite state at t = {self._t:.3f} s")
         self._state = state
         return state
 
     def _make_state(self, bank_rate: float, climb_accel: float) -> AircraftState:
-        p = self.params
         v = self._airspeed
         bank = self._bank
-        heading = self._heading
         climb = self._climb
-        gamma = math.asin(max(-1.0, min(1.0, climb / v)))
-        vh = v * math.cos(gamma)
+        sin_th = climb / v  # pitch = flight-path angle gamma, sin(gamma) = climb / V
+        sin_th = -1.0 if sin_th < -1.0 else min(sin_th, 1.0)
+        cos_th = math.sqrt(1.0 - sin_th * sin_th)
+        vh = v * cos_th
         we, wn, wu = self.wind_enu_mps
         # Euler rates -> body rates (FRD): p = phi' - psi' sin(theta), q = theta' cos(phi) +
         # psi' sin(phi) cos(theta), r = -theta' sin(phi) + psi' cos(phi) cos(theta)
-        psi_dot = GRAVITY_MPS2 * math.tan(bank) / v
-        theta_dot = climb_accel / (v * math.cos(gamma))
-        sin_phi, cos_phi = math.sin(bank), math.cos(bank)
-        sin_th, cos_th = math.sin(gamma), math.cos(gamma)
-        soc = self._soc0 - self._energy_wh / p.battery_capacity_wh
-        return AircraftState(
-            t_s=self._t,
-            east_m=self._east,
-            north_m=self._north,
-            up_m=self._up,
-            v_east_mps=vh * math.sin(heading) + we,
-            v_north_mps=vh * math.cos(heading) + wn,
-            v_up_mps=climb + wu,
-            roll_rad=bank,
-            pitch_rad=gamma,
-            heading_rad=heading,
-            p_radps=bank_rate - psi_dot * sin_th,
-            q_radps=theta_dot * cos_phi + psi_dot * sin_phi * cos_th,
-            r_radps=-theta_dot * sin_phi + psi_dot * cos_phi * cos_th,
-            airspeed_mps=v,
-            alpha_rad=0.0,
-            beta_rad=0.0,
-            alt_msl_m=self._up + self.origin_alt_msl_m,
-            aileron_norm=0.0,
-            elevator_norm=0.0,
-            rudder_norm=0.0,
-            throttle_norm=min(1.0, p.power_w / p.max_power_w),
-            battery_soc=soc,
-            battery_power_w=p.power_w,
-            energy_used_wh=self._energy_wh,
+        sin_phi = math.sin(bank)
+        cos_phi = math.cos(bank)
+        psi_dot = GRAVITY_MPS2 * sin_phi / (cos_phi * v)
+        theta_dot = climb_accel / vh
+        up = self._up
+        energy = self._energy_wh
+        # tuple.__new__ skips the keyword handling of the NamedTuple constructor (1.3 µs -> 0.1).
+        return tuple.__new__(
+            AircraftState,
+            (
+                self._t,
+                self._east,
+                self._north,
+                up,
+                vh * self._sin_heading + we,
+                vh * self._cos_heading + wn,
+                climb + wu,
+                bank,
+                math.asin(sin_th),
+                self._heading,
+                bank_rate - psi_dot * sin_th,
+                theta_dot * cos_phi + psi_dot * sin_phi * cos_th,
+                -theta_dot * sin_phi + psi_dot * cos_phi * cos_th,
+                v,
+                0.0,
+                0.0,
+                up + self.origin_alt_msl_m,
+                0.0,
+                0.0,
+                0.0,
+                self._throttle,
+                self._soc0 - energy * self._inv_capacity,
+                self._power_w,
+                energy,
+            ),
         )
