@@ -26,11 +26,12 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable
 
+import numba
 import numpy as np
 
 from sna.sensing.laser import LaserSample, PerceivedSample
 
-__all__ = ["corridor_coverage", "segments_from_samples"]
+__all__ = ["corridor_coverage", "corridor_coverage_reference", "segments_from_samples"]
 
 
 def segments_from_samples(
@@ -52,7 +53,7 @@ def segments_from_samples(
     )
 
 
-def corridor_coverage(
+def corridor_coverage_reference(
     t_s: float,
     position_en_m: tuple[float, float],
     heading_rad: float,
@@ -67,16 +68,9 @@ def corridor_coverage(
     n_along: int = 21,
     n_across: int = 20,
 ) -> float:
-    """Fraction of the corridor's cells swept by beam segments of the last ``window_s``
-    seconds (see the module docstring for the exact definition). ``sample_t_s`` (n,),
-    ``start_en_m`` / ``end_en_m`` (n, 2) as from :func:`segments_from_samples`."""
-    if not (window_s > 0.0 and width_m > 0.0 and 0.0 <= near_m < far_m):
-        raise ValueError(
-            f"corridor_coverage: need window_s > 0, width_m > 0, 0 <= near_m < far_m; got "
-            f"{window_s}, {width_m}, {near_m}, {far_m}"
-        )
-    if n_along < 1 or n_across < 1:
-        raise ValueError("corridor_coverage: n_along and n_across must be >= 1")
+    """The obvious reference of :func:`corridor_coverage`: every segment against every cell
+    (closed rectangles, Liang-Barsky), vectorized numpy. Slow; for tests."""
+    _check(window_s, width_m, near_m, far_m, n_along, n_across)
     ts = np.asarray(sample_t_s, dtype=np.float64).reshape(-1)
     keep = (ts > t_s - window_s) & (ts <= t_s)
     if not keep.any():
@@ -126,4 +120,113 @@ def corridor_coverage(
         lo = np.maximum(lo, tmin)
         hi = np.minimum(hi, tmax)
     swept = (lo <= hi).any(axis=0)
+    return float(swept.mean())
+
+
+def _check(
+    window_s: float, width_m: float, near_m: float, far_m: float, n_along: int, n_across: int
+) -> None:
+    if not (window_s > 0.0 and width_m > 0.0 and 0.0 <= near_m < far_m):
+        raise ValueError(
+            f"corridor_coverage: need window_s > 0, width_m > 0, 0 <= near_m < far_m; got "
+            f"{window_s}, {width_m}, {near_m}, {far_m}"
+        )
+    if n_along < 1 or n_across < 1:
+        raise ValueError("corridor_coverage: n_along and n_across must be >= 1")
+
+
+@numba.njit(cache=False, nogil=True)
+def _sweep(gx0, gy0, gx1, gy1, na, nc, swept):  # grid units: cells are unit squares
+    for k in range(gx0.shape[0]):
+        x0 = gx0[k]
+        y0 = gy0[k]
+        dx = gx1[k] - x0
+        dy = gy1[k] - y0
+        lo = 0.0
+        hi = 1.0
+        ok = True
+        for o, d, top in ((x0, dx, float(na)), (y0, dy, float(nc))):
+            if d == 0.0:
+                if o < 0.0 or o > top:
+                    ok = False
+            else:
+                a = (0.0 - o) / d
+                b = (top - o) / d
+                if a > b:
+                    a, b = b, a
+                lo = max(lo, a)
+                hi = min(hi, b)
+        if not ok or lo > hi:
+            continue
+        px = x0 + lo * dx
+        py = y0 + lo * dy
+        i = min(max(int(px // 1.0), 0), na - 1)
+        j = min(max(int(py // 1.0), 0), nc - 1)
+        if dx > 0.0:
+            si, tx, tdx = 1, (i + 1 - x0) / dx, 1.0 / dx
+        elif dx < 0.0:
+            si, tx, tdx = -1, (i - x0) / dx, -1.0 / dx
+        else:
+            si, tx, tdx = 0, math.inf, math.inf
+        if dy > 0.0:
+            sj, ty, tdy = 1, (j + 1 - y0) / dy, 1.0 / dy
+        elif dy < 0.0:
+            sj, ty, tdy = -1, (j - y0) / dy, -1.0 / dy
+        else:
+            sj, ty, tdy = 0, math.inf, math.inf
+        while True:
+            swept[i, j] = True
+            if min(tx, ty) >= hi:
+                break
+            if tx < ty:
+                i += si
+                tx += tdx
+            else:
+                j += sj
+                ty += tdy
+            if i < 0 or i >= na or j < 0 or j >= nc:
+                break
+
+
+def corridor_coverage(
+    t_s: float,
+    position_en_m: tuple[float, float],
+    heading_rad: float,
+    sample_t_s: np.ndarray,
+    start_en_m: np.ndarray,
+    end_en_m: np.ndarray,
+    *,
+    window_s: float,
+    width_m: float,
+    near_m: float = 150.0,
+    far_m: float = 360.0,
+    n_along: int = 21,
+    n_across: int = 20,
+) -> float:
+    """Fraction in [0, 1] of the corridor's cells swept by beam segments of the last
+    ``window_s`` seconds (definition in the module docstring). ``sample_t_s`` (n,),
+    ``start_en_m`` / ``end_en_m`` (n, 2) as from :func:`segments_from_samples`. Each segment
+    walks the cells it crosses (2-D DDA); equal to :func:`corridor_coverage_reference` except
+    for segments running exactly along a cell edge or through a corner."""
+    _check(window_s, width_m, near_m, far_m, n_along, n_across)
+    ts = np.asarray(sample_t_s, dtype=np.float64).reshape(-1)
+    keep = (ts > t_s - window_s) & (ts <= t_s)
+    if not keep.any():
+        return 0.0
+    a = np.asarray(start_en_m, dtype=np.float64).reshape(-1, 2)[keep]
+    b = np.asarray(end_en_m, dtype=np.float64).reshape(-1, 2)[keep]
+    ex, ey = math.sin(heading_rad), math.cos(heading_rad)
+    px, py = position_en_m
+    ds = (far_m - near_m) / n_along
+    dl = width_m / n_across
+
+    def grid(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        s = (p[:, 0] - px) * ex + (p[:, 1] - py) * ey
+        lat = (p[:, 0] - px) * ey - (p[:, 1] - py) * ex
+        return (s - near_m) / ds, (lat + 0.5 * width_m) / dl
+
+    gx0, gy0 = grid(a)
+    gx1, gy1 = grid(b)
+    swept = np.zeros((n_along, n_across), dtype=np.bool_)
+    _sweep(gx0, gy0, gx1, gy1, n_along, n_across, swept)
     return float(swept.mean())

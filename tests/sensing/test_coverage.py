@@ -10,7 +10,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sna.randomness import stream
-from sna.sensing.coverage import corridor_coverage, segments_from_samples
+from sna.sensing.coverage import (
+    corridor_coverage,
+    corridor_coverage_reference,
+    segments_from_samples,
+)
 from sna.sensing.laser import LaserConfig, LaserRangeFinder
 from sna.world.raycast import Raycaster
 from sna.world.shapes import VerticalCylinder, World
@@ -93,6 +97,24 @@ def test_against_dense_point_sampling(seed) -> None:
     # sampling can only miss cells a segment merely clips at a corner
     assert dense <= exact + 1e-12
     assert exact - dense <= 2 / 120
+    ref = corridor_coverage_reference(*args, window_s=8.0, width_m=80.0, n_along=12, n_across=10)
+    assert ref == exact
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_fast_sweep_equals_the_all_pairs_reference(seed) -> None:
+    rng = np.random.default_rng(seed)
+    n = 300
+    t = np.sort(rng.uniform(0.0, 20.0, n))
+    a = rng.uniform(-80.0, 80.0, (n, 2)) + rng.uniform(-100, 400, (n, 1)) * np.array([0.2, 1.0])
+    ang = rng.uniform(-math.pi, math.pi, n)
+    r = rng.uniform(0.0, 360.0, n)
+    b = a + np.stack([r * np.sin(ang), r * np.cos(ang)], axis=1)
+    heading = float(rng.uniform(-math.pi, math.pi))
+    for win in (1.0, 5.0, 30.0):
+        args = (15.0, (3.0, 7.0), heading, t, a, b)
+        kw = {"window_s": win, "width_m": 120.0, "n_along": 21, "n_across": 24}
+        assert corridor_coverage(*args, **kw) == corridor_coverage_reference(*args, **kw)
 
 
 @settings(max_examples=50, deadline=None)
