@@ -74,6 +74,7 @@ _TRAIL_SAMPLE_HZ = 2.0
 _TRAIL_MAX_POINTS = 150
 _PATH_MAX_POINTS = 500
 _GRID_MAX_CELLS = 200
+_NEVER = 2**63  # the next slot of a topic that is switched off
 _VERSIONED = ("sna", "numpy", "jsbsim", "mcap", "protobuf", "foxglove-schemas-protobuf")
 
 
@@ -148,7 +149,14 @@ class RunLogger:
         self._schema_ids: dict[str, int] = {}
         self._channel_ids: dict[str, int] = {}
         self._sequence: dict[str, int] = {}
-        self._next_ns: dict[str, int] = {}
+        # Next free slot per rate-limited topic (_NEVER when switched off).
+        self._next_ns: dict[str, int] = {
+            key: (_NEVER if period == 0 else self.epoch_ns)
+            for key, period in self._period_ns.items()
+            if period is not None
+        }
+        self._state_gate_ns = self.epoch_ns  # earliest slot of any topic log_state feeds
+        self._laser_gate_ns = self.epoch_ns  # earliest slot of range / beam
         self._next_flush_ns = self.epoch_ns + self._flush_period_ns
         self._last_ns = self.epoch_ns
         self._trail: list[tuple[float, float, float]] = []
@@ -160,6 +168,7 @@ class RunLogger:
         self._paths: dict[str, tuple[tp.PathKind, np.ndarray]] = {}
         self._hits: list[tuple[float, float, float]] = []
         self._outcome: dict[str, str] | None = None
+        self._reuse: dict[str, Any] = {}  # per-topic messages refilled in place
         self.message_count = 0
 
     # --- life cycle ---------------------------------------------------------------------------
@@ -240,22 +249,18 @@ class RunLogger:
 
     def due(self, key: str, t_s: float) -> bool:
         """Would the topic ``key`` be written at ``t_s``? (No state changes.)"""
-        period = self._period_ns[key]
-        if period == 0:
-            return False
-        if period is None:
-            return True
-        return tp.time_ns(t_s, self.epoch_ns) >= self._next_ns.get(key, self.epoch_ns)
+        next_ns = self._next_ns.get(key)
+        return next_ns is None or tp.time_ns(t_s, self.epoch_ns) >= next_ns
 
     def _take(self, key: str, t_ns: int) -> bool:
         """Due check that also books the next slot (slots on a fixed grid from the epoch)."""
-        period = self._period_ns[key]
-        if period == 0:
-            return False
-        if period is None:
+        next_ns = self._next_ns.get(key)
+        if next_ns is None:
             return True
-        if t_ns < self._next_ns.get(key, self.epoch_ns):
+        if t_ns < next_ns:
             return False
+        period = self._period_ns[key]
+        assert period  # rate-limited and switched on
         self._next_ns[key] = self.epoch_ns + ((t_ns - self.epoch_ns) // period + 1) * period
         return True
 
@@ -301,22 +306,35 @@ class RunLogger:
         """Transforms, telemetry, location fix and trail from one aircraft state (call every
         step). ``extras``: guidance values named in ``topics.STATE_EXTRA_FIELDS``
         (``cmd_roll_rad``, ``cmd_alt_msl_m``, ``cross_track_m``, ``alt_error_m``, ...)."""
-        t_ns = tp.time_ns(state.t_s, self.epoch_ns)
+        t_ns = self.epoch_ns + round(state.t_s * 1e9)
+        if t_ns < self._state_gate_ns:
+            return  # the common case when called every dynamics step: nothing due
         if self._take("tf", t_ns):
-            msg = tp.frame_transforms(state, t_ns, self.laser_offset_flu_m, self.laser_quat_flu)
+            msg = tp.frame_transforms(
+                state, t_ns, self.laser_offset_flu_m, self.laser_quat_flu, self._reuse.get("tf")
+            )
+            self._reuse["tf"] = msg
             self._write("tf", msg, t_ns)
         if self._take("state", t_ns):
             unknown = set(extras) - set(tp.STATE_EXTRA_FIELDS)
             if unknown:
                 raise ValueError(f"unknown state extras {sorted(unknown)}")
-            self._write("state", tp.telemetry(state, extras, t_ns), t_ns)
+            msg = tp.telemetry(state, extras, t_ns, self._reuse.get("state"))
+            self._reuse["state"] = msg
+            self._write("state", msg, t_ns)
         if self._take("fix", t_ns):
-            self._write("fix", tp.location_fix(state, self.origin, t_ns), t_ns)
+            msg = tp.location_fix(state, self.origin, t_ns, self._reuse.get("fix"))
+            self._reuse["fix"] = msg
+            self._write("fix", msg, t_ns)
         if t_ns >= self._next_trail_sample_ns:
             self._sample_trail(state, t_ns)
         if self._take("trail", t_ns):
             points = np.array([*self._trail, (state.east_m, state.north_m, state.up_m)])
             self._write("trail", tp.trail_scene(points, t_ns), t_ns)
+        nx = self._next_ns
+        self._state_gate_ns = min(
+            nx["tf"], nx["state"], nx["fix"], nx["trail"], self._next_trail_sample_ns
+        )
 
     def _sample_trail(self, state: AircraftState, t_ns: int) -> None:
         period = round(1e9 / _TRAIL_SAMPLE_HZ)
@@ -387,18 +405,23 @@ class RunLogger:
         """One laser sample (call at the sensor rate): the range for the Plot panel, the beam in
         the 3D panel, and the return point ``hit_enu_m`` (world frame) collected into
         ``/laser/hits`` point clouds."""
-        t_ns = tp.time_ns(t_s, self.epoch_ns)
+        t_ns = self.epoch_ns + round(t_s * 1e9)
         if has_return and hit_enu_m is not None:
             x, y, z = (float(v) for v in hit_enu_m)
             self._hits.append((x, y, z))
+        if t_ns < self._laser_gate_ns and (not self._hits or t_ns < self._next_ns["hits"]):
+            return  # nothing due
         if self._take("range", t_ns):
             self._write("range", tp.laser_range(t_s, range_m, has_return, t_ns), t_ns)
         if self._take("beam", t_ns):
             length = range_m if has_return else self.laser_max_range_m
-            self._write("beam", tp.beam_scene(length, has_return, t_ns), t_ns)
+            msg = tp.beam_scene(length, has_return, t_ns, self._reuse.get("beam"))
+            self._reuse["beam"] = msg
+            self._write("beam", msg, t_ns)
         if self._hits and self._take("hits", t_ns):
             self._write("hits", tp.hits_cloud(np.array(self._hits), t_ns), t_ns)
             self._hits.clear()
+        self._laser_gate_ns = min(self._next_ns["range"], self._next_ns["beam"])
 
     def log_danger_map(
         self,
@@ -455,14 +478,22 @@ class RunLogger:
         self.log_event(t_s, tp.EventLevel.INFO, text, "manoeuvre")
 
     def log_outcome(
-        self, t_s: float, outcome: str, details: Mapping[str, Any] | None = None
+        self,
+        t_s: float,
+        outcome: str,
+        details: Mapping[str, Any] | None = None,
+        level: tp.EventLevel | None = None,
     ) -> None:
-        """The run's outcome: a Log event now and the metadata record ``sna.outcome`` at close."""
+        """The run's outcome: a Log event now and the metadata record ``sna.outcome`` (outcome,
+        t_s and the ``details`` as strings) at close. ``level`` defaults to INFO for
+        ``completed``/``success`` and ERROR otherwise."""
         fields = {"outcome": outcome, "t_s": repr(float(t_s))}
         fields.update({k: str(v) for k, v in (details or {}).items()})
         self._outcome = {k: fields[k] for k in sorted(fields)}
         extra = ", ".join(f"{k}={fields[k]}" for k in sorted(fields) if k not in ("outcome", "t_s"))
-        level = tp.EventLevel.INFO if outcome in ("completed", "success") else tp.EventLevel.ERROR
+        if level is None:
+            ok = outcome in ("completed", "success")
+            level = tp.EventLevel.INFO if ok else tp.EventLevel.ERROR
         text = f"outcome: {outcome}" + (f" ({extra})" if extra else "")
         self.log_event(t_s, level, text, "outcome")
 

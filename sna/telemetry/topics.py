@@ -281,56 +281,71 @@ def frame_transforms(
     t_ns: int,
     laser_offset_flu_m: tuple[float, float, float],
     laser_quat_flu: tuple[float, float, float, float],
+    into: FrameTransforms | None = None,
 ) -> FrameTransforms:
     """``world → base_link`` from the state (FRD/NED Euler angles converted to FLU in ENU) and
-    the fixed ``base_link → laser`` mount."""
-    msg = FrameTransforms()
-    body = msg.transforms.add(parent_frame_id=WORLD_FRAME, child_frame_id=BODY_FRAME)
+    the fixed ``base_link → laser`` mount.
+
+    ``into``: a message this function returned before, refilled in place (the logger reuses
+    one per topic: about half the cost of building a new one).
+    """
+    if into is None:
+        into = FrameTransforms()
+        into.transforms.add(parent_frame_id=WORLD_FRAME, child_frame_id=BODY_FRAME)
+        laser = into.transforms.add(parent_frame_id=BODY_FRAME, child_frame_id=LASER_FRAME)
+        laser.translation.x, laser.translation.y, laser.translation.z = laser_offset_flu_m
+        r = laser.rotation
+        r.x, r.y, r.z, r.w = laser_quat_flu
+    body, laser = into.transforms
     _stamp(body.timestamp, t_ns)
-    body.translation.x, body.translation.y, body.translation.z = (
-        state.east_m,
-        state.north_m,
-        state.up_m,
-    )
-    q = quat_enu_from_flu(state.roll_rad, state.pitch_rad, state.heading_rad)
-    body.rotation.x, body.rotation.y, body.rotation.z, body.rotation.w = q
-    laser = msg.transforms.add(parent_frame_id=BODY_FRAME, child_frame_id=LASER_FRAME)
     _stamp(laser.timestamp, t_ns)
-    laser.translation.x, laser.translation.y, laser.translation.z = laser_offset_flu_m
-    laser.rotation.x, laser.rotation.y, laser.rotation.z, laser.rotation.w = laser_quat_flu
-    return msg
+    tr = body.translation
+    tr.x, tr.y, tr.z = state.east_m, state.north_m, state.up_m
+    r = body.rotation
+    r.x, r.y, r.z, r.w = quat_enu_from_flu(state.roll_rad, state.pitch_rad, state.heading_rad)
+    return into
 
 
-def telemetry(state: AircraftState, extras: Mapping[str, float], t_ns: int) -> Message:
+_STATE_FIELDS = AircraftState._fields
+
+
+def telemetry(
+    state: AircraftState, extras: Mapping[str, float], t_ns: int, into: Message | None = None
+) -> Message:
     """``sna.AircraftTelemetry`` from the state and the guidance ``extras`` (keys from
-    :data:`STATE_EXTRA_FIELDS`; missing ones are NaN)."""
-    values: dict[str, float] = dict(zip(AircraftState._fields, state, strict=True))
-    values["groundspeed_mps"] = math.hypot(state.v_east_mps, state.v_north_mps)
-    values["course_rad"] = math.atan2(state.v_east_mps, state.v_north_mps)
-    values["flight_path_rad"] = math.atan2(state.v_up_mps, values["groundspeed_mps"])
+    :data:`STATE_EXTRA_FIELDS`; missing ones are NaN). ``into``: refill a previous message."""
+    msg = AircraftTelemetry() if into is None else into
+    for name, value in zip(_STATE_FIELDS, state, strict=True):
+        setattr(msg, name, value)
+    groundspeed = math.hypot(state.v_east_mps, state.v_north_mps)
+    msg.groundspeed_mps = groundspeed
+    msg.course_rad = math.atan2(state.v_east_mps, state.v_north_mps)
+    msg.flight_path_rad = math.atan2(state.v_up_mps, groundspeed)
     for name in STATE_EXTRA_FIELDS:
-        values[name] = float(extras.get(name, math.nan))
-    msg = AircraftTelemetry(**values)
+        setattr(msg, name, float(extras.get(name, math.nan)))
     _stamp(msg.timestamp, t_ns)
     return msg
 
 
-def location_fix(state: AircraftState, origin: GeoOrigin, t_ns: int) -> LocationFix:
+def location_fix(
+    state: AircraftState, origin: GeoOrigin, t_ns: int, into: LocationFix | None = None
+) -> LocationFix:
     """Flat-earth geodetic fix of the aircraft (see :func:`frames.enu_to_geodetic`); altitude
-    is the state's MSL altitude (the geoid–ellipsoid offset is ignored)."""
+    is the state's MSL altitude (the geoid–ellipsoid offset is ignored). ``into``: refill."""
+    if into is None:
+        into = LocationFix(
+            frame_id=BODY_FRAME,
+            position_covariance=[0.0] * 9,
+            position_covariance_type=LocationFix.PositionCovarianceType.UNKNOWN,
+        )
     lat_deg, lon_deg, _ = enu_to_geodetic(
         state.east_m, state.north_m, state.up_m, origin.lat_deg, origin.lon_deg, origin.alt_m
     )
-    msg = LocationFix(
-        frame_id=BODY_FRAME,
-        latitude=lat_deg,
-        longitude=lon_deg,
-        altitude=state.alt_msl_m,
-        position_covariance=[0.0] * 9,
-        position_covariance_type=LocationFix.PositionCovarianceType.UNKNOWN,
-    )
-    _stamp(msg.timestamp, t_ns)
-    return msg
+    into.latitude = lat_deg
+    into.longitude = lon_deg
+    into.altitude = state.alt_msl_m
+    _stamp(into.timestamp, t_ns)
+    return into
 
 
 def _entity(update: SceneUpdate, entity_id: str, frame_id: str, t_ns: int) -> SceneEntity:
@@ -405,18 +420,22 @@ def trail_scene(points_enu_m: np.ndarray, t_ns: int) -> SceneUpdate:
     return update
 
 
-def beam_scene(beam_length_m: float, has_return: bool, t_ns: int) -> SceneUpdate:
+def beam_scene(
+    beam_length_m: float, has_return: bool, t_ns: int, into: SceneUpdate | None = None
+) -> SceneUpdate:
     """The laser beam as a line along the laser frame's x axis, ``beam_length_m`` long (the
-    measured range with a return, the maximum range without one)."""
-    update = SceneUpdate()
-    entity = _entity(update, "beam", LASER_FRAME, t_ns)
-    _line(
-        entity,
-        np.array(((0.0, 0.0, 0.0), (beam_length_m, 0.0, 0.0))),
-        "beam_hit" if has_return else "beam_miss",
-        2.0,
-    )
-    return update
+    measured range with a return, the maximum range without one). ``into``: refill."""
+    if into is None:
+        into = SceneUpdate()
+        entity = _entity(into, "beam", LASER_FRAME, t_ns)
+        entity.frame_locked = True  # moves with the laser frame between updates
+        _line(entity, np.array(((0.0, 0.0, 0.0), (beam_length_m, 0.0, 0.0))), "beam_hit", 2.0)
+    entity = into.entities[0]
+    _stamp(entity.timestamp, t_ns)
+    line = entity.lines[0]
+    line.points[1].x = beam_length_m
+    _color(line.color, "beam_hit" if has_return else "beam_miss")
+    return into
 
 
 def laser_range(t_s: float, range_m: float, has_return: bool, t_ns: int) -> Message:
