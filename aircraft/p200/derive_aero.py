@@ -50,7 +50,7 @@ class Airframe:
     span_m: float = 2.0
     root_chord_m: float = 0.28
     tip_chord_m: float = 0.22
-    dihedral_rad: float = math.radians(5.0)
+    dihedral_rad: float = math.radians(9.0)  # effective (polyhedral) dihedral: spiral T2 > 12 s
     wing_qc_x_m: float = 0.47  # unswept quarter-chord line
     wing_z_m: float = 0.06  # high wing: chord plane above the fuselage axis
     airfoil_lift_slope: float = 5.9  # /rad, cambered low-Re section (SD7062 class) at Re 2.5e5
@@ -756,6 +756,11 @@ def model_xml(d: Derivatives, af: Airframe = AIRFRAME) -> str:
   </flight_control>
 
   <aerodynamics>
+    <!-- the attached-flow range: JSBSim's trim brackets alpha in it (a wider range that
+         includes the post-stall branch has no sign change of wdot below CLmax) -->
+    <alphalimits unit="DEG">
+      <min> -5 </min><max> {math.degrees(v["alpha_stall_rad"]):.3f} </max>
+    </alphalimits>
 {axis("LIFT", lift)}
 {axis("DRAG", drag)}
 {axis("SIDE", side)}

@@ -71,12 +71,12 @@
       <spring_coeff unit="N/M"> 2000 </spring_coeff><damping_coeff unit="N/M/SEC"> 150 </damping_coeff>
     </contact>
     <contact type="STRUCTURE" name="left wing tip">
-      <location unit="M"><x> 0.47000 </x><y> -1.00000 </y><z> 0.14716 </z></location>
+      <location unit="M"><x> 0.47000 </x><y> -1.00000 </y><z> 0.21643 </z></location>
       <static_friction>0.6</static_friction><dynamic_friction>0.5</dynamic_friction>
       <spring_coeff unit="N/M"> 2000 </spring_coeff><damping_coeff unit="N/M/SEC"> 150 </damping_coeff>
     </contact>
     <contact type="STRUCTURE" name="right wing tip">
-      <location unit="M"><x> 0.47000 </x><y> 1.00000 </y><z> 0.14716 </z></location>
+      <location unit="M"><x> 0.47000 </x><y> 1.00000 </y><z> 0.21643 </z></location>
       <static_friction>0.6</static_friction><dynamic_friction>0.5</dynamic_friction>
       <spring_coeff unit="N/M"> 2000 </spring_coeff><damping_coeff unit="N/M/SEC"> 150 </damping_coeff>
     </contact>
@@ -133,6 +133,11 @@
   </flight_control>
 
   <aerodynamics>
+    <!-- the attached-flow range: JSBSim's trim brackets alpha in it (a wider range that
+         includes the post-stall branch has no sign change of wdot below CLmax) -->
+    <alphalimits unit="DEG">
+      <min> -5 </min><max> 12.198 </max>
+    </alphalimits>
     <axis name="LIFT">
       <function name="aero/coefficient/CLalpha">
         <description>Lift at zero elevator incl. tail and stall (table)</description>
@@ -323,7 +328,7 @@
             <property>metrics/Sw-sqft</property>
             <property>metrics/bw-ft</property>
             <property>aero/beta-rad</property>
-            <value>-0.103261</value>
+            <value>-0.166146</value>
         </product>
       </function>
       <function name="aero/coefficient/Clp">

@@ -249,6 +249,8 @@ class _LoggingBridge(jsbsim.FGLogger):
         self._parts: list[str] = []
         self._where = ""
         self.last_error = ""
+        self.quiet = False  # while True, records go to DEBUG and are kept in ``captured``
+        self.captured: list[str] = []
 
     def set_level(self, level: jsbsim.LogLevel) -> None:
         self._level = self._LEVELS.get(level, logging.DEBUG)
@@ -269,9 +271,13 @@ class _LoggingBridge(jsbsim.FGLogger):
         self._parts = []
         if not text:
             return
-        if self._level >= logging.WARNING:
+        level = self._level
+        if level >= logging.WARNING:
             self.last_error = self._where + text
-        _JSBSIM_LOG.log(self._level, "%s%s", self._where, text)
+        if self.quiet:
+            self.captured.append(text)
+            level = logging.DEBUG
+        _JSBSIM_LOG.log(level, "%s%s", self._where, text)
 
 
 _BRIDGE = _LoggingBridge()
@@ -605,17 +611,22 @@ class JSBSimFDM:
         for name in ("fcs/pitch-trim-cmd-norm", "fcs/roll-trim-cmd-norm", "fcs/yaw-trim-cmd-norm"):
             f[name] = 0.0
         self._set_motor(1.0 if self._motor_on else 0.0)
+        # A failed trim is an answer, not an incident: JSBSim's complaints go into the error.
+        _BRIDGE.quiet, _BRIDGE.captured = True, []
         try:
             f.run_ic()
             f["propulsion/engine[0]/set-running"] = 1
             f.do_trim(_TRIM_TURN if bank_rad != 0.0 else _TRIM_FULL)
         except Exception as error:  # jsbsim.TrimFailureError and friends
             self._trimmed = False
+            why = "; ".join(_BRIDGE.captured) or str(error)
             raise TrimError(
                 f"no trim at {airspeed_mps:.2f} m/s, {alt_msl_m:.0f} m MSL, "
                 f"flight path {math.degrees(flight_path_rad):.1f} deg, "
-                f"bank {math.degrees(bank_rad):.1f} deg: {error}"
+                f"bank {math.degrees(bank_rad):.1f} deg: {why}"
             ) from error
+        finally:
+            _BRIDGE.quiet = False
         elevator = _clip(f["fcs/elevator-cmd-norm"] + f["fcs/pitch-trim-cmd-norm"], -1.0, 1.0)
         aileron = _clip(f["fcs/aileron-cmd-norm"] + f["fcs/roll-trim-cmd-norm"], -1.0, 1.0)
         rudder = _clip(f["fcs/rudder-cmd-norm"] + f["fcs/yaw-trim-cmd-norm"], -1.0, 1.0)
