@@ -1,0 +1,318 @@
+"""Path following: a Bézier path and the aircraft state in, course/bank/altitude/airspeed out.
+
+The law is a vector field about the path (Nelson, Barber, McLain & Beard, "Vector field path
+following for miniature air vehicles", IEEE T-RO 2007) with curvature feed-forward:
+
+    chi_cmd = chi_path + chi_inf · (2/pi) · atan(k · e) + course_offset
+    bank_ff = -atan(Vg² · kappa_e / g) · max(0, cos(chi - chi_path))
+    kappa_e = kappa / (1 - kappa · e)
+
+with ``chi_path`` the path course at the closest point, ``e`` the signed cross-track error
+(> 0 left of the path), ``kappa`` the path's signed curvature there (eq. (3), > 0 = left turn),
+``kappa_e`` the curvature of the parallel curve through the aircraft, ``Vg`` the groundspeed.
+Left turns need negative bank (bank > 0 = right wing down), hence the minus sign. Far from the
+path the aircraft approaches at ``chi_inf`` (< 90°), so from any offset it turns toward the path
+along the shortest way and never loops.
+
+:func:`bank_from_course` is a proportional course-to-bank law on top (course rate proportional
+to the course error, turned into a coordinated bank): enough for the kinematic twin; the 6-DOF
+autopilot uses its own designed course loop with ``course_cmd_rad`` and ``bank_ff_rad``.
+
+Path swaps (avoidance): :func:`swap_path` installs a new path; at the next step the jump between
+the old and the new path's commands (course, feed-forward bank and bank) is captured and faded
+out linearly over ``FollowerParams.swap_blend_s``, so every command is continuous at a swap
+whatever the new path looks like.
+
+Beyond the path's ends the path is extended by its end tangents: the along-track distance keeps
+growing past ``length_m`` and the cross-track error is measured from the extension line.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+from sna.dynamics.interface import AircraftState
+from sna.errors import InputError
+from sna.paths.bezier import BezierPath, ClosestPoint
+
+__all__ = [
+    "FollowerParams",
+    "FollowerState",
+    "GuidanceCommand",
+    "PathFollower",
+    "bank_from_course",
+    "follower_start",
+    "follower_step",
+    "swap_path",
+    "wrap_angle",
+]
+
+GRAVITY_MPS2 = 9.80665
+_TWO_PI = 2.0 * math.pi
+
+
+def wrap_angle(angle_rad: float) -> float:
+    """The angle in (-pi, pi]."""
+    a = math.fmod(angle_rad + math.pi, _TWO_PI)
+    if a <= 0.0:
+        a += _TWO_PI
+    return a - math.pi
+
+
+@dataclass(frozen=True, slots=True)
+class FollowerParams:
+    """Tuning of the path follower (SI units, radians)."""
+
+    course_inf_rad: float = math.radians(80.0)
+    """Approach angle to the path far from it (chi_inf, must be in (0, 90°])."""
+    cross_track_gain_1pm: float = 1.0 / 60.0
+    """k of the vector field: the approach angle is half of chi_inf at e = 1/k (60 m)."""
+    course_gain_1ps: float = 0.7
+    """Course rate per radian of course error in :func:`bank_from_course` (1/s)."""
+    bank_limit_rad: float = math.radians(35.0)
+    """Largest bank command (the issue's default 35°)."""
+    swap_blend_s: float = 3.0
+    """Time over which the command jump of a path swap is faded out (s)."""
+    min_groundspeed_mps: float = 5.0
+    """Floor of the groundspeed used in the feed-forward (guards a hovering-in-wind case)."""
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.course_inf_rad <= math.pi / 2.0:
+            raise InputError(f"course_inf_rad must be in (0, pi/2], got {self.course_inf_rad}")
+        for name in ("cross_track_gain_1pm", "course_gain_1ps", "min_groundspeed_mps"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise InputError(f"{name} must be > 0, got {value}")
+        if not 0.0 < self.bank_limit_rad < math.radians(80.0):
+            raise InputError(f"bank_limit_rad must be in (0, 80°), got {self.bank_limit_rad}")
+        if not (math.isfinite(self.swap_blend_s) and self.swap_blend_s >= 0.0):
+            raise InputError(f"swap_blend_s must be >= 0, got {self.swap_blend_s}")
+
+
+class GuidanceCommand(NamedTuple):
+    """What the follower commands and what it measured (SI, radians, ENU)."""
+
+    course_cmd_rad: float
+    """Commanded course over ground, clockwise from north, (-pi, pi]."""
+    bank_ff_rad: float
+    """Feed-forward bank from the path curvature (> 0 right)."""
+    bank_cmd_rad: float
+    """Bank from :func:`bank_from_course` (feed-forward + proportional course law), limited."""
+    alt_cmd_msl_m: float
+    airspeed_cmd_mps: float
+    cross_track_m: float
+    """Signed cross-track error: > 0 when the aircraft is LEFT of the path."""
+    along_track_m: float
+    """Arc length of the closest point; beyond the ends measured along the end tangents."""
+    progress: float
+    """along_track_m / length_m clipped to [0, 1]."""
+    distance_to_go_m: float
+    """length_m - along_track_m (negative once past the end)."""
+    path_course_rad: float
+    """Path course at the closest point."""
+    path_curvature_1pm: float
+    """Path curvature at the closest point (eq. (3)); 0 on the end extensions."""
+    end_reached: bool
+    """True once the aircraft has passed the plane through the path's end normal to it."""
+
+
+class FollowerState(NamedTuple):
+    """Explicit state of the follower between steps."""
+
+    path: BezierPath
+    alt_cmd_msl_m: float
+    airspeed_cmd_mps: float
+    hint: ClosestPoint | None
+    """Last projection (the incremental closest-point search starts there)."""
+    last: GuidanceCommand | None
+    """The previous output (None before the first step)."""
+    swap_pending: bool
+    blend_course_rad: float
+    blend_ff_rad: float
+    blend_bank_rad: float
+    blend_left_s: float
+
+
+def follower_start(
+    path: BezierPath, *, alt_cmd_msl_m: float, airspeed_cmd_mps: float
+) -> FollowerState:
+    """Initial follower state for ``path`` with the mission's altitude and airspeed."""
+    if not (math.isfinite(alt_cmd_msl_m) and math.isfinite(airspeed_cmd_mps)):
+        raise InputError("alt_cmd_msl_m and airspeed_cmd_mps must be finite")
+    return FollowerState(
+        path, float(alt_cmd_msl_m), float(airspeed_cmd_mps), None, None, False, 0.0, 0.0, 0.0, 0.0
+    )
+
+
+def swap_path(state: FollowerState, path: BezierPath) -> FollowerState:
+    """Install ``path``; the next :func:`follower_step` blends the command jump out."""
+    return state._replace(path=path, hint=None, swap_pending=state.last is not None)
+
+
+def bank_from_course(
+    course_cmd_rad: float,
+    course_rad: float,
+    bank_ff_rad: float,
+    groundspeed_mps: float,
+    params: FollowerParams,
+) -> float:
+    """Proportional course-to-bank law: bank = ff + atan(Vg · k_chi · wrap(chi_cmd - chi) / g),
+    limited to ±``params.bank_limit_rad``. > 0 = right bank (course increasing)."""
+    error = wrap_angle(course_cmd_rad - course_rad)
+    vg = max(groundspeed_mps, params.min_groundspeed_mps)
+    bank = bank_ff_rad + math.atan(vg * params.course_gain_1ps * error / GRAVITY_MPS2)
+    limit = params.bank_limit_rad
+    return -limit if bank < -limit else min(bank, limit)
+
+
+def _raw(
+    state: FollowerState,
+    aircraft: AircraftState,
+    params: FollowerParams,
+    course_offset_rad: float,
+) -> tuple[ClosestPoint, float, float, float, float, float, float, float, bool]:
+    path = state.path
+    east = aircraft.east_m
+    north = aircraft.north_m
+    cp = path.closest_point((east, north), state.hint)
+    tx, ty = cp.tangent_east, cp.tangent_north
+    length = path.length_m
+    kappa = cp.curvature_1pm
+    along = cp.s_m
+    cross = cp.cross_track_m
+    u_max = float(path.segment_count)
+    if cp.u >= u_max or cp.u <= 0.0:
+        # On an end extension: measure along the end tangent line.
+        de = east - cp.east_m
+        dn = north - cp.north_m
+        beyond = de * tx + dn * ty
+        if (cp.u >= u_max and beyond > 0.0) or (cp.u <= 0.0 and beyond < 0.0):
+            along = cp.s_m + beyond
+            cross = -ty * de + tx * dn
+            kappa = 0.0
+    chi_path = math.atan2(tx, ty)
+    course_cmd = wrap_angle(
+        chi_path
+        + params.course_inf_rad * (2.0 / math.pi) * math.atan(params.cross_track_gain_1pm * cross)
+        + course_offset_rad
+    )
+    vg = max(math.hypot(aircraft.v_east_mps, aircraft.v_north_mps), params.min_groundspeed_mps)
+    course = math.atan2(aircraft.v_east_mps, aircraft.v_north_mps)
+    ke = kappa * cross
+    ke = -0.5 if ke < -0.5 else min(ke, 0.5)
+    kappa_eff = kappa / (1.0 - ke)
+    alignment = max(0.0, math.cos(course - chi_path))
+    bank_ff = -math.atan(vg * vg * kappa_eff / GRAVITY_MPS2) * alignment
+    end_reached = along >= length
+    return cp, course_cmd, bank_ff, along, cross, chi_path, kappa, vg, end_reached
+
+
+def follower_step(
+    state: FollowerState,
+    aircraft: AircraftState,
+    params: FollowerParams,
+    dt_s: float,
+    *,
+    course_offset_rad: float = 0.0,
+) -> tuple[FollowerState, GuidanceCommand]:
+    """One guidance step: project the aircraft onto the path, compute the commands.
+
+    ``course_offset_rad`` is added to the course command (the scan weave's periodic offset).
+    ``dt_s`` is the time since the previous step (it paces the swap blend).
+    """
+    cp, course_cmd, bank_ff, along, cross, chi_path, kappa, vg, end_reached = _raw(
+        state, aircraft, params, course_offset_rad
+    )
+    course = math.atan2(aircraft.v_east_mps, aircraft.v_north_mps)
+    bank_cmd = bank_from_course(course_cmd, course, bank_ff, vg, params)
+
+    blend_course = state.blend_course_rad
+    blend_ff = state.blend_ff_rad
+    blend_bank = state.blend_bank_rad
+    blend_left = max(0.0, state.blend_left_s - dt_s)
+    last = state.last
+    if state.swap_pending and last is not None and params.swap_blend_s > 0.0:
+        # Capture the jump against the previous output (itself possibly still blending).
+        blend_course = wrap_angle(last.course_cmd_rad - course_cmd)
+        blend_ff = last.bank_ff_rad - bank_ff
+        blend_bank = last.bank_cmd_rad - bank_cmd
+        blend_left = params.swap_blend_s
+    if blend_left > 0.0:
+        w = blend_left / params.swap_blend_s
+        course_cmd = wrap_angle(course_cmd + w * blend_course)
+        bank_ff += w * blend_ff
+        limit = params.bank_limit_rad
+        bank_cmd = bank_cmd + w * blend_bank
+        bank_cmd = -limit if bank_cmd < -limit else min(bank_cmd, limit)
+    else:
+        blend_course = blend_ff = blend_bank = 0.0
+
+    length = state.path.length_m
+    progress = along / length
+    progress = 0.0 if progress < 0.0 else min(progress, 1.0)
+    command = GuidanceCommand(
+        course_cmd,
+        bank_ff,
+        bank_cmd,
+        state.alt_cmd_msl_m,
+        state.airspeed_cmd_mps,
+        cross,
+        along,
+        progress,
+        length - along,
+        chi_path,
+        kappa,
+        end_reached,
+    )
+    new_state = FollowerState(
+        state.path,
+        state.alt_cmd_msl_m,
+        state.airspeed_cmd_mps,
+        cp,
+        command,
+        False,
+        blend_course,
+        blend_ff,
+        blend_bank,
+        blend_left,
+    )
+    return new_state, command
+
+
+class PathFollower:
+    """A thin mutable shell around :func:`follower_step` for the simulation loop."""
+
+    __slots__ = ("params", "state")
+
+    def __init__(
+        self,
+        path: BezierPath,
+        params: FollowerParams | None = None,
+        *,
+        alt_cmd_msl_m: float,
+        airspeed_cmd_mps: float,
+    ) -> None:
+        self.params = FollowerParams() if params is None else params
+        self.state = follower_start(
+            path, alt_cmd_msl_m=alt_cmd_msl_m, airspeed_cmd_mps=airspeed_cmd_mps
+        )
+
+    @property
+    def path(self) -> BezierPath:
+        """The path being followed."""
+        return self.state.path
+
+    def swap(self, path: BezierPath) -> None:
+        """Follow ``path`` from now on (commands stay continuous, see the module docstring)."""
+        self.state = swap_path(self.state, path)
+
+    def step(
+        self, aircraft: AircraftState, dt_s: float, *, course_offset_rad: float = 0.0
+    ) -> GuidanceCommand:
+        """One guidance step (see :func:`follower_step`)."""
+        self.state, command = follower_step(
+            self.state, aircraft, self.params, dt_s, course_offset_rad=course_offset_rad
+        )
+        return command
