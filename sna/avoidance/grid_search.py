@@ -11,7 +11,10 @@ obstacles, 1 on them; :func:`sna.mapping.distance.normalized_map`). Cells closer
 ``clearance_m`` to an obstacle cell (centre to centre) are removed from the graph (the inflated
 obstacles), and a diagonal edge exists only when both cells it cuts past are in the graph (no
 corner cutting). The heuristic is the octile distance, the exact obstacle-free length of the
-8-connected graph: it never exceeds the true cost, so the path is cost-optimal.
+8-connected graph: it never exceeds the true cost, so the path is cost-optimal. (The open list
+orders f on a grid of 1e-9 of the start's heuristic so that float round-off cannot break the
+tie-break towards the goal on the grid's many equal-cost paths; the cost found is within that
+quantum per path step of the optimum, e.g. 1e-6 relative for a 1000-step path.)
 
 The cell path is then pruned by line of sight: from each kept vertex the next kept vertex is the
 farthest later path vertex that it sees, where "sees" means every cell the straight segment
@@ -20,13 +23,13 @@ whose centre is at least ``clearance_m`` from every obstacle-cell centre, so the
 keeps at least ``clearance_m - cell_m / sqrt 2`` from them; the grid path itself (cell centres)
 keeps ``clearance_m``. The pruning ignores the danger term.
 
-Pure: arrays in, a :class:`GridPath` out. The search kernel is numba-compiled (``heapq`` on a
-typed list, flat numpy arrays); a 1000 × 1000 replan is benchmarked in ``benchmarks/replan.py``.
+Pure: arrays in, a :class:`GridPath` out. The search kernel is numba-compiled (an indexed binary
+heap with decrease-key on flat numpy arrays; blocked cells and danger are evaluated lazily from
+the distance map); a 1000 × 1000 replan is benchmarked in ``benchmarks/replan.py``.
 """
 
 from __future__ import annotations
 
-import heapq
 import math
 from dataclasses import dataclass
 from enum import Enum
@@ -131,43 +134,134 @@ def path_cost_m(
     return float(np.sum(step * (1.0 + danger_weight * 0.5 * (dz[:-1] + dz[1:]))))
 
 
+_F_QUANTUM = 1e-9
+"""Quantum of the A* ordering, relative to the start's heuristic (see :func:`_astar`)."""
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _quantize(f: float, inv_q: float) -> int:  # pragma: no cover
+    return np.int64(math.floor(f * inv_q + 0.5))
+
+
+@numba.njit(cache=True, nogil=True)
+def _sift_up(
+    hf: np.ndarray,
+    hg: np.ndarray,
+    hn: np.ndarray,
+    pos: np.ndarray,
+    i: int,
+    f: int,
+    g: float,
+    node: int,
+) -> None:  # pragma: no cover
+    """Place (f, g, node) at heap slot i or above. Order: the quantized f, then g (we store -g:
+    ties in f go to the node farther from the start, i.e. closer to the goal)."""
+    while i > 0:
+        parent = (i - 1) >> 1
+        pf = hf[parent]
+        if pf < f or (pf == f and hg[parent] <= g):
+            break
+        hf[i] = pf
+        hg[i] = hg[parent]
+        hn[i] = hn[parent]
+        pos[hn[i]] = i
+        i = parent
+    hf[i] = f
+    hg[i] = g
+    hn[i] = node
+    pos[node] = i
+
+
+@numba.njit(cache=True, nogil=True)
+def _pop_root(
+    hf: np.ndarray, hg: np.ndarray, hn: np.ndarray, pos: np.ndarray, size: int
+) -> int:  # pragma: no cover
+    """Remove the root of the indexed min-heap hf/hg/hn[:size] (read hn[0] first); returns the
+    new size. ``pos[node]`` is the node's slot, -1 once removed."""
+    pos[hn[0]] = -1
+    size -= 1
+    if size == 0:
+        return 0
+    f = hf[size]
+    g = hg[size]
+    node = hn[size]
+    i = 0
+    while True:
+        c = 2 * i + 1
+        if c >= size:
+            break
+        r = c + 1
+        if r < size and (hf[r] < hf[c] or (hf[r] == hf[c] and hg[r] < hg[c])):
+            c = r
+        if f < hf[c] or (f == hf[c] and g <= hg[c]):
+            break
+        hf[i] = hf[c]
+        hg[i] = hg[c]
+        hn[i] = hn[c]
+        pos[hn[i]] = i
+        i = c
+    hf[i] = f
+    hg[i] = g
+    hn[i] = node
+    pos[node] = i
+    return size
+
+
 @numba.njit(cache=True, nogil=True)
 def _astar(
-    blocked: np.ndarray,
-    danger: np.ndarray,
+    dist: np.ndarray,
     cell_m: float,
+    clearance_m: float,
+    saturation_m: float,
     weight: float,
     start: int,
     goal: int,
     parent: np.ndarray,
     gscore: np.ndarray,
 ) -> int:  # pragma: no cover
-    """A* from flat index ``start`` to ``goal``; fills ``parent``/``gscore``; returns the number
-    of expanded nodes, negative if the goal was not reached."""
-    ny, nx = blocked.shape
+    """A* from flat index ``start`` to ``goal`` on the distance map ``dist`` (cells); fills
+    ``parent``/``gscore``; returns the number of expanded nodes, negative if the goal was not
+    reached. Blocked and danger are evaluated on the fly, exactly as :func:`blocked_cells` and
+    :func:`danger_map` define them."""
+    ny, nx = dist.shape
     n = ny * nx
     closed = np.zeros(n, dtype=np.bool_)
+    blocked = np.zeros(n, dtype=np.int8)  # 0 unknown, 1 free, 2 blocked
+    danger = np.empty(n, dtype=np.float64)
     for k in range(n):
         gscore[k] = np.inf
         parent[k] = -1
+    scale = cell_m / saturation_m
     gy = goal // nx
     gx = goal % nx
     sqrt2 = math.sqrt(2.0)
     diag_h = (sqrt2 - 1.0) * cell_m
     dys = (-1, -1, -1, 0, 0, 1, 1, 1)
     dxs = (-1, 0, 1, -1, 1, -1, 0, 1)
+    cap = 1 << 16
+    hf = np.empty(cap, dtype=np.int64)
+    hg = np.empty(cap, dtype=np.float64)
+    hn = np.empty(cap, dtype=np.int64)
+    pos = np.full(n, -1, dtype=np.int32)
     gscore[start] = 0.0
     sy = start // nx
     sx = start % nx
     ay = abs(sy - gy)
     ax = abs(sx - gx)
     h0 = cell_m * max(ay, ax) + diag_h * min(ay, ax)
-    heap = [(h0, 0.0, start)]
+    # f is ordered on a grid of quantum q: float round-off makes equal-cost paths differ in the
+    # last bits, which would defeat the tie-break towards the goal and flood the f-plateaus of
+    # the 8-connected grid. The cost stays within q per path step of the optimum.
+    inv_q = 1.0 / (_F_QUANTUM * max(h0, cell_m))
+    _sift_up(hf, hg, hn, pos, 0, _quantize(h0, inv_q), -0.0, start)
+    size = 1
+    d0 = dist[sy, sx]
+    danger[start] = 1.0 - min(d0 * scale, 1.0)
+    blocked[start] = 1
     expanded = 0
-    while len(heap) > 0:
-        _f, _negg, u = heapq.heappop(heap)
-        if closed[u]:
-            continue
+    while size > 0:
+        u = hn[0]
+        size = _pop_root(hf, hg, hn, pos, size)
         closed[u] = True
         expanded += 1
         if u == goal:
@@ -175,32 +269,63 @@ def _astar(
         uy = u // nx
         ux = u % nx
         gu = gscore[u]
-        du = danger[uy, ux]
+        du = danger[u]
         for k in range(8):
             vy = uy + dys[k]
             vx = ux + dxs[k]
             if vy < 0 or vy >= ny or vx < 0 or vx >= nx:
                 continue
-            if blocked[vy, vx]:
+            v = vy * nx + vx
+            if closed[v]:
                 continue
-            diagonal = dys[k] != 0 and dxs[k] != 0
-            if diagonal:
-                if blocked[uy, vx] or blocked[vy, ux]:
+            b = blocked[v]
+            if b == 0:
+                dv = dist[vy, vx]
+                b = 2 if (dv * cell_m < clearance_m or dv <= 0.0) else 1
+                blocked[v] = b
+                danger[v] = 1.0 - min(dv * scale, 1.0)
+            if b == 2:
+                continue
+            if dys[k] != 0 and dxs[k] != 0:
+                ok = True
+                for w, wy, wx in ((uy * nx + vx, uy, vx), (vy * nx + ux, vy, ux)):
+                    bw = blocked[w]
+                    if bw == 0:
+                        dw = dist[wy, wx]
+                        bw = 2 if (dw * cell_m < clearance_m or dw <= 0.0) else 1
+                        blocked[w] = bw
+                        danger[w] = 1.0 - min(dw * scale, 1.0)
+                    if bw == 2:
+                        ok = False
+                if not ok:
                     continue
                 step = sqrt2 * cell_m
             else:
                 step = cell_m
-            v = vy * nx + vx
-            if closed[v]:
-                continue
-            g = gu + step * (1.0 + weight * 0.5 * (du + danger[vy, vx]))
+            g = gu + step * (1.0 + weight * 0.5 * (du + danger[v]))
             if g < gscore[v]:
                 gscore[v] = g
                 parent[v] = u
                 ay = abs(vy - gy)
                 ax = abs(vx - gx)
                 h = cell_m * max(ay, ax) + diag_h * min(ay, ax)
-                heapq.heappush(heap, (g + h, -g, v))
+                slot = pos[v]
+                if slot >= 0:  # already open: decrease its key
+                    _sift_up(hf, hg, hn, pos, slot, _quantize(g + h, inv_q), -g, v)
+                    continue
+                if size == cap:
+                    cap *= 2
+                    nf = np.empty(cap, dtype=np.int64)
+                    ng = np.empty(cap, dtype=np.float64)
+                    nn = np.empty(cap, dtype=np.int64)
+                    nf[:size] = hf[:size]
+                    ng[:size] = hg[:size]
+                    nn[:size] = hn[:size]
+                    hf = nf
+                    hg = ng
+                    hn = nn
+                _sift_up(hf, hg, hn, pos, size, _quantize(g + h, inv_q), -g, v)
+                size += 1
     return -expanded
 
 
@@ -307,19 +432,19 @@ def plan_path(
     ends = spec.cells_of(np.array([start_enu_m[:2], goal_enu_m[:2]], dtype=np.float64))
     if not spec.inside(ends).all():
         return _result(SearchStatus.OUTSIDE_GRID)
-    blocked = blocked_cells(d, spec.cell_m, p.clearance_m)
     (sy, sx), (gy, gx) = ends.tolist()
-    if blocked[sy, sx]:
+    if d[sy, sx] * spec.cell_m < p.clearance_m or d[sy, sx] <= 0.0:
         return _result(SearchStatus.START_BLOCKED)
-    if blocked[gy, gx]:
+    if d[gy, gx] * spec.cell_m < p.clearance_m or d[gy, gx] <= 0.0:
         return _result(SearchStatus.GOAL_BLOCKED)
-    danger = danger_map(d, spec.cell_m, p.saturation_m)
     ny, nx = spec.shape
     parent = np.empty(ny * nx, dtype=np.int64)
     gscore = np.empty(ny * nx, dtype=np.float64)
     start = sy * nx + sx
     goal = gy * nx + gx
-    expanded = _astar(blocked, danger, spec.cell_m, p.danger_weight, start, goal, parent, gscore)
+    expanded = _astar(
+        d, spec.cell_m, p.clearance_m, p.saturation_m, p.danger_weight, start, goal, parent, gscore
+    )
     if expanded < 0:
         return _result(SearchStatus.NO_PATH, -expanded)
     chain = [goal]
@@ -335,6 +460,7 @@ def plan_path(
     pts[0] = ((start_enu_m[0] - x0) / spec.cell_m, (start_enu_m[1] - y0) / spec.cell_m)
     if cells.shape[0] > 1:
         pts[-1] = ((goal_enu_m[0] - x0) / spec.cell_m, (goal_enu_m[1] - y0) / spec.cell_m)
+    blocked = blocked_cells(d, spec.cell_m, p.clearance_m)
     keep = np.empty(cells.shape[0], dtype=np.int64)
     m = _prune(blocked, pts, keep)
     way = pts[keep[:m]] * spec.cell_m + np.array([x0, y0])

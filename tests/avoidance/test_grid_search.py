@@ -112,7 +112,8 @@ def test_astar_is_optimal_against_dijkstra_oracle(world) -> None:
         assert path.cells.shape == (0, 2) and math.isinf(path.cost_m)
         return
     assert path.found
-    assert path.cost_m == pytest.approx(ref, rel=1e-12)
+    # optimal up to the ordering quantum (1e-9 of h(start) per step, <= 45 steps here)
+    assert path.cost_m == pytest.approx(ref, rel=1e-7)
     assert path_cost_m(path.cells, danger, spec.cell_m, params.danger_weight) == pytest.approx(
         path.cost_m, rel=1e-12
     )
