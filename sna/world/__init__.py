@@ -4,7 +4,7 @@ Everything in here is ground truth. The laser model (:mod:`sna.sensing.laser`) a
 read it; the aircraft's side (mapping, avoidance) must only see laser samples.
 """
 
-from sna.world.raycast import NO_HIT_ID, BeamHit, Raycaster, brute_force_cast
+from sna.world.raycast import NO_HIT_ID, BeamHit, BruteForceCaster, Raycaster, brute_force_cast
 from sna.world.shapes import (
     STATIC,
     Box,
@@ -26,6 +26,7 @@ __all__ = [
     "STATIC",
     "BeamHit",
     "Box",
+    "BruteForceCaster",
     "ConstantVelocity",
     "GroundPlane",
     "Obstacle",

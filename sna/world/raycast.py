@@ -51,6 +51,7 @@ from sna.world.shapes import (
 __all__ = [
     "NO_HIT_ID",
     "BeamHit",
+    "BruteForceCaster",
     "PackedWorld",
     "Raycaster",
     "brute_force_cast",
@@ -772,6 +773,118 @@ def _np_slab(o, d, lo, hi, t0, t1):
     return np.maximum(t0, amin), np.minimum(t1, amax)
 
 
+class _Group:
+    """One shape type's parameters as arrays, for the reference caster."""
+
+    def __init__(self, obs: list[Obstacle]) -> None:
+        self.obs = obs
+        self.ids = [o.id for o in obs]
+        self.moving = [(k, o.motion) for k, o in enumerate(obs) if not isinstance(o.motion, Static)]
+
+    def origins(self, o: np.ndarray, t_s: float) -> np.ndarray:
+        oo = np.repeat(o[None, :], len(self.obs), axis=0)
+        for k, m in self.moving:
+            oo[k] -= m.displacement_enu_m(t_s)
+        return oo
+
+
+class BruteForceCaster:
+    """The obvious reference: every primitive and every terrain cell, vectorized numpy over
+    arrays packed once per world, no index and no pyramid. The same exact formulas per shape,
+    written independently of the kernels."""
+
+    def __init__(self, world: World) -> None:
+        self.world = world
+        cyl = [o for o in world.obstacles if isinstance(o, VerticalCylinder)]
+        box = [o for o in world.obstacles if isinstance(o, Box)]
+        sph = [o for o in world.obstacles if isinstance(o, Sphere)]
+        self._cyl = _Group(cyl)
+        self._cyl_c = np.array([o.centre_en_m for o in cyl]).reshape(-1, 2)
+        self._cyl_z0 = np.array([o.base_up_m for o in cyl])
+        self._cyl_z1 = self._cyl_z0 + np.array([o.height_m for o in cyl])
+        self._cyl_r = np.array([o.radius_m for o in cyl])
+        self._sph = _Group(sph)
+        self._sph_c = np.array([o.centre_enu_m for o in sph]).reshape(-1, 3)
+        self._sph_r = np.array([o.radius_m for o in sph])
+        self._box = _Group(box)
+        self._box_c = np.array([o.centre_enu_m for o in box]).reshape(-1, 3)
+        yaw = np.array([o.yaw_rad for o in box])
+        self._box_cs, self._box_sn = np.cos(yaw), np.sin(yaw)
+        self._box_half = 0.5 * np.array([o.size_m for o in box]).reshape(-1, 3)
+
+    def cast(
+        self,
+        origin_enu_m: tuple[float, float, float] | np.ndarray,
+        direction_enu: tuple[float, float, float] | np.ndarray,
+        t_s: float = 0.0,
+        max_range_m: float = 360.0,
+    ) -> BeamHit | None:
+        """Nearest return within ``max_range_m`` or ``None`` (as :meth:`Raycaster.cast`)."""
+        o = np.array([float(c) for c in origin_enu_m])
+        d = np.array(unit_vector(direction_enu))
+        cand_s: list[float] = []
+        cand_id: list[int] = []
+        g = self.world.ground
+        if g is not None:
+            if o[2] <= g.height_m:
+                cand_s.append(0.0)
+                cand_id.append(g.id)
+            elif d[2] < 0.0:
+                cand_s.append((g.height_m - o[2]) / d[2])
+                cand_id.append(g.id)
+        if self._cyl.obs:
+            oo = self._cyl.origins(o, t_s)
+            lo, hi = _np_slab(oo[:, 2], d[2], self._cyl_z0, self._cyl_z1, 0.0, np.inf)
+            f = oo[:, :2] - self._cyl_c
+            a = d[0] ** 2 + d[1] ** 2
+            cc = (f**2).sum(axis=1) - self._cyl_r**2
+            if a < 1e-300:
+                lo = np.where(cc > 0.0, np.inf, lo)
+            else:
+                b = f @ d[:2]
+                disc = b * b - a * cc
+                sq = np.sqrt(np.maximum(disc, 0.0))
+                lo = np.maximum(lo, (-b - sq) / a)
+                hi = np.minimum(hi, (-b + sq) / a)
+                lo = np.where(disc < 0.0, np.inf, np.maximum(lo, 0.0))
+            cand_s.extend(np.where(lo <= hi, lo, np.inf).tolist())
+            cand_id.extend(self._cyl.ids)
+        if self._sph.obs:
+            f = self._sph.origins(o, t_s) - self._sph_c
+            b = f @ d
+            cc = (f**2).sum(axis=1) - self._sph_r**2
+            disc = b * b - cc
+            root = -b - np.sqrt(np.maximum(disc, 0.0))
+            ok = (disc >= 0.0) & (root >= 0.0)
+            cand_s.extend(np.where(cc <= 0.0, 0.0, np.where(ok, root, np.inf)).tolist())
+            cand_id.extend(self._sph.ids)
+        if self._box.obs:
+            p = self._box.origins(o, t_s) - self._box_c
+            cs, sn, half = self._box_cs, self._box_sn, self._box_half
+            lx = cs * p[:, 0] + sn * p[:, 1]
+            ly = -sn * p[:, 0] + cs * p[:, 1]
+            ldx = cs * d[0] + sn * d[1]
+            ldy = -sn * d[0] + cs * d[1]
+            lo, hi = _np_slab(lx, ldx, -half[:, 0], half[:, 0], 0.0, np.inf)
+            lo, hi = _np_slab(ly, ldy, -half[:, 1], half[:, 1], lo, hi)
+            lo, hi = _np_slab(p[:, 2], d[2], -half[:, 2], half[:, 2], lo, hi)
+            cand_s.extend(np.where(lo <= hi, lo, np.inf).tolist())
+            cand_id.extend(self._box.ids)
+        t = self.world.terrain
+        if t is not None:
+            cand_s.append(_np_terrain(t.heights_m, t.origin_en_m, t.cell_m, o, d, max_range_m))
+            cand_id.append(t.id)
+        if not cand_s:
+            return None
+        arr = np.array(cand_s)
+        k = int(np.argmin(arr))
+        best = float(arr[k])
+        if not best <= max_range_m:
+            return None
+        pt = o + best * d
+        return BeamHit(best, (float(pt[0]), float(pt[1]), float(pt[2])), int(cand_id[k]))
+
+
 def brute_force_cast(
     world: World,
     origin_enu_m: tuple[float, float, float] | np.ndarray,
@@ -779,91 +892,8 @@ def brute_force_cast(
     t_s: float = 0.0,
     max_range_m: float = 360.0,
 ) -> BeamHit | None:
-    """The obvious reference: every primitive and every terrain cell, vectorized numpy, no
-    index and no pyramid. Same exact formulas per shape (independently written)."""
-    o = np.array([float(c) for c in origin_enu_m])
-    d = np.array(unit_vector(direction_enu))
-    cand_s: list[float] = []
-    cand_id: list[int] = []
-    g = world.ground
-    if g is not None:
-        if o[2] <= g.height_m:
-            cand_s.append(0.0)
-            cand_id.append(g.id)
-        elif d[2] < 0.0:
-            cand_s.append((g.height_m - o[2]) / d[2])
-            cand_id.append(g.id)
-    groups: dict[type, list[tuple[Obstacle, np.ndarray]]] = {
-        VerticalCylinder: [],
-        Box: [],
-        Sphere: [],
-    }
-    for ob in world.obstacles:
-        groups[type(ob)].append((ob, o - np.array(ob.motion.displacement_enu_m(t_s))))
-    if groups[VerticalCylinder]:
-        obs = groups[VerticalCylinder]
-        oo = np.array([q for _, q in obs])
-        c = np.array([ob.centre_en_m for ob, _ in obs])
-        z0 = np.array([ob.base_up_m for ob, _ in obs])
-        z1 = z0 + np.array([ob.height_m for ob, _ in obs])
-        r = np.array([ob.radius_m for ob, _ in obs])
-        lo, hi = _np_slab(oo[:, 2], d[2], z0, z1, 0.0, np.inf)
-        f = oo[:, :2] - c
-        a = d[0] ** 2 + d[1] ** 2
-        cc = (f**2).sum(axis=1) - r**2
-        if a < 1e-300:
-            lo = np.where(cc > 0.0, np.inf, lo)
-        else:
-            b = f @ d[:2]
-            disc = b * b - a * cc
-            sq = np.sqrt(np.maximum(disc, 0.0))
-            lo = np.maximum(lo, (-b - sq) / a)
-            hi = np.minimum(hi, (-b + sq) / a)
-            lo = np.where(disc < 0.0, np.inf, np.maximum(lo, 0.0))
-        s = np.where(lo <= hi, lo, np.inf)
-        cand_s.extend(s.tolist())
-        cand_id.extend(ob.id for ob, _ in obs)
-    if groups[Sphere]:
-        obs = groups[Sphere]
-        f = np.array([q for _, q in obs]) - np.array([ob.centre_enu_m for ob, _ in obs])
-        r = np.array([ob.radius_m for ob, _ in obs])
-        b = f @ d
-        cc = (f**2).sum(axis=1) - r**2
-        disc = b * b - cc
-        root = -b - np.sqrt(np.maximum(disc, 0.0))
-        s = np.where(cc <= 0.0, 0.0, np.where((disc >= 0.0) & (root >= 0.0), root, np.inf))
-        cand_s.extend(s.tolist())
-        cand_id.extend(ob.id for ob, _ in obs)
-    if groups[Box]:
-        obs = groups[Box]
-        p = np.array([q for _, q in obs]) - np.array([ob.centre_enu_m for ob, _ in obs])
-        yaw = np.array([ob.yaw_rad for ob, _ in obs])
-        cs, sn = np.cos(yaw), np.sin(yaw)
-        half = 0.5 * np.array([ob.size_m for ob, _ in obs])
-        lx = cs * p[:, 0] + sn * p[:, 1]
-        ly = -sn * p[:, 0] + cs * p[:, 1]
-        ldx = cs * d[0] + sn * d[1]
-        ldy = -sn * d[0] + cs * d[1]
-        lo, hi = _np_slab(lx, ldx, -half[:, 0], half[:, 0], 0.0, np.inf)
-        lo, hi = _np_slab(ly, ldy, -half[:, 1], half[:, 1], lo, hi)
-        lo, hi = _np_slab(p[:, 2], d[2], -half[:, 2], half[:, 2], lo, hi)
-        s = np.where(lo <= hi, lo, np.inf)
-        cand_s.extend(s.tolist())
-        cand_id.extend(ob.id for ob, _ in obs)
-    t = world.terrain
-    if t is not None:
-        s = _np_terrain(t.heights_m, t.origin_en_m, t.cell_m, o, d, max_range_m)
-        cand_s.append(s)
-        cand_id.append(t.id)
-    if not cand_s:
-        return None
-    arr = np.array(cand_s)
-    k = int(np.argmin(arr))
-    best = float(arr[k])
-    if not best <= max_range_m:
-        return None
-    pt = o + best * d
-    return BeamHit(best, (float(pt[0]), float(pt[1]), float(pt[2])), int(cand_id[k]))
+    """One beam through :class:`BruteForceCaster` (packs ``world`` on every call)."""
+    return BruteForceCaster(world).cast(origin_enu_m, direction_enu, t_s, max_range_m)
 
 
 def _np_terrain(h: np.ndarray, origin: tuple[float, float], c: float, o, d, smax) -> float:
