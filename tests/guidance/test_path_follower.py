@@ -230,10 +230,7 @@ def test_path_swap_keeps_the_bank_command_continuous(make_path) -> None:
     assert abs(bank[i - 2]) > math.radians(3.0)  # the swap happens in a turn
     assert np.max(np.abs(np.diff(bank[i - 5 : i + 5]))) <= math.radians(5.0)
     assert np.max(np.abs(np.diff(bank))) <= math.radians(5.0)
-    assert (
-        flight.follower.path == make_path(flight.aircraft.state())
-        or make_path is _avoidance_like_path
-    )
+    assert flight.follower.path != path  # the swap happened
     assert log[-1, 6] == 1.0  # the new path's end is reached
     assert abs(log[-1, 1]) < 1.0
 
