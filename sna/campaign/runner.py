@@ -11,6 +11,7 @@ from __future__ import annotations
 import logging
 import pickle
 import re
+import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -57,6 +58,9 @@ class CampaignResult:
     resumed_rows: int
     new_rows: int
     backend: str
+    timings_s: dict[str, float]
+    """Wall-clock seconds of the phases: ``runs`` (from the first task submitted to the last row
+    stored, worker start-up included) and ``report`` (summary, report and plots)."""
 
     @property
     def errors(self) -> int:
@@ -202,15 +206,19 @@ def run_campaign(
                 backend.description,
             )
             total = runs * len(strategies)
+            start = time.perf_counter()
             with Progress(total, store.resumed, enabled=progress) as bar:
                 for outcome in run_tasks(run_fn, tasks, backend, max_attempts=max_attempts):
                     row = outcome_row(outcome)
                     store.append(row)
                     bar.update(row["outcome"])
+            runs_s = time.perf_counter() - start
             rows = store.sorted_rows()
+            start = time.perf_counter()
             summary = write_report(
                 out_dir, rows, strategies, identity.to_json(), fields, title=title
             )
+            report_s = time.perf_counter() - start
             return CampaignResult(
                 out_dir=out_dir,
                 rows=tuple(rows),
@@ -218,6 +226,7 @@ def run_campaign(
                 resumed_rows=store.resumed,
                 new_rows=len(tasks),
                 backend=backend.description,
+                timings_s={"runs": runs_s, "report": report_s},
             )
     finally:
         if owned_backend:
