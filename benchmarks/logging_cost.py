@@ -3,8 +3,9 @@
 Workload (default rates of ``sna.telemetry.topics.TOPICS``): the loop calls ``log_state`` on
 every 120 Hz dynamics step, ``log_laser`` at 100 Hz (returns from three towers), the obstacles
 when ``due``, a 200 x 200 danger map when ``due``, and a few events; 60 simulated seconds of the
-steady turn of ``tests/telemetry/flight_log.py``. The inputs (states, laser samples, the map)
-are computed before timing: only the logger is timed (best of 3 runs, each into a fresh file).
+steady turn of ``tests/telemetry/flight_log.py``. The inputs (states, laser samples, obstacles,
+the map) are computed before timing: only the logger is timed (best of 5 runs, each into a fresh
+file).
 
 Baseline, same process: ``sna.dynamics.jsbsim_fdm.bare_step_seconds(n_steps, 120.0) * 120``,
 the bare FDM's wall time per simulated second. Goal: logging is no dearer than the bare FDM
@@ -42,7 +43,7 @@ def _flight_module():
     return module
 
 
-def log_once(flight, path: Path, states, laser, danger) -> float:
+def log_once(flight, path: Path, states, laser, danger, obstacles) -> float:
     """Wall seconds to log the prepared flight into ``path``."""
     radius = flight.AIRSPEED_MPS / flight.turn_rate_radps()
     t0 = time.perf_counter()
@@ -53,7 +54,7 @@ def log_once(flight, path: Path, states, laser, danger) -> float:
         t_s = state.t_s
         log.log_state(state, cmd_roll_rad=flight.BANK_RAD, cross_track_m=0.1, alt_error_m=0.2)
         if log.due("moving", t_s):
-            log.log_obstacles(t_s, flight.obstacles_at(t_s))
+            log.log_obstacles(t_s, obstacles[i])
         sample = laser.get(i)
         if sample is not None:
             log.log_laser(t_s, *sample)
@@ -84,14 +85,15 @@ def main() -> None:
             nose = (math.sin(s.heading_rad), math.cos(s.heading_rad), 0.0)
             point = tuple(p + hit[0] * u for p, u in zip(s.pos_enu_m, nose, strict=True))
             laser[i] = (hit[0], True, point)
+    obstacles = {i: flight.obstacles_at(s.t_s) for i, s in enumerate(states) if i % 24 == 0}
     yy, xx = np.mgrid[0:200, 0:200]
     danger = np.clip(1.0 - np.hypot(xx - 120, yy - 80) / 30.0, 0.0, 1.0)
 
     with tempfile.TemporaryDirectory() as tmp:
         times = []
-        for k in range(3):
+        for k in range(5):
             path = Path(tmp) / f"run{k}.mcap"
-            times.append(log_once(flight, path, states, laser, danger))
+            times.append(log_once(flight, path, states, laser, danger, obstacles))
         size_bytes = path.stat().st_size
     log_s_per_sim_s = min(times) / duration_s
 

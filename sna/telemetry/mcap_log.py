@@ -130,9 +130,11 @@ class RunLogger:
             rate = (rates or {}).get(key, topic.rate_hz)
             if rate is not None and (not math.isfinite(rate) or rate < 0):
                 raise ValueError(f"rate of {key!r} must be finite and >= 0, got {rate}")
-            self._period_ns[key] = None if rate is None else (0 if rate == 0 else -1)
-            if rate:
-                self._period_ns[key] = max(1, round(1e9 / rate))
+            # None: every call is written; 0: switched off; else the slot length in ns.
+            if rate is None:
+                self._period_ns[key] = None
+            else:
+                self._period_ns[key] = 0 if rate == 0 else max(1, round(1e9 / rate))
         if not flush_period_s > 0:
             raise ValueError(f"flush_period_s must be > 0, got {flush_period_s}")
         self._flush_period_ns = round(flush_period_s * 1e9)
@@ -158,7 +160,6 @@ class RunLogger:
         self._state_gate_ns = self.epoch_ns  # earliest slot of any topic log_state feeds
         self._laser_gate_ns = self.epoch_ns  # earliest slot of range / beam
         self._next_flush_ns = self.epoch_ns + self._flush_period_ns
-        self._last_ns = self.epoch_ns
         self._trail: list[tuple[float, float, float]] = []
         self._trail_stride = 1
         self._trail_ticks = 0
@@ -297,7 +298,6 @@ class RunLogger:
             data=msg.SerializeToString(),
             sequence=sequence,
         )
-        self._last_ns = max(self._last_ns, t_ns)
         self.message_count += 1
 
     # --- the aircraft ---------------------------------------------------------------------------

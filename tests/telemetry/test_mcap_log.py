@@ -402,3 +402,12 @@ def test_a_simulated_minute_at_default_rates_stays_under_2_mb(tmp_path, flight):
     counts = _counts(path)
     assert counts["/map/danger"] > 20 and counts["/laser/hits"] > 10  # all topics busy
     assert size_mb <= 2.0, f"{size_mb:.3f} MB per simulated minute"
+
+
+def test_read_messages_decodes_a_topic_in_time_order(flight_20s):
+    events = list(read_messages(flight_20s, topics=["/events"]))
+    assert [m.decoded.name for m in events].count("detection") == 3
+    assert [m.log_time_ns for m in events] == sorted(m.log_time_ns for m in events)
+    assert all(m.schema_name == "foxglove.Log" and m.topic == "/events" for m in events)
+    raw = list(read_messages(flight_20s, topics=["/aircraft/state"], decode=False))
+    assert len(raw) == 501 and raw[0].decoded is None and raw[0].data
