@@ -207,25 +207,42 @@ class LaserSample:
 # ------------------------------------------------------------------------------------ geometry
 
 
-def _body_to_enu(roll: float, pitch: float, heading: float, v: Vec3) -> Vec3:
-    """Rotate an FRD body vector into ENU (body -> NED by Rz(psi) Ry(theta) Rx(phi))."""
+def _enu_rows(roll: float, pitch: float, heading: float) -> tuple[float, ...]:
+    """Rows (e, n, u) of the body FRD -> ENU rotation: NED = Rz(psi) Ry(theta) Rx(phi) FRD."""
     cf, sf = math.cos(roll), math.sin(roll)
     ct, st = math.cos(pitch), math.sin(pitch)
     cp, sp = math.cos(heading), math.sin(heading)
+    return (
+        ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp,
+        ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp,
+        st, -sf * ct, -cf * ct,
+    )  # fmt: skip
+
+
+def _apply(m: tuple[float, ...], v: Vec3) -> Vec3:
     x, y, z = v
-    n = ct * cp * x + (sf * st * cp - cf * sp) * y + (cf * st * cp + sf * sp) * z
-    e = ct * sp * x + (sf * st * sp + cf * cp) * y + (cf * st * sp - sf * cp) * z
-    d = -st * x + sf * ct * y + cf * ct * z
-    return (e, n, -d)
+    return (
+        m[0] * x + m[1] * y + m[2] * z,
+        m[3] * x + m[4] * y + m[5] * z,
+        m[6] * x + m[7] * y + m[8] * z,
+    )
+
+
+def _body_to_enu(roll: float, pitch: float, heading: float, v: Vec3) -> Vec3:
+    """Rotate an FRD body vector into ENU (body -> NED by Rz(psi) Ry(theta) Rx(phi))."""
+    return _apply(_enu_rows(roll, pitch, heading), v)
+
+
+def _beam_body(config: LaserConfig) -> Vec3:
+    az, el = config.boresight_azimuth_rad, config.boresight_elevation_rad
+    ce = math.cos(el)
+    return (ce * math.cos(az), ce * math.sin(az), -math.sin(el))
 
 
 def beam_direction_enu(pose: AircraftState, config: LaserConfig) -> Vec3:
     """Unit beam direction in ENU for the attitude of ``pose`` and the boresight of
     ``config``."""
-    az, el = config.boresight_azimuth_rad, config.boresight_elevation_rad
-    ce = math.cos(el)
-    body = (ce * math.cos(az), ce * math.sin(az), -math.sin(el))
-    return _body_to_enu(pose.roll_rad, pose.pitch_rad, pose.heading_rad, body)
+    return _body_to_enu(pose.roll_rad, pose.pitch_rad, pose.heading_rad, _beam_body(config))
 
 
 def beam_origin_enu_m(pose: AircraftState, config: LaserConfig) -> Vec3:
@@ -302,7 +319,7 @@ class LaserRangeFinder:
     :meth:`samples_between` interpolate between two dynamics steps.
     """
 
-    __slots__ = ("_k", "_pos", "_rng", "_u", "_z", "config", "raycaster")
+    __slots__ = ("_body", "_k", "_offset", "_pos", "_rng", "_u", "_z", "config", "raycaster")
 
     def __init__(self, config: LaserConfig, raycaster: Raycaster, rng: np.random.Generator) -> None:
         self.config = config
@@ -312,6 +329,9 @@ class LaserRangeFinder:
         self._pos = _BLOCK
         self._u = np.empty(0)
         self._z = np.empty(0)
+        self._body = _beam_body(config)
+        off = config.mount_offset_body_m
+        self._offset = None if off == (0.0, 0.0, 0.0) else off
 
     @property
     def next_sample_time_s(self) -> float:
@@ -334,9 +354,13 @@ class LaserRangeFinder:
         if abs(pose.t_s - due) > _TIME_TOL_S:
             raise ValueError(f"laser sample due at t = {due!r} s, got a pose at {pose.t_s!r} s")
         cfg = self.config
-        origin = beam_origin_enu_m(pose, cfg)
-        d = beam_direction_enu(pose, cfg)
-        ox, oy, oz = origin
+        m = _enu_rows(pose.roll_rad, pose.pitch_rad, pose.heading_rad)
+        d = _apply(m, self._body)
+        ox, oy, oz = pose.east_m, pose.north_m, pose.up_m
+        if self._offset is not None:
+            dx, dy, dz = _apply(m, self._offset)
+            ox, oy, oz = ox + dx, oy + dy, oz + dz
+        origin = (ox, oy, oz)
         rng_max = cfg.max_range_m
         cast = self.raycaster.cast_range
         r, oid = cast(ox, oy, oz, d[0], d[1], d[2], due, rng_max)
