@@ -8,6 +8,7 @@ summary and report (:mod:`~sna.campaign.stats`, :mod:`~sna.campaign.report`).
 """
 
 from sna.campaign.distributions import (
+    CampaignDefinition,
     CampaignSpec,
     Choice,
     Constant,
@@ -15,6 +16,7 @@ from sna.campaign.distributions import (
     IntRange,
     Normal,
     Uniform,
+    campaign_from_table,
     distribution_from_table,
 )
 from sna.campaign.executor import CampaignTask, TaskOutcome, run_tasks
@@ -22,6 +24,7 @@ from sna.campaign.runner import CampaignResult, campaign_task, rows_without_wall
 from sna.campaign.seeds import run_seed, run_seed_sequence
 
 __all__ = [
+    "CampaignDefinition",
     "CampaignResult",
     "CampaignSpec",
     "CampaignTask",
@@ -32,6 +35,7 @@ __all__ = [
     "Normal",
     "TaskOutcome",
     "Uniform",
+    "campaign_from_table",
     "campaign_task",
     "distribution_from_table",
     "rows_without_wall_clock",

@@ -27,6 +27,7 @@ from sna.errors import CampaignError
 from sna.randomness import stream
 
 __all__ = [
+    "CampaignDefinition",
     "CampaignSpec",
     "Choice",
     "Constant",
@@ -35,6 +36,7 @@ __all__ = [
     "Normal",
     "Scalar",
     "Uniform",
+    "campaign_from_table",
     "distribution_from_table",
     "stream_name",
 ]
@@ -265,3 +267,60 @@ class CampaignSpec:
         return {
             path: dist.sample(stream(run_seed, stream_name(path))) for path, dist in self.parameters
         }
+
+
+@dataclass(frozen=True, slots=True)
+class CampaignDefinition:
+    """A scenario's ``[campaign]`` section: the spec and the defaults of ``--runs`` and
+    ``--strategies`` (``None`` when the section leaves them to the command line)."""
+
+    spec: CampaignSpec
+    runs: int | None = None
+    strategies: tuple[str, ...] | None = None
+
+
+def campaign_from_table(table: Mapping[str, Any], where: str = "campaign") -> CampaignDefinition:
+    """Read a ``[campaign]`` TOML table strictly::
+
+        [campaign]
+        seed = 2026                    # required: every run seed derives from it
+        runs = 300                     # optional default of --runs
+        strategies = ["none", "combined"]  # optional default of --strategies
+        [campaign.vary]                # dotted scenario path -> distribution table
+        "environment.wind_speed_mps" = { dist = "uniform", low = 0.0, high = 6.0 }
+
+    Every problem raises :class:`CampaignError` naming ``where`` and the key.
+    """
+    if not isinstance(table, Mapping):
+        raise CampaignError(f"{where}: must be a table")
+    unknown = sorted(set(table) - {"seed", "runs", "strategies", "vary"})
+    if unknown:
+        raise CampaignError(f"{where}.{unknown[0]}: unknown key")
+    if "seed" not in table:
+        raise CampaignError(f"{where}.seed: missing required key")
+    seed = table["seed"]
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise CampaignError(f"{where}.seed: must be an integer >= 0, got {seed!r}")
+    runs = table.get("runs")
+    if runs is not None and (isinstance(runs, bool) or not isinstance(runs, int) or runs < 1):
+        raise CampaignError(f"{where}.runs: must be an integer >= 1, got {runs!r}")
+    strategies = table.get("strategies")
+    if strategies is not None:
+        if (
+            isinstance(strategies, str)
+            or not isinstance(strategies, list | tuple)
+            or not strategies
+            or not all(isinstance(x, str) and x for x in strategies)
+        ):
+            raise CampaignError(f"{where}.strategies: must be a non-empty array of names")
+        strategies = tuple(strategies)
+    vary = table.get("vary", {})
+    if not isinstance(vary, Mapping):
+        raise CampaignError(f"{where}.vary: must be a table of path = {{dist = ...}}")
+    spec = CampaignSpec(
+        tuple(
+            (path, distribution_from_table(f"{where}.vary.{path}", t)) for path, t in vary.items()
+        ),
+        seed,
+    )
+    return CampaignDefinition(spec, runs, strategies)

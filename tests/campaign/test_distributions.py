@@ -10,12 +10,14 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from sna.campaign.distributions import (
+    CampaignDefinition,
     CampaignSpec,
     Choice,
     Constant,
     IntRange,
     Normal,
     Uniform,
+    campaign_from_table,
     distribution_from_table,
     stream_name,
 )
@@ -151,3 +153,57 @@ def test_spec_validation_and_pickling() -> None:
     assert built == CampaignSpec({"a.b": Uniform(0, 1)}, seed=5)
     with pytest.raises(CampaignError, match=r"campaign\.vary\.a\.b: uniform: low"):
         CampaignSpec.from_tables({"a.b": {"dist": "uniform", "low": 2, "high": 1}}, seed=5)
+
+
+SECTION = """
+[campaign]
+seed = 2026
+runs = 300
+strategies = ["none", "combined"]
+
+[campaign.vary]
+"environment.wind_speed_mps" = { dist = "uniform", low = 0.0, high = 6.0 }
+"initial.heading_deg" = { dist = "normal", mean = 90.0, sigma = 3.0 }
+"forest.count" = { dist = "int_range", low = 20, high = 60 }
+"environment.turbulence" = { dist = "choice", values = ["none", "light"] }
+"""
+
+
+def test_a_campaign_section_reads_from_toml() -> None:
+    import tomllib
+
+    definition = campaign_from_table(tomllib.loads(SECTION)["campaign"])
+    assert definition == CampaignDefinition(
+        CampaignSpec(
+            {
+                "environment.wind_speed_mps": Uniform(0.0, 6.0),
+                "initial.heading_deg": Normal(90.0, 3.0),
+                "forest.count": IntRange(20, 60),
+                "environment.turbulence": Choice(("none", "light")),
+            },
+            seed=2026,
+        ),
+        runs=300,
+        strategies=("none", "combined"),
+    )
+    assert campaign_from_table({"seed": 1}) == CampaignDefinition(CampaignSpec((), 1))
+
+
+@pytest.mark.parametrize(
+    ("table", "message"),
+    [
+        ({}, "campaign.seed: missing required key"),
+        ({"seed": 1, "run": 3}, "campaign.run: unknown key"),
+        ({"seed": 1, "runs": 0}, "campaign.runs: must be an integer >= 1, got 0"),
+        ({"seed": 1, "strategies": "none"}, "campaign.strategies: must be a non-empty array"),
+        ({"seed": -3}, "campaign.seed: must be an integer >= 0"),
+        (
+            {"seed": 1, "vary": {"x.y": {"dist": "normal", "mean": 0, "sigma": -1}}},
+            "campaign.vary.x.y: normal: sigma must be >= 0",
+        ),
+    ],
+)
+def test_campaign_section_errors_name_the_key(table, message: str) -> None:
+    with pytest.raises(CampaignError) as error:
+        campaign_from_table(table)
+    assert message in str(error.value)
