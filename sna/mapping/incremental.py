@@ -51,13 +51,15 @@ __all__ = ["IncrementalEDT", "UpdateStats", "truncated_squared_edt"]
 
 _log = logging.getLogger(__name__)
 
-# Relative cost model of the update paths (measured on a 2-core machine, see the benchmark): one
-# full scipy EDT costs about this many nanoseconds per grid cell, a brute-force (cell, obstacle)
-# pair about _PAIR_NS, a windowed EDT about _WINDOW_NS per window cell.
+# Cost model of the update paths, nanoseconds, measured on a 2-core machine (see
+# benchmarks/edt_incremental.py): a full scipy EDT per grid cell, a brute-force (cell, obstacle)
+# pair, a windowed EDT per box cell, an insert stamp per window cell, a removal per window cell
+# (1 % occupancy), and the fixed cost of a call. Only used to choose the cheapest exact path.
 _FULL_NS_PER_CELL = 60.0
 _PAIR_NS = 4.0
 _WINDOW_NS_PER_CELL = 90.0
 _STAMP_NS_PER_CELL = 2.5
+_REMOVE_NS_PER_WINDOW_CELL = 22.0
 _CALL_OVERHEAD_NS = 15_000.0
 
 
@@ -162,7 +164,7 @@ class IncrementalEDT:
         window = (2 * self._d + 1) ** 2
         if k * (window * _STAMP_NS_PER_CELL + 2_000.0) > self._full_cost_ns():
             self._occ[new[:, 0], new[:, 1]] = True
-            self._sq[...] = truncated_squared_edt(self._occ, self._d)
+            self._full_recompute()
             self.last = UpdateStats("full", k)
             return self.last
         self._occ[new[:, 0], new[:, 1]] = True
@@ -184,9 +186,9 @@ class IncrementalEDT:
             return self.last
         full_ns = self._full_cost_ns()
         window = (2 * self._d + 1) ** 2
-        if k * window * _STAMP_NS_PER_CELL * 4.0 > full_ns:
+        if k * window * _REMOVE_NS_PER_WINDOW_CELL > full_ns:
             self._occ[gone[:, 0], gone[:, 1]] = False
-            self._sq[...] = truncated_squared_edt(self._occ, self._d)
+            self._full_recompute()
             self.last = UpdateStats("full", k)
             return self.last
         self._occ[gone[:, 0], gone[:, 1]] = False
@@ -230,7 +232,7 @@ class IncrementalEDT:
         box = self._occ[y0:y1, x0:x1]
         box_cells = box.size
         if box_cells * _WINDOW_NS_PER_CELL > full_ns:
-            self._sq[...] = truncated_squared_edt(self._occ, self._d)
+            self._full_recompute()
             return "full"
         oy, ox = np.nonzero(box)
         m = oy.shape[0]
@@ -287,8 +289,12 @@ class IncrementalEDT:
 
     def recompute(self) -> None:
         """Full recompute from the occupied cells (never needed for exactness)."""
-        self._sq[...] = truncated_squared_edt(self._occ, self._d)
+        self._full_recompute()
         self.last = UpdateStats("full", 0)
+
+    def _full_recompute(self) -> None:
+        _log.debug("incremental EDT: full recompute of %s cells", self._occ.size)
+        self._sq[...] = truncated_squared_edt(self._occ, self._d)
 
     # ----------------------------------------------------------------------------- internals
     def _full_cost_ns(self) -> float:
