@@ -456,14 +456,29 @@ class RunLogger:
             self._write("events", tp.log_entry(level, text, source, t_ns), t_ns)
 
     def log_detection(
-        self, t_s: float, category: str, range_m: float, bearing_rad: float, obstacle: str = ""
+        self,
+        t_s: float,
+        category: str,
+        range_m: float,
+        bearing_rad: float = 0.0,
+        *,
+        direction: str = "",
+        heading_change_rad: float | None = None,
+        obstacle: str = "",
     ) -> None:
-        """A detection (Table 2 category, range, bearing relative to the nose, clockwise)."""
+        """A detection: Table 2 category (``I``, ``II``, ``III``), range D, bearing of the
+        return relative to the nose (clockwise), and the chosen reaction: ``direction``
+        (``left``/``right`` from the curvature sign, eq. (3)) and the heading change dθ.
+        ``obstacle`` names the truth obstacle when known (for the reader, not the aircraft)."""
         what = f" {obstacle}" if obstacle else ""
         text = (
             f"detection{what}: category {category}, range {range_m:.1f} m, "
             f"bearing {math.degrees(bearing_rad):+.1f} deg"
         )
+        if direction:
+            text += f", turn {direction}"
+        if heading_change_rad is not None:
+            text += f" {math.degrees(heading_change_rad):.1f} deg"
         self.log_event(t_s, tp.EventLevel.WARNING, text, "detection")
 
     def log_advisory(self, t_s: float, text: str) -> None:

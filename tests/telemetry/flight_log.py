@@ -149,10 +149,13 @@ def write_flight(
     control_rate_hz: float = 40.0,
     rates: Mapping[str, float] | None = None,
     kill_at_s: float | None = None,
+    noise_map: bool = False,
 ) -> RunLogger:
     """Fly ``duration_s`` of the turn and log it all to ``path``; returns the closed logger.
-    With ``kill_at_s`` the process SIGKILLs itself at that simulated time (crash test)."""
+    With ``kill_at_s`` the process SIGKILLs itself at that simulated time (crash test); with
+    ``noise_map`` the danger map is uniform noise (incompressible: the worst case for size)."""
     rng = stream(seed, "laser_noise")
+    map_rng = stream(seed, "test.map_noise")
     radius_m = AIRSPEED_MPS / turn_rate_radps()
     log = RunLogger(path, origin=ORIGIN, rates=rates, laser_max_range_m=LASER_MAX_M)
     log.open(seed=seed, scenario_name="synthetic turn", scenario_text=SCENARIO_TEXT)
@@ -198,10 +201,19 @@ def write_flight(
                     occupied[row, col] = True
                 if hit[1] not in detected:
                     detected.add(hit[1])
-                    log.log_detection(t_s, "II", range_m, 0.0, hit[1])
+                    log.log_detection(
+                        t_s,
+                        "I" if range_m < 150.0 else "II" if range_m < 300.0 else "III",
+                        range_m,
+                        direction="right",
+                        heading_change_rad=math.radians(10.0),
+                        obstacle=hit[1],
+                    )
         if occupied.any() and log.due("grid", t_s):
             distance_m = ndimage.distance_transform_edt(~occupied) * GRID_CELL_M
             danger = np.clip(1.0 - distance_m / 60.0, 0.0, 1.0)
+            if noise_map:
+                danger = map_rng.random(danger.shape)
             log.log_danger_map(t_s, danger, GRID_ORIGIN, GRID_CELL_M, UP_M)
         if i == round(5.0 / dt_s):
             log.log_manoeuvre(t_s, "start", "turn away from tower_a")

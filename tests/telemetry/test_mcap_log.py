@@ -395,9 +395,11 @@ def test_cut_file_streams_to_the_cut_and_recovers(tmp_path, flight_20s, fraction
 # --- size ------------------------------------------------------------------------------------
 
 
-def test_a_simulated_minute_at_default_rates_stays_under_2_mb(tmp_path, flight):
+@pytest.mark.parametrize("noise_map", [False, True], ids=["distance-map", "noise-map"])
+def test_a_simulated_minute_at_default_rates_stays_under_2_mb(tmp_path, flight, noise_map):
+    """Also with an incompressible 200 x 200 danger map (the largest the logger writes)."""
     path = tmp_path / "run.mcap"
-    flight.write_flight(path, 60.0)
+    flight.write_flight(path, 60.0, noise_map=noise_map)
     size_mb = path.stat().st_size / 1e6
     counts = _counts(path)
     assert counts["/map/danger"] > 20 and counts["/laser/hits"] > 10  # all topics busy
