@@ -31,7 +31,12 @@ import numpy as np
 
 from sna.sensing.laser import LaserSample, PerceivedSample
 
-__all__ = ["corridor_coverage", "corridor_coverage_reference", "segments_from_samples"]
+__all__ = [
+    "compile_kernels",
+    "corridor_coverage",
+    "corridor_coverage_reference",
+    "segments_from_samples",
+]
 
 
 def segments_from_samples(
@@ -230,3 +235,19 @@ def corridor_coverage(
     swept = np.zeros((n_along, n_across), dtype=np.bool_)
     _sweep(gx0, gy0, gx1, gy1, n_along, n_across, swept)
     return float(swept.mean())
+
+
+def compile_kernels() -> None:
+    """Compile the cell-walk kernel now instead of at the first call (see
+    :func:`sna.world.raycast.compile_kernels`)."""
+    one = np.zeros(1)
+    corridor_coverage(
+        0.0,
+        (0.0, 0.0),
+        0.0,
+        one,
+        np.zeros((1, 2)),
+        np.array([[0.0, 360.0]]),
+        window_s=1.0,
+        width_m=10.0,
+    )

@@ -55,9 +55,12 @@ __all__ = [
     "PackedWorld",
     "Raycaster",
     "brute_force_cast",
+    "compile_kernels",
     "pack_world",
     "unit_vector",
 ]
+
+_CV0 = ConstantVelocity((0.0, 0.0, 0.0))
 
 NO_HIT_ID = -(2**62)
 """Obstacle id the fast paths report when the beam has no return (range is ``inf``)."""
@@ -676,6 +679,20 @@ def _cast_many_kernel(fa, ia, org, dirs, t, smax, out_r, out_id):
         )
         out_r[n] = r
         out_id[n] = q
+
+
+def compile_kernels() -> None:
+    """Compile the beam kernels now (about 4 s on the 2-core machines) instead of at the first
+    beam. Kernels are not cached on disk (``cache=False``: numba's file cache is not safe for
+    concurrent writers and misses edits of kernels imported from another file); a parent
+    process that calls this before forking its workers hands them compiled code."""
+    w = World(
+        (Sphere(0, (0.0, 10.0, 0.0), 1.0), Sphere(1, (0.0, 20.0, 0.0), 1.0, motion=_CV0)),
+        None,
+    )
+    rc = Raycaster(w)
+    rc.cast_range(0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 360.0)
+    rc.cast_many(np.zeros((1, 3)), np.array([[0.0, 1.0, 0.0]]))
 
 
 # ------------------------------------------------------------------------------------ the class

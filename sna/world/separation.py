@@ -27,16 +27,18 @@ import numba
 
 from sna.world import raycast as rc
 from sna.world.raycast import NO_HIT_ID, PackedWorld, pack_world
-from sna.world.shapes import Box, Sphere, Terrain, VerticalCylinder, World
+from sna.world.shapes import Box, ConstantVelocity, Sphere, Terrain, VerticalCylinder, World
 
 __all__ = [
     "Contact",
     "Separation",
     "brute_force_min_separation",
+    "compile_kernels",
     "signed_distance_m",
 ]
 
 _INF = math.inf
+_CV0 = ConstantVelocity((0.0, 0.0, 0.0))
 _jit = numba.njit(cache=False, nogil=True)
 
 
@@ -228,3 +230,10 @@ class Separation:
         if self.height_above_ground_m(point_enu_m) <= radius_m:
             return Contact.GROUND_IMPACT
         return Contact.NONE
+
+
+def compile_kernels() -> None:
+    """Compile the separation kernel now (about 2 s) instead of at the first query; see
+    :func:`sna.world.raycast.compile_kernels` for why there is no disk cache."""
+    w = World((Sphere(0, (0.0, 10.0, 0.0), 1.0), Sphere(1, (9.0, 9.0, 9.0), 1.0, motion=_CV0)))
+    Separation(w).min_separation((0.0, 0.0, 0.0), 0.0)

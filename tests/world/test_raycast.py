@@ -374,3 +374,12 @@ def test_nearer_obstacle_behind_a_farther_ones_footprint_is_found(cell_m) -> Non
     hit2 = Raycaster(w2, index_cell_m=cell_m).cast((0.0, 0.0, 10.0), (0.0, 1.0, 0.0))
     assert hit2 is not None and hit2.obstacle_id == 1
     assert hit2.range_m == pytest.approx(30.0 - 0.5 * math.sqrt(2.0))
+
+
+def test_compile_kernels_leaves_compiled_signatures() -> None:
+    from sna.world import raycast, separation
+
+    raycast.compile_kernels()
+    separation.compile_kernels()
+    assert raycast._cast_kernel.signatures and raycast._cast_many_kernel.signatures
+    assert separation._min_sep_kernel.signatures
