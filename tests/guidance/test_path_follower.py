@@ -251,3 +251,88 @@ def test_pure_step_functions_do_not_mutate_their_input() -> None:
     assert c1 == c1b and s0.last is None and s1.last == c1
     swapped = swap_path(s1, BezierPath.from_points([(0.0, 0.0), (10.0, 10.0)]))
     assert swapped.swap_pending and not s1.swap_pending and s1.path is path
+
+
+@pytest.mark.parametrize("wind_from_deg", range(0, 360, 45))
+def test_tracks_fig4_in_a_5_mps_wind_from_any_direction(wind_from_deg: int) -> None:
+    path = BezierPath.from_points(FIG4_POINTS)
+    d = math.radians(wind_from_deg)
+    flight = Flight(path, at(100.0, 100.0, math.pi / 2), FollowerParams())
+    flight.aircraft = KinematicAircraft(
+        KinematicParams(dt_s=DT_S),
+        east_m=100.0,
+        north_m=100.0,
+        alt_msl_m=100.0,
+        heading_rad=math.pi / 2,
+        airspeed_mps=20.0,
+        wind_enu_mps=(-5.0 * math.sin(d), -5.0 * math.cos(d), 0.0),  # blowing FROM d
+    )
+    log = flight.run(150.0)
+    late = log[log[:, 0] > 10.0, 1]
+    assert log[-1, 6] == 1.0
+    assert math.sqrt(np.mean(late**2)) < 0.5
+    assert np.max(np.abs(late)) < 1.5
+
+
+def test_course_offset_weave_passes_through() -> None:
+    """A periodic course offset (the scan weave) makes the course weave by about as much."""
+    path = BezierPath.from_points(FIG4_POINTS)
+    amplitude = math.radians(10.0)
+    aircraft = KinematicAircraft(
+        KinematicParams(dt_s=DT_S),
+        east_m=100.0,
+        north_m=100.0,
+        alt_msl_m=100.0,
+        heading_rad=math.pi / 2,
+        airspeed_mps=20.0,
+    )
+    follower = PathFollower(path, alt_cmd_msl_m=100.0, airspeed_cmd_mps=20.0)
+    s = aircraft.state()
+    deviation, cross = [], []
+    for _ in range(round(60.0 / DT_S)):
+        offset = amplitude * math.sin(2.0 * math.pi * 0.1 * s.t_s)
+        c = follower.step(s, DT_S, course_offset_rad=offset)
+        s = aircraft.step(KinematicCommand(c.bank_cmd_rad, 20.0, c.alt_cmd_msl_m))
+        deviation.append(wrap_angle(s.course_rad - c.path_course_rad))
+        cross.append(c.cross_track_m)
+    weave = np.max(np.abs(deviation[len(deviation) // 4 :]))
+    assert 0.8 * amplitude < weave < 1.4 * amplitude
+    assert abs(np.mean(cross)) < 1.0
+    assert np.max(np.abs(cross)) < 10.0
+
+
+@settings(max_examples=12, deadline=None)
+@given(
+    st.floats(200.0, 900.0),
+    st.floats(-150.0, 150.0),
+    st.floats(-120.0, 120.0),
+)
+def test_converges_from_random_starts_without_looping(
+    s0_m: float, offset_m: float, heading_error_deg: float
+) -> None:
+    path = BezierPath.from_points(FIG4_POINTS)
+    p = path.position(s0_m) + offset_m * path.normal(s0_m)
+    start = at(
+        float(p[0]), float(p[1]), float(path.heading(s0_m)) + math.radians(heading_error_deg)
+    )
+    log = Flight(path, start, FollowerParams()).run(60.0)
+    course_error = np.unwrap(log[:, 3]) - np.unwrap(log[:, 4])
+    course_error -= 2 * math.pi * round(course_error[0] / (2 * math.pi))
+    # never worse than the start or the 80° approach angle (+10° overshoot): a loop sweeps 360°
+    bound = max(abs(math.radians(heading_error_deg)), FollowerParams().course_inf_rad)
+    assert np.max(np.abs(course_error)) <= bound + math.radians(10.0)
+    tail = log[log[:, 0] > log[-1, 0] - 5.0, 1]
+    if log[-1, 6] == 1.0 and log[-1, 0] < 40.0:
+        return  # started near the end and reached it while still converging
+    assert np.max(np.abs(tail)) < 2.0
+
+
+@settings(max_examples=10, deadline=None)
+@given(st.floats(3.0, 55.0), st.booleans())
+def test_swap_at_any_time_keeps_bank_jumps_below_5_deg(swap_s: float, tangent: bool) -> None:
+    swap_s = round(swap_s / DT_S) * DT_S
+    path = BezierPath.from_points(FIG4_POINTS)
+    flight = Flight(path, at(100.0, 100.0, math.pi / 2), FollowerParams())
+    make = _avoidance_like_path if tangent else _shifted_path
+    log = flight.run(100.0, swap_at_s=swap_s, swap_to=make)
+    assert np.max(np.abs(np.diff(log[:, 2]))) <= math.radians(5.0)
