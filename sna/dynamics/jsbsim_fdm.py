@@ -325,25 +325,27 @@ class JSBSimFDM:
             loaded = fdm.load_model(config.model)
         except Exception as error:  # JSBSim raises on some malformed XML
             self.close()
-            raise AircraftFileError(f"{self.model_file}: cannot load: {error}") from error
+            detail = " ".join(str(error).split())
+            raise AircraftFileError(f"{self.model_file}: cannot load: {detail}") from error
         if not loaded:
             self.close()
-            detail = _BRIDGE.last_error or "JSBSim rejected the model"
+            detail = " ".join((_BRIDGE.last_error or "JSBSim rejected the model").split())
             raise AircraftFileError(f"{self.model_file}: cannot load: {detail}")
         self._fdm = fdm
         fdm.set_dt(self._dt)
         fdm["inertia/pointmass-weight-lbs[0]"] = config.payload_kg / KG_LB
         fdm["simulation/randomseed"] = stream_int(config.seed, "jsbsim")
-        wind_to = config.wind_from_rad + math.pi
-        fdm["atmosphere/wind-north-fps"] = config.wind_speed_mps * math.cos(wind_to) / FT_M
-        fdm["atmosphere/wind-east-fps"] = config.wind_speed_mps * math.sin(wind_to) / FT_M
+        wind_to = config.wind_from_rad + math.pi  # the air moves toward wind_to
+        self._wind_ned_fps = (
+            config.wind_speed_mps * math.cos(wind_to) / FT_M,
+            config.wind_speed_mps * math.sin(wind_to) / FT_M,
+        )
         severity, w20_mps = config.turbulence.value
-        if config.turbulence is not Turbulence.NONE:
-            fdm["atmosphere/turb-type"] = 3  # MIL-F-8785C Dryden ("milspec")
+        self._turb_type = 0 if config.turbulence is Turbulence.NONE else 3  # 3: MIL-F-8785C
+        fdm["atmosphere/turb-type"] = self._turb_type
+        if self._turb_type:
             fdm["atmosphere/turbulence/milspec/severity"] = severity
             fdm["atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps"] = w20_mps / FT_M
-        else:
-            fdm["atmosphere/turb-type"] = 0
         # local tangent-plane map at the origin
         lat0 = math.radians(config.origin_lat_deg)
         s2 = math.sin(lat0) ** 2
@@ -355,6 +357,13 @@ class JSBSimFDM:
         fdm["ic/terrain-elevation-ft"] = self._h0_m / FT_M
         self._energy_used_wh = 0.0
         self._motor_on = not self._battery.is_empty(0.0)
+        fdm["ic/h-sl-ft"] = (self._h0_m + 100.0) / FT_M
+        fdm["ic/vt-fps"] = 20.0 / FT_M
+        try:  # brings the mass model (payload) and the derived properties up to date
+            fdm.run_ic()
+        except Exception as error:
+            self.close()
+            raise AircraftFileError(f"{self.model_file}: cannot initialize: {error}") from error
         self._trimmed = False
         self._last_command: tuple[float, ...] = ()
         self._clipped = (0.0, 0.0, 0.0, 0.0)
@@ -599,15 +608,20 @@ class JSBSimFDM:
         f["ic/lat-geod-rad"] = self._lat0 + north_m / self._m_per_rad_lat
         f["ic/long-gc-rad"] = self._lon0 + east_m / self._m_per_rad_lon
         f["ic/h-sl-ft"] = alt_msl_m / FT_M
-        f["ic/psi-true-rad"] = heading_rad % _TWO_PI
+        # Trim in the air mass: no wind, no turbulence (JSBSim 1.3.3's initial conditions mix
+        # up the sign of the wind in the airspeed, so the wind is added after the trim).
+        f["atmosphere/turb-type"] = 0
+        f["ic/vw-mag-fps"] = 0.0
+        # Order matters: setting beta re-derives the attitude, so the heading comes last.
+        f["ic/vt-fps"] = airspeed_mps / FT_M
+        f["ic/beta-rad"] = 0.0
         f["ic/phi-rad"] = bank_rad
         f["ic/theta-rad"] = 0.0
-        f["ic/beta-rad"] = 0.0
         f["ic/p-rad_sec"] = 0.0
         f["ic/q-rad_sec"] = 0.0
         f["ic/r-rad_sec"] = 0.0
-        f["ic/vt-fps"] = airspeed_mps / FT_M
         f["ic/gamma-rad"] = flight_path_rad
+        f["ic/psi-true-rad"] = heading_rad % _TWO_PI
         for name in ("fcs/pitch-trim-cmd-norm", "fcs/roll-trim-cmd-norm", "fcs/yaw-trim-cmd-norm"):
             f[name] = 0.0
         self._set_motor(1.0 if self._motor_on else 0.0)
@@ -627,6 +641,9 @@ class JSBSimFDM:
             ) from error
         finally:
             _BRIDGE.quiet = False
+            f["atmosphere/turb-type"] = self._turb_type
+        if self._wind_ned_fps != (0.0, 0.0):
+            self._add_wind()
         elevator = _clip(f["fcs/elevator-cmd-norm"] + f["fcs/pitch-trim-cmd-norm"], -1.0, 1.0)
         aileron = _clip(f["fcs/aileron-cmd-norm"] + f["fcs/roll-trim-cmd-norm"], -1.0, 1.0)
         rudder = _clip(f["fcs/rudder-cmd-norm"] + f["fcs/yaw-trim-cmd-norm"], -1.0, 1.0)
@@ -668,6 +685,30 @@ class JSBSimFDM:
             raise TrimError(f"trim at {airspeed_mps:.2f} m/s gave an invalid point: {point}")
         self._trimmed = True
         return point
+
+    def _add_wind(self) -> None:
+        """Re-initialize the trimmed state in the steady wind: same attitude, rates and air-
+        relative velocity, ground velocity = air velocity + wind."""
+        f = self._fdm
+        wn, we = self._wind_ned_fps
+        phi, theta, psi = f["attitude/phi-rad"], f["attitude/theta-rad"], f["attitude/psi-rad"]
+        rates = (f["velocities/p-rad_sec"], f["velocities/q-rad_sec"], f["velocities/r-rad_sec"])
+        air = (f["velocities/u-fps"], f["velocities/v-fps"], f["velocities/w-fps"])  # calm: air
+        cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
+        cp, sp = math.cos(psi), math.sin(psi)
+        # the wind (north, east, 0) in body axes: rows of the NED-to-body rotation
+        wb = (
+            ct * cp * wn + ct * sp * we,
+            (sf * st * cp - cf * sp) * wn + (sf * st * sp + cf * cp) * we,
+            (cf * st * cp + sf * sp) * wn + (cf * st * sp - sf * cp) * we,
+        )
+        f["ic/vw-mag-fps"] = math.hypot(wn, we)
+        f["ic/vw-dir-deg"] = math.degrees(math.atan2(we, wn))  # JSBSim: direction it blows to
+        f["ic/phi-rad"], f["ic/theta-rad"], f["ic/psi-true-rad"] = phi, theta, psi
+        f["ic/u-fps"], f["ic/v-fps"], f["ic/w-fps"] = (a + w for a, w in zip(air, wb, strict=True))
+        f["ic/p-rad_sec"], f["ic/q-rad_sec"], f["ic/r-rad_sec"] = rates
+        f.run_ic()
+        f["ic/vw-mag-fps"] = 0.0
 
     # ------------------------------------------------------------------ linearization
     def linearize(self) -> LinearModel:
