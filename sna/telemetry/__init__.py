@@ -10,6 +10,7 @@ from sna.telemetry.topics import (
     ObstacleKind,
     PathKind,
     SceneObstacle,
+    scene_obstacles,
 )
 
 __all__ = [
@@ -20,4 +21,5 @@ __all__ = [
     "PathKind",
     "RunLogger",
     "SceneObstacle",
+    "scene_obstacles",
 ]

@@ -48,6 +48,7 @@ from google.protobuf.message import Message
 
 from sna.dynamics.interface import AircraftState
 from sna.telemetry.frames import enu_to_geodetic, quat_enu_from_flu, quat_from_yaw
+from sna.world.shapes import Box, Obstacle, Sphere, Static, VerticalCylinder
 
 __all__ = [
     "BODY_FRAME",
@@ -74,6 +75,7 @@ __all__ = [
     "log_entry",
     "obstacles_scene",
     "paths_scene",
+    "scene_obstacles",
     "telemetry",
     "time_ns",
     "trail_scene",
@@ -233,6 +235,53 @@ class SceneObstacle:
     size_m: tuple[float, float, float]
     yaw_enu_rad: float = 0.0
     moving: bool = False
+
+
+def scene_obstacles(obstacles: Iterable[Obstacle], t_s: float) -> list[SceneObstacle]:
+    """The world's obstacle shapes (``sna.world.shapes``) where they are at ``t_s``, as the
+    3D panel draws them; ``moving`` is True for any motion other than ``Static``. (Terrain and
+    the ground plane are not drawn: the 3D panel's own grid stands in for the ground.)"""
+    out = []
+    for o in obstacles:
+        dx, dy, dz = o.motion.displacement_enu_m(t_s)
+        moving = not isinstance(o.motion, Static)
+        if isinstance(o, VerticalCylinder):
+            x, y = o.centre_en_m
+            z = o.base_up_m + 0.5 * o.height_m
+            d = 2.0 * o.radius_m
+            out.append(
+                SceneObstacle(
+                    str(o.id),
+                    ObstacleKind.CYLINDER,
+                    (x + dx, y + dy, z + dz),
+                    (d, d, o.height_m),
+                    0.0,
+                    moving,
+                )
+            )
+        elif isinstance(o, Box):
+            x, y, z = o.centre_enu_m
+            out.append(
+                SceneObstacle(
+                    str(o.id),
+                    ObstacleKind.BOX,
+                    (x + dx, y + dy, z + dz),
+                    o.size_m,
+                    o.yaw_rad,
+                    moving,
+                )
+            )
+        elif isinstance(o, Sphere):
+            x, y, z = o.centre_enu_m
+            d = 2.0 * o.radius_m
+            out.append(
+                SceneObstacle(
+                    str(o.id), ObstacleKind.SPHERE, (x + dx, y + dy, z + dz), (d, d, d), 0.0, moving
+                )
+            )
+        else:
+            raise TypeError(f"not an obstacle shape: {o!r}")
+    return out
 
 
 class PathKind(Enum):

@@ -15,6 +15,7 @@ from mcap_protobuf.schema import build_file_descriptor_set
 from sna.dynamics.interface import AircraftState
 from sna.telemetry import topics as tp
 from sna.telemetry.frames import geodetic_to_enu, quat_rotate
+from sna.world.shapes import Box, ConstantVelocity, Sphere, VerticalCylinder
 
 LAYOUT = Path(__file__).resolve().parents[2] / "layouts" / "foxglove_layout.json"
 T_NS = tp.SIM_EPOCH_NS + 12_345_000_000
@@ -229,3 +230,19 @@ def test_every_schema_is_a_self_contained_descriptor_set(key):
     assert [f.name for f in rebuilt.DESCRIPTOR.fields] == [
         f.name for f in message_type.DESCRIPTOR.fields
     ]
+
+
+def test_scene_obstacles_from_world_shapes_follow_their_motion():
+    tower = VerticalCylinder(id=3, centre_en_m=(10.0, 20.0), radius_m=4.0, height_m=60.0)
+    shed = Box(id=4, centre_enu_m=(0.0, -5.0, 2.0), size_m=(6.0, 3.0, 4.0), yaw_rad=0.5)
+    drone = Sphere(
+        id=9,
+        centre_enu_m=(0.0, 0.0, 100.0),
+        radius_m=1.5,
+        motion=ConstantVelocity(vel_enu_mps=(2.0, 0.0, -1.0)),
+    )
+    a, b, c = tp.scene_obstacles([tower, shed, drone], 10.0)
+    assert a == tp.SceneObstacle("3", tp.ObstacleKind.CYLINDER, (10.0, 20.0, 30.0), (8, 8, 60))
+    assert b == tp.SceneObstacle("4", tp.ObstacleKind.BOX, (0.0, -5.0, 2.0), (6, 3, 4), 0.5)
+    assert c.kind is tp.ObstacleKind.SPHERE and c.moving and not a.moving and not b.moving
+    assert c.center_enu_m == (20.0, 0.0, 90.0) and c.size_m == (3.0, 3.0, 3.0)
