@@ -16,6 +16,9 @@ Exactness per shape (all closed-form, double precision):
   max-height quadtree (a mip pyramid of per-cell maxima, padded to a power of two); a node is
   skipped when the beam's lowest point over the node's footprint is above the node's maximum,
   so a beam over a 1024² heightfield touches a few dozen nodes instead of its ~1000 cells.
+  The terrain is solid below its surface on its footprint only: a beam that reaches the
+  footprint's edge below the surface height there meets a vertical cliff (consistent with the
+  inside test ``z <= h(x, y)`` on the footprint).
 
 Spatial index: static obstacles are binned by their xy footprint into a uniform 2-D grid; the
 beam walks the grid cells it crosses (2-D DDA, Amanatides & Woo) and stops as soon as its best
@@ -734,7 +737,8 @@ class Raycaster:
     ) -> tuple[float, int]:
         """Nearest return of the beam from ``(ox, oy, oz)`` along the UNIT vector
         ``(dx, dy, dz)`` (ENU) at sim time ``t_s``: ``(range_m, obstacle_id)``, or
-        ``(inf, NO_HIT_ID)`` when nothing lies within ``max_range_m``."""
+        ``(inf, NO_HIT_ID)`` when nothing lies within ``max_range_m``. Pass Python floats:
+        an int argument makes numba compile another specialization (seconds)."""
         return _cast_kernel(self._F, self._I, ox, oy, oz, dx, dy, dz, t_s, max_range_m)
 
     def cast(
@@ -748,7 +752,9 @@ class Raycaster:
         or ``None``."""
         ox, oy, oz = (float(c) for c in origin_enu_m)
         dx, dy, dz = unit_vector(direction_enu)
-        r, oid = _cast_kernel(self._F, self._I, ox, oy, oz, dx, dy, dz, float(t_s), max_range_m)
+        r, oid = _cast_kernel(
+            self._F, self._I, ox, oy, oz, dx, dy, dz, float(t_s), float(max_range_m)
+        )
         if r == _INF:
             return None
         return BeamHit(r, (ox + r * dx, oy + r * dy, oz + r * dz), int(oid))
