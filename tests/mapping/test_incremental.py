@@ -174,3 +174,21 @@ def test_full_recompute_helper_matches_oracle() -> None:
     occ = np.random.default_rng(4).random((64, 48)) < 0.01
     assert np.array_equal(truncated_squared_edt(occ, 9), oracle(occ, 9))
     assert np.all(truncated_squared_edt(np.zeros((3, 3), dtype=bool), 9) == 81)
+
+
+def test_scattered_batches_on_a_larger_grid_stay_exact() -> None:
+    """The benchmark's setting scaled down: 1 % occupied, saturation 32 cells, batches of
+    scattered removals (several independent groups) and inserts."""
+    rng = np.random.default_rng(21)
+    occ = rng.random((260, 300)) < 0.01
+    edt = IncrementalEDT(occ.shape, 32, occ)
+    for k in (1, 10, 40):
+        present = np.argwhere(edt.occupied)
+        gone = present[rng.choice(present.shape[0], k, replace=False)]
+        edt.remove(gone)
+        assert_exact(edt)
+        free = np.argwhere(~edt.occupied)
+        edt.insert(free[rng.choice(free.shape[0], k, replace=False)])
+        assert_exact(edt)
+        edt.insert(gone)
+        assert_exact(edt)
