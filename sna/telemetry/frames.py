@@ -25,6 +25,7 @@ __all__ = [
     "WGS84_E2",
     "enu_to_geodetic",
     "geodetic_to_enu",
+    "laser_mount_flu",
     "quat_enu_from_flu",
     "quat_from_yaw",
     "quat_multiply",
@@ -90,6 +91,25 @@ def quat_enu_from_flu(
     if w < 0.0:
         return (-x, -y, -z, -w)
     return (x, y, z, w)
+
+
+def laser_mount_flu(
+    mount_offset_frd_m: tuple[float, float, float],
+    boresight_azimuth_rad: float = 0.0,
+    boresight_elevation_rad: float = 0.0,
+) -> tuple[tuple[float, float, float], tuple[float, float, float, float]]:
+    """The ``base_link → laser`` transform in FLU from the sensor's FRD mount offset and its
+    boresight (azimuth > 0 right, elevation > 0 up, as in ``sna.sensing.laser.LaserConfig``):
+    translation and the quaternion ``qz(−az) ⊗ qy(−el)`` that turns the laser frame's x axis
+    onto the beam."""
+    x, y, z = mount_offset_frd_m
+    half_az = -0.5 * boresight_azimuth_rad
+    half_el = -0.5 * boresight_elevation_rad
+    q = quat_multiply(
+        (0.0, 0.0, math.sin(half_az), math.cos(half_az)),
+        (0.0, math.sin(half_el), 0.0, math.cos(half_el)),
+    )
+    return (x, -y, -z), q
 
 
 def _radii_m(lat0_rad: float) -> tuple[float, float]:

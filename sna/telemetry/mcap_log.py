@@ -104,6 +104,11 @@ class RunLogger:
     topic is due under its rate (``rates`` overrides the defaults of ``TOPICS`` by key;
     a rate of 0 switches a topic off). :meth:`due` tells the loop whether building the
     arguments is worth it.
+
+    ``laser_offset_flu_m`` / ``laser_quat_flu``: the ``base_link → laser`` transform; from a
+    ``LaserConfig`` use ``frames.laser_mount_flu(config.mount_offset_body_m,
+    config.boresight_azimuth_rad, config.boresight_elevation_rad)``.
+    ``laser_max_range_m`` is the beam's drawn length when there is no return.
     """
 
     def __init__(

@@ -8,9 +8,12 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
+from sna.dynamics.interface import AircraftState
+from sna.sensing.laser import LaserConfig, beam_direction_enu, beam_origin_enu_m
 from sna.telemetry.frames import (
     enu_to_geodetic,
     geodetic_to_enu,
+    laser_mount_flu,
     quat_enu_from_flu,
     quat_from_yaw,
     quat_multiply,
@@ -101,3 +104,28 @@ def test_one_degree_of_latitude_is_about_111_km():
     # At 52° N a degree of longitude is about 68.7 km.
     _, lon, _ = enu_to_geodetic(68_700.0, 0.0, 0.0, 52.0, 10.0, 0.0)
     assert abs(lon - 11.0) < 0.01
+
+
+@given(
+    angles,
+    pitches,
+    angles,
+    st.floats(-0.5, 0.5),
+    st.floats(-0.5, 0.5),
+    st.tuples(st.floats(-2, 2), st.floats(-2, 2), st.floats(-2, 2)),
+)
+def test_laser_frame_matches_the_sensor_model(roll, pitch, heading, az, el, offset_frd):
+    """Oracle: the laser model's own beam origin and direction (sna.sensing.laser)."""
+    values = dict.fromkeys(AircraftState._fields, 0.0)
+    values.update(east_m=10.0, north_m=-20.0, up_m=100.0)
+    values.update(roll_rad=roll, pitch_rad=pitch, heading_rad=heading)
+    pose = AircraftState(**values)
+    config = LaserConfig(
+        mount_offset_body_m=offset_frd, boresight_azimuth_rad=az, boresight_elevation_rad=el
+    )
+    offset_flu, q_mount = laser_mount_flu(offset_frd, az, el)
+    q_body = quat_enu_from_flu(roll, pitch, heading)
+    beam = quat_rotate(quat_multiply(q_body, q_mount), (1.0, 0.0, 0.0))
+    np.testing.assert_allclose(beam, beam_direction_enu(pose, config), atol=1e-12)
+    origin = np.add((10.0, -20.0, 100.0), quat_rotate(q_body, offset_flu))
+    np.testing.assert_allclose(origin, beam_origin_enu_m(pose, config), atol=1e-9)
