@@ -247,17 +247,21 @@ class KinematicAircraft:
             raise SimulationDiverged(f"kinematic twin: non-finite command {command}")
 
         # bank: first-order lag with rate and magnitude limits
-        bank_cmd = -bank_lim if bank_cmd < -bank_lim else min(bank_cmd, bank_lim)
+        bank_cmd = (
+            -bank_lim if bank_cmd < -bank_lim else (bank_lim if bank_cmd > bank_lim else bank_cmd)
+        )
         bank0 = self._bank
         d_bank = (bank_cmd - bank0) * self._k_bank
-        d_bank = -max_d_bank if d_bank < -max_d_bank else min(d_bank, max_d_bank)
+        d_bank = (
+            -max_d_bank if d_bank < -max_d_bank else (max_d_bank if d_bank > max_d_bank else d_bank)
+        )
         bank1 = bank0 + d_bank
 
         # airspeed
         v0 = self._airspeed
-        speed_cmd = v_lo if speed_cmd < v_lo else min(speed_cmd, v_hi)
+        speed_cmd = v_lo if speed_cmd < v_lo else (v_hi if speed_cmd > v_hi else speed_cmd)
         d_v = (speed_cmd - v0) * self._k_speed
-        d_v = -max_dv if d_v < -max_dv else min(d_v, max_dv)
+        d_v = -max_dv if d_v < -max_dv else (max_dv if d_v > max_dv else d_v)
         v1 = v0 + d_v
 
         # climb rate (altitude hold if a target is given)
@@ -265,7 +269,11 @@ class KinematicAircraft:
             climb_cmd = k_alt * (alt_cmd - self.origin_alt_msl_m - self._up)
         elif not -1e9 < climb_cmd < 1e9:
             raise SimulationDiverged(f"kinematic twin: non-finite command {command}")
-        climb_cmd = -sink_max if climb_cmd < -sink_max else min(climb_cmd, climb_max)
+        climb_cmd = (
+            -sink_max
+            if climb_cmd < -sink_max
+            else (climb_max if climb_cmd > climb_max else climb_cmd)
+        )
         c0 = self._climb
         c1 = c0 + (climb_cmd - c0) * self._k_climb
 
@@ -284,7 +292,8 @@ class KinematicAircraft:
 
         # position: exact arc for a constant turn rate over the step, plus climb and wind
         c_mid = 0.5 * (c0 + c1)
-        vh = math.sqrt(max(v_mid * v_mid - c_mid * c_mid, 0.0))
+        vh2 = v_mid * v_mid - c_mid * c_mid
+        vh = math.sqrt(vh2) if vh2 > 0.0 else 0.0
         if d_psi > 1e-9 or d_psi < -1e-9:
             radius = vh / psi_rate
             de = radius * (self._cos_heading - cos1)
@@ -309,8 +318,48 @@ class KinematicAircraft:
         self._heading = psi1
         self._sin_heading = sin1
         self._cos_heading = cos1
-        self._energy_wh += energy_per_step
-        state = self._make_state(d_bank / dt, (c1 - c0) / dt)
+        energy = self._energy_wh + energy_per_step
+        self._energy_wh = energy
+
+        # the state (inlined for speed; _make_state is the same for the initial state)
+        sin_th = c1 / v1  # pitch = flight-path angle gamma, sin(gamma) = climb / V
+        sin_th = -1.0 if sin_th < -1.0 else (1.0 if sin_th > 1.0 else sin_th)
+        cos_th = math.sqrt(1.0 - sin_th * sin_th)
+        vh1 = v1 * cos_th
+        sin_phi = math.sin(bank1)
+        cos_phi = math.cos(bank1)
+        psi_dot = GRAVITY_MPS2 * sin_phi / (cos_phi * v1)
+        theta_dot = (c1 - c0) / (dt * vh1)
+        bank_rate = d_bank / dt
+        state = tuple.__new__(
+            AircraftState,
+            (
+                self._t,
+                east,
+                north,
+                up,
+                vh1 * sin1 + we,
+                vh1 * cos1 + wn,
+                c1 + wu,
+                bank1,
+                math.asin(sin_th),
+                psi1,
+                bank_rate - psi_dot * sin_th,
+                theta_dot * cos_phi + psi_dot * sin_phi * cos_th,
+                -theta_dot * sin_phi + psi_dot * cos_phi * cos_th,
+                v1,
+                0.0,
+                0.0,
+                up + self.origin_alt_msl_m,
+                0.0,
+                0.0,
+                0.0,
+                self._throttle,
+                self._soc0 - energy * self._inv_capacity,
+                self._power_w,
+                energy,
+            ),
+        )
         self._state = state
         return state
 
