@@ -32,6 +32,7 @@ from sna.world.shapes import Box, ConstantVelocity, Sphere, Terrain, VerticalCyl
 __all__ = [
     "Contact",
     "Separation",
+    "brute_force_height_above_ground_m",
     "brute_force_min_separation",
     "compile_kernels",
     "signed_distance_m",
@@ -81,6 +82,16 @@ def signed_distance_m(
         )
         return math.hypot(*(max(v, 0.0) for v in q)) + min(max(q), 0.0)
     raise TypeError(f"not an obstacle shape: {obstacle!r}")
+
+
+def brute_force_height_above_ground_m(
+    world: World, point_enu_m: tuple[float, float, float]
+) -> float:
+    """Reference clearance from the shapes themselves (``Terrain.height_at``)."""
+    x, y, z = point_enu_m
+    g = world.ground
+    hg = _INF if g is None else z - g.height_m
+    return min(hg, _terrain_clearance(world.terrain, x, y, z))
 
 
 def brute_force_min_separation(
@@ -190,6 +201,31 @@ def _min_sep_kernel(fa, ia, px, py, pz, t):
     return best, bid
 
 
+@_jit
+def _clearance_kernel(fa, ia, x, y, z):
+    best = _INF
+    if ia[rc.H_HAS_GROUND] == 1:
+        best = z - fa[ia[rc.H_OFF_GROUNDF]]
+    if ia[rc.H_HAS_TERRAIN] == 1:
+        tf = ia[rc.H_OFF_TERRF]
+        c = fa[tf + 2]
+        nx = ia[rc.H_TNX]
+        ny = ia[rc.H_TNY]
+        u = (x - fa[tf]) / c
+        v = (y - fa[tf + 1]) / c
+        if 0.0 <= u <= nx - 1 and 0.0 <= v <= ny - 1:
+            i = min(int(u), nx - 2)
+            j = min(int(v), ny - 2)
+            fu = u - i
+            fv = v - j
+            b = ia[rc.H_OFF_THEIGHTS]
+            h = (fa[b + j * nx + i] * (1.0 - fu) + fa[b + j * nx + i + 1] * fu) * (1.0 - fv) + (
+                fa[b + (j + 1) * nx + i] * (1.0 - fu) + fa[b + (j + 1) * nx + i + 1] * fu
+            ) * fv
+            best = min(best, z - h)
+    return best
+
+
 class Separation:
     """Distance queries against one :class:`World` (packed once, or share a raycaster's
     ``packed`` arrays)."""
@@ -214,10 +250,8 @@ class Separation:
     def height_above_ground_m(self, point_enu_m: tuple[float, float, float]) -> float:
         """Vertical clearance above the ground plane and the terrain under the point, metres
         (negative below the surface; ``inf`` when there is neither)."""
-        x, y, z = (float(c) for c in point_enu_m)
-        g = self.world.ground
-        hg = _INF if g is None else z - g.height_m
-        return min(hg, _terrain_clearance(self.world.terrain, x, y, z))
+        x, y, z = point_enu_m
+        return _clearance_kernel(self._F, self._I, float(x), float(y), float(z))
 
     def contact(
         self, point_enu_m: tuple[float, float, float], t_s: float, radius_m: float = 0.0
@@ -237,3 +271,4 @@ def compile_kernels() -> None:
     :func:`sna.world.raycast.compile_kernels` for why there is no disk cache."""
     w = World((Sphere(0, (0.0, 10.0, 0.0), 1.0), Sphere(1, (9.0, 9.0, 9.0), 1.0, motion=_CV0)))
     Separation(w).min_separation((0.0, 0.0, 0.0), 0.0)
+    Separation(w).height_above_ground_m((0.0, 0.0, 0.0))

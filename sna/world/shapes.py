@@ -398,9 +398,19 @@ class Terrain:
 
     def height_at(self, x_m: float, y_m: float) -> float | None:
         """Bilinear surface height at ``(x_m, y_m)``, or ``None`` off the footprint."""
-        if not self.contains_xy(x_m, y_m):
+        ny, nx = self.heights_m.shape
+        u = (x_m - self.origin_en_m[0]) / self.cell_m
+        v = (y_m - self.origin_en_m[1]) / self.cell_m
+        if not (0.0 <= u <= nx - 1 and 0.0 <= v <= ny - 1):
             return None
-        return float(self.heights_at(np.array([x_m]), np.array([y_m]))[0])
+        i = min(int(u), nx - 2)
+        j = min(int(v), ny - 2)
+        fu, fv = u - i, v - j
+        h = self.heights_m
+        return float(
+            (h[j, i] * (1.0 - fu) + h[j, i + 1] * fu) * (1.0 - fv)
+            + (h[j + 1, i] * (1.0 - fu) + h[j + 1, i + 1] * fu) * fv
+        )
 
     def heights_at(self, x_m: np.ndarray, y_m: np.ndarray) -> np.ndarray:
         """Vectorized bilinear height; NaN off the footprint (arrays of one shape)."""

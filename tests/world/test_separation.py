@@ -13,6 +13,7 @@ from sna.world.raycast import NO_HIT_ID, Raycaster
 from sna.world.separation import (
     Contact,
     Separation,
+    brute_force_height_above_ground_m,
     brute_force_min_separation,
     signed_distance_m,
 )
@@ -96,3 +97,16 @@ def test_no_beam_reaches_an_obstacle_closer_than_the_separation(
             # and the surface point it found is at distance ~0 from that obstacle
             ob = w.by_id(hit.obstacle_id)
             assert abs(signed_distance_m(ob, hit.point_enu_m, t)) < 1e-6
+
+
+def test_clearance_kernel_matches_the_shapes() -> None:
+    ter = Terrain.hills((50, 60), 4.0, np.random.default_rng(8), origin_en_m=(10.0, -20.0))
+    for ground in (None, GroundPlane(3.0)):
+        w = World((), ter, ground)
+        sep = Separation(w)
+        rng = np.random.default_rng(9)
+        for _ in range(300):
+            p = (rng.uniform(0.0, 260.0), rng.uniform(-30.0, 200.0), rng.uniform(-20.0, 200.0))
+            ref = brute_force_height_above_ground_m(w, p)
+            got = sep.height_above_ground_m(p)
+            assert got == pytest.approx(ref, abs=1e-9) or got == ref == math.inf

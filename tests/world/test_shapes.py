@@ -180,3 +180,18 @@ def test_world_checks_ids_and_terrain_bounds() -> None:
         World((Sphere(3, (50, 50, 20), 2, motion=track),), ter)
     with pytest.raises(ObstacleError, match=r"obstacles\[0\]: not an obstacle shape"):
         World((ter,))  # type: ignore[arg-type]
+
+
+def test_scalar_and_vector_heights_agree() -> None:
+    t = Terrain.hills((40, 30), 3.0, np.random.default_rng(4), origin_en_m=(-10.0, 5.0))
+    rng = np.random.default_rng(5)
+    x = rng.uniform(-12.0, 80.0, 500)
+    y = rng.uniform(3.0, 125.0, 500)
+    vec = t.heights_at(x, y)
+    for k in range(500):
+        h = t.height_at(float(x[k]), float(y[k]))
+        if h is None:
+            assert math.isnan(vec[k])
+        else:
+            assert h == pytest.approx(vec[k], abs=1e-9)
+    assert np.isnan(vec).any() and not np.isnan(vec).all()
