@@ -42,10 +42,13 @@ Cells are ``(iy, ix)`` index pairs into a grid of shape ``(ny, nx)``; see
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.ndimage
+
+from sna.mapping.occupancy import GridSpec
 
 __all__ = ["IncrementalEDT", "UpdateStats", "truncated_squared_edt"]
 
@@ -120,6 +123,17 @@ class IncrementalEDT:
         self._stamp = np.minimum(off[:, None] ** 2 + off[None, :] ** 2, self._cap)
         self._sq = truncated_squared_edt(self._occ, self._d)
         self.last = UpdateStats("full", int(self._occ.sum()))
+
+    @classmethod
+    def for_grid(
+        cls, spec: GridSpec, saturation_m: float, occupied: np.ndarray | None = None
+    ) -> IncrementalEDT:
+        """The map for an occupancy grid: ``d_max_cells = ceil(saturation_m / spec.cell_m)``
+        (so distances are exact up to at least ``saturation_m``)."""
+        if not (math.isfinite(saturation_m) and saturation_m > 0.0):
+            raise ValueError(f"saturation_m must be finite and > 0, got {saturation_m}")
+        d_max = max(1, math.ceil(saturation_m / spec.cell_m - 1e-9))
+        return cls(spec.shape, d_max, occupied)
 
     # ----------------------------------------------------------------------------- read access
     @property

@@ -9,6 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sna.mapping.incremental import IncrementalEDT, truncated_squared_edt
+from sna.mapping.occupancy import GridSpec
 
 
 def oracle(occupied: np.ndarray, d_max: int) -> np.ndarray:
@@ -192,3 +193,12 @@ def test_scattered_batches_on_a_larger_grid_stay_exact() -> None:
         assert_exact(edt)
         edt.insert(gone)
         assert_exact(edt)
+
+
+def test_for_grid_covers_the_saturation_distance() -> None:
+    spec = GridSpec((0.0, 0.0), 2.5, (30, 40))
+    assert IncrementalEDT.for_grid(spec, 40.0).d_max_cells == 16
+    assert IncrementalEDT.for_grid(spec, 41.0).d_max_cells == 17
+    assert IncrementalEDT.for_grid(spec, 1.0).shape == (30, 40)
+    with pytest.raises(ValueError):
+        IncrementalEDT.for_grid(spec, 0.0)
