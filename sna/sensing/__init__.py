@@ -1,6 +1,6 @@
 """Sensing: the RS 400 laser range finder model (Table 1) and the scan coverage metric."""
 
-from sna.sensing.coverage import corridor_coverage, segments_from_samples
+from sna.sensing.coverage import CoverageTracker, corridor_coverage, segments_from_samples
 from sna.sensing.laser import (
     LaserConfig,
     LaserRangeFinder,
@@ -11,6 +11,7 @@ from sna.sensing.laser import (
 )
 
 __all__ = [
+    "CoverageTracker",
     "LaserConfig",
     "LaserRangeFinder",
     "LaserSample",

@@ -32,11 +32,73 @@ import numpy as np
 from sna.sensing.laser import LaserSample, PerceivedSample
 
 __all__ = [
+    "DEFAULT_WIDTH_M",
+    "DEFAULT_WINDOW_S",
+    "CoverageTracker",
     "compile_kernels",
     "corridor_coverage",
     "corridor_coverage_reference",
     "segments_from_samples",
 ]
+
+
+DEFAULT_WIDTH_M = 60.0
+"""Default corridor width: +-30 m, about the lateral reach of Table 2's mildest drift (5 deg)
+at the laser's 360 m (360 tan 5 deg = 31 m), i.e. where an avoidance path could take the
+aircraft."""
+DEFAULT_WINDOW_S = 10.0
+"""Default look-back: the time to fly the 150-360 m band's depth (210 m) at 20 m/s."""
+
+
+class CoverageTracker:
+    """Keeps the beam segments of the last ``window_s`` seconds and reports
+    :func:`corridor_coverage` of the corridor ahead. Explicit state: a ring buffer of
+    ``capacity`` segments (enough for ``window_s`` at 200 Hz by default); reads only the
+    perceived fields of a sample."""
+
+    __slots__ = ("_a", "_b", "_n", "_next", "_t", "far_m", "max_range_m", "near_m", "width_m",
+                 "window_s")  # fmt: skip
+
+    def __init__(
+        self,
+        *,
+        window_s: float = DEFAULT_WINDOW_S,
+        width_m: float = DEFAULT_WIDTH_M,
+        near_m: float = 150.0,
+        far_m: float = 360.0,
+        max_range_m: float = 360.0,
+        capacity: int | None = None,
+    ) -> None:
+        _check(window_s, width_m, near_m, far_m, 1, 1)
+        cap = capacity if capacity is not None else math.ceil(window_s * 200.0) + 1
+        if cap < 1:
+            raise ValueError(f"CoverageTracker: capacity must be >= 1, got {cap}")
+        self.window_s, self.width_m = float(window_s), float(width_m)
+        self.near_m, self.far_m, self.max_range_m = float(near_m), float(far_m), max_range_m
+        self._t = np.full(cap, -np.inf)
+        self._a = np.zeros((cap, 2))
+        self._b = np.zeros((cap, 2))
+        self._n = 0
+        self._next = 0
+
+    def add(self, sample: LaserSample | PerceivedSample) -> None:
+        """Record one sample's horizontal beam segment (the oldest falls out when full)."""
+        o, d = sample.origin_enu_m, sample.direction_enu
+        r = self.max_range_m if sample.range_m is None else sample.range_m
+        k = self._next
+        self._t[k] = sample.t_s
+        self._a[k, 0], self._a[k, 1] = o[0], o[1]
+        self._b[k, 0], self._b[k, 1] = o[0] + r * d[0], o[1] + r * d[1]
+        self._next = (k + 1) % self._t.shape[0]
+        self._n = min(self._n + 1, self._t.shape[0])
+
+    def coverage(self, t_s: float, position_en_m: tuple[float, float], heading_rad: float) -> float:
+        """Coverage in [0, 1] of the corridor ahead of ``position_en_m`` along
+        ``heading_rad`` (the path tangent) at ``t_s``."""
+        return corridor_coverage(
+            t_s, position_en_m, heading_rad, self._t, self._a, self._b,
+            window_s=self.window_s, width_m=self.width_m, near_m=self.near_m, far_m=self.far_m,
+        )  # fmt: skip
 
 
 def segments_from_samples(

@@ -150,3 +150,23 @@ def test_from_laser_samples_occlusion_by_an_obstacle(pose) -> None:
     t, a, b = segments_from_samples(smp)
     # no return: the beam looked the full 360 m; 1 m east of the centre line is one column
     assert corridor_coverage(0.19, (0.0, 0.0), 0.0, t, a, b, **KW) == pytest.approx(1 / 20)
+
+
+def test_tracker_equals_the_pure_function_and_forgets(pose) -> None:
+    from sna.sensing.coverage import CoverageTracker
+
+    s = LaserRangeFinder(LaserConfig(rate_hz=50.0), Raycaster(World(())), stream(0, "laser"))
+    tracker = CoverageTracker(window_s=2.0, width_m=100.0, capacity=101)
+    smp = []
+    for _ in range(200):  # a 4 s weave of +-20 deg with a 2 s period
+        t = s.next_sample_time_s
+        x = s.sample(pose(t, heading_rad=math.radians(20.0) * math.sin(math.pi * t)))
+        smp.append(x)
+        tracker.add(x)
+    t_now = smp[-1].t_s
+    t, a, b = segments_from_samples(smp)
+    kw = {"window_s": 2.0, "width_m": 100.0}
+    ref = corridor_coverage(t_now, (0.0, 0.0), 0.0, t, a, b, **kw)
+    assert tracker.coverage(t_now, (0.0, 0.0), 0.0) == ref
+    assert 0.5 < ref < 1.0
+    assert tracker.coverage(t_now + 5.0, (0.0, 0.0), 0.0) == 0.0
