@@ -44,7 +44,14 @@ import time
 import traceback
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator, Mapping
-from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
+from concurrent.futures import (
+    FIRST_COMPLETED,
+    CancelledError,
+    Executor,
+    Future,
+    ProcessPoolExecutor,
+    wait,
+)
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from enum import Enum
@@ -232,6 +239,11 @@ class Backend(Protocol):
         """A fresh executor (``workers`` = 1 for running a suspect alone)."""
         ...
 
+    def healthy(self) -> bool:
+        """False when the executor's infrastructure is gone (a Dask client lost its
+        scheduler): then a failure is the campaign's, not the task's."""
+        ...
+
     def close(self) -> None: ...
 
 
@@ -271,6 +283,9 @@ class ProcessBackend:
             initializer=_worker_init,
             initargs=(os.getpid(),),
         )
+
+    def healthy(self) -> bool:
+        return True
 
     def close(self) -> None:
         if self.marker_dir is not None:
@@ -323,9 +338,20 @@ class DaskBackend:
         # pure=False: a retried task gets a new key instead of Dask's cached first attempt.
         return self._client.get_executor(pure=False)
 
+    def healthy(self) -> bool:
+        return self._client.status == "running"
+
     def close(self) -> None:
         with contextlib.suppress(Exception):
             self._client.close()
+
+
+def _error_of(future: Future[Any]) -> BaseException | None:
+    """The future's exception (a cancelled future counts as failed), or None."""
+    try:
+        return future.exception()
+    except CancelledError as error:
+        return error
 
 
 def _processes(executor: Executor) -> list[Any]:
@@ -466,18 +492,24 @@ class _Runner:
                 suspects: list[CampaignTask] = []
                 if inflight:
                     done, _ = wait(inflight, return_when=FIRST_COMPLETED)
-                    if any(isinstance(f.exception(), BrokenProcessPool) for f in done):
+                    if any(isinstance(_error_of(f), BrokenProcessPool) for f in done):
                         broken = True
                         wait(inflight, timeout=_BROKEN_SETTLE_S)  # they all fail together
                         done = {f for f in inflight if f.done()}
                         suspects = [inflight.pop(f) for f in list(inflight) if not f.done()]
                     for future in done:
                         task = inflight.pop(future)
-                        error = future.exception()
+                        error = _error_of(future)
                         if isinstance(error, BrokenProcessPool):
                             suspects.append(task)
                             continue
                         if error is not None:  # the executor itself failed (e.g. KilledWorker)
+                            if not self.backend.healthy():
+                                raise CampaignError(
+                                    f"lost the workers ({self.backend.description}): "
+                                    f"{_one_line(error)}; finished runs are kept, --resume "
+                                    "continues"
+                                )
                             outcome = self._failed(task, _one_line(error), 0.0)
                             if outcome is None:
                                 self.pending.appendleft(task)
@@ -545,7 +577,7 @@ class _Runner:
                     executor = self.backend.new_executor(workers=1)
                 future = executor.submit(_attempt, self.run_fn, task)
                 wait([future])
-                error = future.exception()
+                error = _error_of(future)
                 if isinstance(error, BrokenProcessPool):
                     processes = _processes(executor)
                     _shutdown(executor)  # joins the workers: their exit codes are known after

@@ -14,7 +14,7 @@ from typing import Any
 
 from sna.campaign.stats import field_summary, numeric_values, outcome_rates
 
-__all__ = ["DEFAULT_FIELDS", "build_summary", "write_report"]
+__all__ = ["DEFAULT_FIELDS", "build_summary", "format_summary", "write_report"]
 
 DEFAULT_FIELDS: tuple[tuple[str, str], ...] = (
     ("min_separation_m", "minimum separation [m]"),
@@ -200,3 +200,35 @@ def write_report(
         lines.append("")
     (folder / REPORT_NAME).write_text("\n".join(lines), encoding="utf-8")
     return summary
+
+
+def format_summary(summary: Mapping[str, Any]) -> str:
+    """A few plain-text lines for the command line: outcome counts per strategy with their
+    rates and Wilson intervals (the CLI prints it; the library never does)."""
+    rates = summary["outcome_rates"]
+    outcomes = sorted({o for per in rates.values() for o in per})
+    cells = [["strategy", "n", *outcomes]]
+    for strategy, per in rates.items():
+        n = next(iter(per.values()))["n"] if per else 0
+        cells.append(
+            [
+                strategy,
+                str(n),
+                *(
+                    f"{per[o]['count']} ({_percent(per[o]['rate'])}, "
+                    f"{_percent(per[o]['low'])}–{_percent(per[o]['high'])})"
+                    for o in outcomes
+                ),
+            ]
+        )
+    widths = [max(len(row[i]) for row in cells) for i in range(len(cells[0]))]
+    lines = [
+        f"{summary['rows']} rows, {summary['errors']} errors"
+        f"{'' if summary['complete'] else ' (incomplete)'}; "
+        f"rates with {int(summary['confidence'] * 100)} % Wilson intervals:"
+    ]
+    lines += [
+        "  ".join(cell.ljust(w) for cell, w in zip(row, widths, strict=True)).rstrip()
+        for row in cells
+    ]
+    return "\n".join(lines)

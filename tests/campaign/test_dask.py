@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import functools
+import json
 import os
 import socket
 import sys
+import threading
 from pathlib import Path
 
 import pytest
@@ -35,7 +37,7 @@ def cluster():
         n_workers=2,
         threads_per_worker=1,
         processes=True,
-        dashboard_address=None,
+        dashboard_address="127.0.0.1:0",  # any free port: never a clash on 8787
         silence_logs=40,
     ) as local:
         yield local
@@ -81,3 +83,36 @@ def test_a_missing_dask_extra_is_a_clear_error(monkeypatch: pytest.MonkeyPatch) 
     monkeypatch.setitem(sys.modules, "distributed", None)  # `import distributed` fails
     with pytest.raises(CampaignError, match=r"install the dask extra"):
         DaskBackend("tcp://127.0.0.1:1", timeout_s=1.0)
+
+
+def test_losing_the_scheduler_stops_the_campaign_and_keeps_the_rows(tmp_path: Path) -> None:
+    out, trace = tmp_path / "out", tmp_path / "trace"
+    trace.mkdir()
+    before = set(child_processes())
+    local = distributed.LocalCluster(
+        host="127.0.0.1",
+        n_workers=1,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address="127.0.0.1:0",  # any free port: never a clash on 8787
+        silence_logs=50,
+    )
+    results = out / "results.jsonl"
+
+    def close_after_two_rows() -> None:
+        wait_until(lambda: results.exists() and len(results.read_bytes().splitlines()) >= 2, 60)
+        local.close()
+
+    closer = threading.Thread(target=close_after_two_rows)
+    closer.start()
+    try:
+        run_fn = functools.partial(traced_task, str(trace), {}, 0.1)
+        with pytest.raises(CampaignError, match="lost the workers"):
+            campaign(out, run_fn, scheduler=local.scheduler_address, scheduler_timeout_s=5.0)
+    finally:
+        closer.join(timeout=60)
+        local.close()
+    rows = results.read_text().splitlines()
+    assert len(rows) >= 2
+    assert all(json.loads(line)["outcome"] != "error" for line in rows)
+    assert wait_until(lambda: set(child_processes()) <= before, 10.0), "Dask workers left behind"

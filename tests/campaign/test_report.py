@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from sna.campaign.report import build_summary, write_report
+from sna.campaign.report import build_summary, format_summary, write_report
 from sna.campaign.stats import wilson_interval
 
 IDENTITY = {"runs": 4, "seed": 1, "scenario_sha256": "ab" * 32, "strategies": ["a", "b"]}
@@ -56,3 +56,12 @@ def test_report_tolerates_fields_without_values(tmp_path: Path) -> None:
     assert (tmp_path / "plots" / "min_separation_m.png").exists()
     assert not (tmp_path / "plots" / "detection_range_m.png").exists()
     assert (tmp_path / "plots" / "outcome_rates.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_format_summary_is_a_small_table() -> None:
+    text = format_summary(build_summary(rows(), ["a", "b"], IDENTITY))
+    lines = text.splitlines()
+    assert lines[0] == "8 rows, 1 errors; rates with 95 % Wilson intervals:"
+    assert lines[1].split() == ["strategy", "n", "collision", "error", "ok"]
+    low, high = wilson_interval(1, 4)
+    assert lines[2].startswith("a ") and f"1 (25.0 %, {100 * low:.1f} %–{100 * high:.1f} %)" in text
