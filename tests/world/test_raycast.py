@@ -10,6 +10,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from sna.world.raycast import NO_HIT_ID, Raycaster, brute_force_cast, unit_vector
+from sna.world.separation import signed_distance_m
 from sna.world.shapes import (
     Box,
     ConstantVelocity,
@@ -174,8 +175,18 @@ def test_oracle_against_numpy_brute_force(seed, world_factory, beam_factory) -> 
     assert hits > 100  # the scenes are dense enough to test something
 
 
+def _surface_gap(world: World, hit) -> float:
+    """How far the reported hit point is from the surface of the solid it names."""
+    x, y, z = hit.point_enu_m
+    if world.ground is not None and hit.obstacle_id == world.ground.id:
+        return abs(z - world.ground.height_m)
+    if world.terrain is not None and hit.obstacle_id == world.terrain.id:
+        return abs(z - world.terrain.height_at(x, y))
+    return abs(signed_distance_m(world.by_id(hit.obstacle_id), hit.point_enu_m, 0.0))
+
+
 @pytest.mark.parametrize("seed", [11, 12])
-def test_oracle_against_dense_marching(seed, world_factory, beam_factory, marcher, inside) -> None:
+def test_oracle_against_dense_marching(seed, world_factory, beam_factory, marcher) -> None:
     step = 0.01
     world = world_factory(seed, 25, terrain=True)
     rng = np.random.default_rng(seed)
@@ -189,11 +200,12 @@ def test_oracle_against_dense_marching(seed, world_factory, beam_factory, marche
         if r_m is None:
             if fast is not None:  # only a graze shorter than the march step may slip through
                 grazes += 1
-                p = np.array(fast.point_enu_m)[None, :] + 1e-9 * d[None, :]
-                assert inside(world, p, 0.0)[0][0] or fast.range_m > 0.0
+                assert _surface_gap(world, fast) < 1e-6
             continue
         assert fast is not None, (o, d, r_m)
         assert r_m - step - 1e-9 <= fast.range_m <= r_m + 1e-9
+        if fast.range_m > 0.0:
+            assert _surface_gap(world, fast) < 1e-6
         if fast.range_m < r_m - 1e-6:
             continue  # entered between two march samples; ids may differ at a corner
         assert fast.obstacle_id == id_m
