@@ -5,7 +5,7 @@ every 120 Hz dynamics step, ``log_laser`` at 100 Hz (returns from three towers),
 when ``due``, a 200 x 200 danger map when ``due``, and a few events; 60 simulated seconds of the
 steady turn of ``tests/telemetry/flight_log.py``. The inputs (states, laser samples, obstacles,
 the map) are computed before timing: only the logger is timed (best of 5 runs, each into a fresh
-file).
+file, interleaved with 5 baseline measurements).
 
 Baseline, same process: ``sna.dynamics.jsbsim_fdm.bare_step_seconds(n_steps, 120.0) * 120``,
 the bare FDM's wall time per simulated second. Goal: logging is no dearer than the bare FDM
@@ -89,16 +89,17 @@ def main() -> None:
     yy, xx = np.mgrid[0:200, 0:200]
     danger = np.clip(1.0 - np.hypot(xx - 120, yy - 80) / 30.0, 0.0, 1.0)
 
+    # Interleaved rounds (the machines are shared): best logging time and best FDM step.
+    log_times, fdm_steps = [], []
+    n_fdm = 3000 if args.quick else 10000
     with tempfile.TemporaryDirectory() as tmp:
-        times = []
         for k in range(5):
             path = Path(tmp) / f"run{k}.mcap"
-            times.append(log_once(flight, path, states, laser, danger, obstacles))
+            log_times.append(log_once(flight, path, states, laser, danger, obstacles))
+            fdm_steps.append(bare_step_seconds(n_steps=n_fdm, rate_hz=120.0, repeats=2))
         size_bytes = path.stat().st_size
-    log_s_per_sim_s = min(times) / duration_s
-
-    fdm_step_s = bare_step_seconds(n_steps=3000 if args.quick else 20000, rate_hz=120.0)
-    fdm_s_per_sim_s = fdm_step_s * 120.0
+    log_s_per_sim_s = min(log_times) / duration_s
+    fdm_s_per_sim_s = min(fdm_steps) * 120.0
     ratio = log_s_per_sim_s / fdm_s_per_sim_s
     print(
         json.dumps(
