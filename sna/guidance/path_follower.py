@@ -164,49 +164,7 @@ def bank_from_course(
     vg = max(groundspeed_mps, params.min_groundspeed_mps)
     bank = bank_ff_rad + math.atan(vg * params.course_gain_1ps * error / GRAVITY_MPS2)
     limit = params.bank_limit_rad
-    return -limit if bank < -limit else min(bank, limit)
-
-
-def _raw(
-    state: FollowerState,
-    aircraft: AircraftState,
-    params: FollowerParams,
-    course_offset_rad: float,
-) -> tuple[ClosestPoint, float, float, float, float, float, float, float, bool]:
-    path = state.path
-    east = aircraft.east_m
-    north = aircraft.north_m
-    cp = path.closest_point((east, north), state.hint)
-    tx, ty = cp.tangent_east, cp.tangent_north
-    length = path.length_m
-    kappa = cp.curvature_1pm
-    along = cp.s_m
-    cross = cp.cross_track_m
-    u_max = float(path.segment_count)
-    if cp.u >= u_max or cp.u <= 0.0:
-        # On an end extension: measure along the end tangent line.
-        de = east - cp.east_m
-        dn = north - cp.north_m
-        beyond = de * tx + dn * ty
-        if (cp.u >= u_max and beyond > 0.0) or (cp.u <= 0.0 and beyond < 0.0):
-            along = cp.s_m + beyond
-            cross = -ty * de + tx * dn
-            kappa = 0.0
-    chi_path = math.atan2(tx, ty)
-    course_cmd = wrap_angle(
-        chi_path
-        + params.course_inf_rad * (2.0 / math.pi) * math.atan(params.cross_track_gain_1pm * cross)
-        + course_offset_rad
-    )
-    vg = max(math.hypot(aircraft.v_east_mps, aircraft.v_north_mps), params.min_groundspeed_mps)
-    course = math.atan2(aircraft.v_east_mps, aircraft.v_north_mps)
-    ke = kappa * cross
-    ke = -0.5 if ke < -0.5 else min(ke, 0.5)
-    kappa_eff = kappa / (1.0 - ke)
-    alignment = max(0.0, math.cos(course - chi_path))
-    bank_ff = -math.atan(vg * vg * kappa_eff / GRAVITY_MPS2) * alignment
-    end_reached = along >= length
-    return cp, course_cmd, bank_ff, along, cross, chi_path, kappa, vg, end_reached
+    return -limit if bank < -limit else (limit if bank > limit else bank)
 
 
 def follower_step(
@@ -220,18 +178,56 @@ def follower_step(
     """One guidance step: project the aircraft onto the path, compute the commands.
 
     ``course_offset_rad`` is added to the course command (the scan weave's periodic offset).
-    ``dt_s`` is the time since the previous step (it paces the swap blend).
+    ``dt_s`` is the time since the previous step (it paces the swap blend). Plain floats
+    throughout (it runs at the control rate); the bank command is :func:`bank_from_course`.
     """
-    cp, course_cmd, bank_ff, along, cross, chi_path, kappa, vg, end_reached = _raw(
-        state, aircraft, params, course_offset_rad
-    )
-    course = math.atan2(aircraft.v_east_mps, aircraft.v_north_mps)
-    bank_cmd = bank_from_course(course_cmd, course, bank_ff, vg, params)
+    path = state.path
+    east = aircraft.east_m
+    north = aircraft.north_m
+    v_east = aircraft.v_east_mps
+    v_north = aircraft.v_north_mps
+    cp = path.closest_point((east, north), state.hint)
+    _, u, cp_east, cp_north, tx, ty, kappa, _, cross = cp
+    along = cp[0]
+    length = path.length_m
+    if u <= 0.0 or u >= path.segment_count:
+        # On an end extension: measure along the end tangent line.
+        de = east - cp_east
+        dn = north - cp_north
+        beyond = de * tx + dn * ty
+        if (u > 0.0 and beyond > 0.0) or (u <= 0.0 and beyond < 0.0):
+            along += beyond
+            cross = -ty * de + tx * dn
+            kappa = 0.0
 
-    blend_course = state.blend_course_rad
-    blend_ff = state.blend_ff_rad
-    blend_bank = state.blend_bank_rad
-    blend_left = max(0.0, state.blend_left_s - dt_s)
+    # vector field (course) and curvature feed-forward (bank)
+    chi_path = math.atan2(tx, ty)
+    course_cmd = wrap_angle(
+        chi_path
+        + params.course_inf_rad * (2.0 / math.pi) * math.atan(params.cross_track_gain_1pm * cross)
+        + course_offset_rad
+    )
+    vg = math.sqrt(v_east * v_east + v_north * v_north)
+    vg_floor = params.min_groundspeed_mps
+    if vg < vg_floor:
+        vg = vg_floor
+    course = math.atan2(v_east, v_north)
+    ke = kappa * cross
+    ke = -0.5 if ke < -0.5 else (0.5 if ke > 0.5 else ke)
+    alignment = math.cos(course - chi_path)
+    if alignment > 0.0:
+        bank_ff = -math.atan(vg * vg * kappa / ((1.0 - ke) * GRAVITY_MPS2)) * alignment
+    else:
+        bank_ff = 0.0
+
+    # bank_from_course, inlined
+    limit = params.bank_limit_rad
+    error = wrap_angle(course_cmd - course)
+    bank_cmd = bank_ff + math.atan(vg * params.course_gain_1ps * error / GRAVITY_MPS2)
+    bank_cmd = -limit if bank_cmd < -limit else (limit if bank_cmd > limit else bank_cmd)
+
+    # swap blend
+    blend_left = state.blend_left_s - dt_s
     last = state.last
     if state.swap_pending and last is not None and params.swap_blend_s > 0.0:
         # Capture the jump against the previous output (itself possibly still blending).
@@ -239,44 +235,53 @@ def follower_step(
         blend_ff = last.bank_ff_rad - bank_ff
         blend_bank = last.bank_cmd_rad - bank_cmd
         blend_left = params.swap_blend_s
+    else:
+        blend_course = state.blend_course_rad
+        blend_ff = state.blend_ff_rad
+        blend_bank = state.blend_bank_rad
     if blend_left > 0.0:
         w = blend_left / params.swap_blend_s
         course_cmd = wrap_angle(course_cmd + w * blend_course)
         bank_ff += w * blend_ff
-        limit = params.bank_limit_rad
-        bank_cmd = bank_cmd + w * blend_bank
-        bank_cmd = -limit if bank_cmd < -limit else min(bank_cmd, limit)
+        bank_cmd += w * blend_bank
+        bank_cmd = -limit if bank_cmd < -limit else (limit if bank_cmd > limit else bank_cmd)
     else:
-        blend_course = blend_ff = blend_bank = 0.0
+        blend_left = blend_course = blend_ff = blend_bank = 0.0
 
-    length = state.path.length_m
     progress = along / length
-    progress = 0.0 if progress < 0.0 else min(progress, 1.0)
-    command = GuidanceCommand(
-        course_cmd,
-        bank_ff,
-        bank_cmd,
-        state.alt_cmd_msl_m,
-        state.airspeed_cmd_mps,
-        cross,
-        along,
-        progress,
-        length - along,
-        chi_path,
-        kappa,
-        end_reached,
+    progress = 0.0 if progress < 0.0 else (1.0 if progress > 1.0 else progress)
+    # tuple.__new__: positional NamedTuple construction without the keyword handling.
+    command = tuple.__new__(
+        GuidanceCommand,
+        (
+            course_cmd,
+            bank_ff,
+            bank_cmd,
+            state.alt_cmd_msl_m,
+            state.airspeed_cmd_mps,
+            cross,
+            along,
+            progress,
+            length - along,
+            chi_path,
+            kappa,
+            along >= length,
+        ),
     )
-    new_state = FollowerState(
-        state.path,
-        state.alt_cmd_msl_m,
-        state.airspeed_cmd_mps,
-        cp,
-        command,
-        False,
-        blend_course,
-        blend_ff,
-        blend_bank,
-        blend_left,
+    new_state = tuple.__new__(
+        FollowerState,
+        (
+            path,
+            state.alt_cmd_msl_m,
+            state.airspeed_cmd_mps,
+            cp,
+            command,
+            False,
+            blend_course,
+            blend_ff,
+            blend_bank,
+            blend_left,
+        ),
     )
     return new_state, command
 

@@ -518,10 +518,12 @@ class BezierPath:
             u -= (self._s_of_u_scalar(u) - s) / math.sqrt(dx * dx + dy * dy)
         return min(max(u, 0.0), float(len(self._coef_rows)))
 
-    def _newton(self, east: float, north: float, u: float) -> float:
+    def _newton(self, east: float, north: float, u: float) -> tuple[float, float]:
         """Local minimizer of |P(u) - pos|² from ``u``: Newton (Gauss-Newton where the
         distance is not locally convex), steps clamped to a quarter segment and halved when the
-        distance grows; u stays in [0, m]. Plain floats: a few microseconds."""
+        distance grows; u stays in [0, m]. Returns (u, squared distance at the last evaluation).
+        A Newton step below 1e-7 is applied without a re-evaluation: quadratic convergence
+        makes it exact to ~1e-14. Plain floats: about two microseconds from a close hint."""
         rows = self._coef_rows
         m = len(rows)
         u_max = float(m)
@@ -539,7 +541,7 @@ class BezierPath:
             if d2 > best_d2 * (1.0 + 1e-14):
                 u = best_u + 0.5 * (u - best_u)  # overshoot: back off toward the best point
                 if abs(u - best_u) < 1e-10:
-                    return best_u
+                    return best_u, best_d2
                 continue
             best_u, best_d2 = u, d2
             dx = x1 + v * (2.0 * x2 + 3.0 * v * x3)
@@ -547,7 +549,8 @@ class BezierPath:
             grad = ex * dx + ey * dy
             speed2 = dx * dx + dy * dy
             hess = speed2 + ex * (2.0 * x2 + 6.0 * v * x3) + ey * (2.0 * y2 + 6.0 * v * y3)
-            step = -grad / hess if hess > 0.1 * speed2 else -grad / speed2
+            newton = hess > 0.1 * speed2
+            step = -grad / hess if newton else -grad / speed2
             if step > 0.25:
                 step = 0.25
             elif step < -0.25:
@@ -557,14 +560,16 @@ class BezierPath:
                 new_u = 0.0
             elif new_u > u_max:
                 new_u = u_max
-            if abs(new_u - u) < 1e-10:
-                return new_u if new_u == u else u
+            du = new_u - u
+            if (newton and -1e-7 < du < 1e-7) or -1e-10 < du < 1e-10:
+                return new_u, d2
             u = new_u
-        return best_u
+        return best_u, best_d2
 
-    def _global_u(self, east: float, north: float) -> float:
+    def _global_u(self, east: float, north: float) -> tuple[float, float]:
         """Global nearest point: every table node that is a local minimum of the distance and
-        within one node spacing of the nearest node seeds a local search; the best one wins."""
+        within one node spacing of the nearest node seeds a local search; the best one wins.
+        Returns (u, squared distance)."""
         diff = self._pos_nodes - (east, north)
         dist = np.hypot(diff[:, 0], diff[:, 1])
         padded = np.concatenate(([np.inf], dist, [np.inf]))
@@ -572,12 +577,10 @@ class BezierPath:
         candidates = np.flatnonzero(is_min & (dist <= dist.min() + self._max_node_gap_m))
         best_u, best_d2 = 0.0, math.inf
         for i in candidates.tolist():
-            u = self._newton(east, north, float(self._u_nodes[i]))
-            x, y, *_ = self._frame_u(u)
-            d2 = (x - east) ** 2 + (y - north) ** 2
+            u, d2 = self._newton(east, north, float(self._u_nodes[i]))
             if d2 < best_d2:
                 best_u, best_d2 = u, d2
-        return best_u
+        return best_u, best_d2
 
     def closest_point(
         self,
@@ -591,22 +594,20 @@ class BezierPath:
         Incremental: with a ``hint`` (the previous result, or an arc length) a damped Newton
         search starts there and follows the local minimum, which costs a few microseconds in
         the loop. Global fallback: without a hint, or when the local answer is farther than
-        ``far_m`` from the position, the nearest arc-length table node seeds a second search
-        and the nearer answer wins. The path's ends clamp the search: beyond the last point the
-        answer is the last point.
+        ``far_m`` from the position, every arc-length table node that is a local minimum of
+        the distance (near the nearest node) seeds a search and the nearest answer wins. The
+        path's ends clamp the search: beyond the last point the answer is the last point.
         """
         east = float(pos_m[0])
         north = float(pos_m[1])
         if hint is None:
-            u = self._global_u(east, north)
+            u, _ = self._global_u(east, north)
         else:
-            u0 = hint.u if isinstance(hint, ClosestPoint) else self._u_of_s_scalar(float(hint))
-            u = self._newton(east, north, u0)
-            x, y, *_ = self._frame_u(u)
-            if math.hypot(x - east, y - north) > far_m:
-                ug = self._global_u(east, north)
-                xg, yg, *_ = self._frame_u(ug)
-                if math.hypot(xg - east, yg - north) < math.hypot(x - east, y - north) - 1e-9:
+            u0 = hint.u if type(hint) is ClosestPoint else self._u_of_s_scalar(float(hint))
+            u, d2 = self._newton(east, north, u0)
+            if d2 > far_m * far_m:
+                ug, d2g = self._global_u(east, north)
+                if d2g < d2 * (1.0 - 1e-12):
                     u = ug
         return self._closest_at(east, north, u)
 

@@ -135,6 +135,18 @@ def test_beyond_the_end_the_path_extends_along_its_end_tangent() -> None:
     assert c.progress == 0.0 and not c.end_reached
 
 
+def test_follower_bank_command_is_bank_from_course() -> None:
+    path = BezierPath.from_points(FIG4_POINTS)
+    params = FollowerParams()
+    state = follower_start(path, alt_cmd_msl_m=100.0, airspeed_cmd_mps=20.0)
+    for east, north, course in [(900.0, 150.0, 0.3), (960.0, 300.0, 0.4), (300.0, 60.0, 2.0)]:
+        aircraft = at(east, north, course, speed=17.0)
+        _, c = follower_step(state, aircraft, params, DT_S)
+        expected = bank_from_course(c.course_cmd_rad, course, c.bank_ff_rad, 17.0, params)
+        assert c.bank_cmd_rad == pytest.approx(expected, abs=1e-12)
+        assert c.bank_ff_rad != 0.0 or c.path_curvature_1pm == 0.0
+
+
 def test_bank_from_course_limits_and_sign() -> None:
     params = FollowerParams(bank_limit_rad=math.radians(30.0))
     assert bank_from_course(1.0, 0.0, 0.0, 20.0, params) == pytest.approx(math.radians(30.0))
