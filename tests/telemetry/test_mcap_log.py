@@ -147,7 +147,8 @@ def test_node_reference_reader_indexed_and_streaming(flight_20s, node_check):
         assert result["returncode"] == 0, result["errors"]
         assert result["ok"] and result["complete"]
         assert result["decode_errors"] == 0 and result["error_count"] == 0
-        assert result["warnings"] == []
+        # Fields newer than the python schemas would only be warned about (none today).
+        assert all("absent from the logged schema" in w for w in result["warnings"])
         assert result["messages"] == python_total
         assert result["library"] == LIBRARY
         topics = {c["topic"] for c in result["channels"]}
