@@ -180,11 +180,14 @@ def _power_basis(b: NDArray[np.float64]) -> NDArray[np.float64]:
 
 @dataclass(frozen=True, slots=True, eq=False)
 class BezierPath:
-    """A C1 (C2 when built by eq. (2)) chain of cubic Bézier segments in the ENU plane, metres.
+    """A chain of cubic Bézier segments in the ENU plane, metres (C2 when built by eq. (2) or
+    the interpolating variant; raw control points give whatever continuity they have).
 
     ``control_points`` has shape (3m+1, 2): segment k uses rows 3k … 3k+3 (eq. (1)). The
-    constructor copies the array, makes it read-only and precomputes the arc-length table.
-    Lengths and arc lengths ``s`` are in metres from the start; positions are (east_m, north_m).
+    constructor copies the array, makes it read-only and precomputes the arc-length table
+    (32 nodes per segment, 8-point Gauss-Legendre per interval). Lengths and arc lengths ``s``
+    are in metres from the start; positions are (east_m, north_m). A path that doubles back on
+    itself (a cusp: zero speed or a tangent reversal) is an :class:`InputError`.
     """
 
     control_points: NDArray[np.float64]
