@@ -25,8 +25,9 @@ How an update stays exact (all arithmetic on integers):
   than ``d_max`` in Euclidean distance and cannot beat the truncation). This is the "recompute
   inside the window the change can reach, with the obstacles within d_max beyond it" approach of
   the field notes, restricted further to the cells that can actually change. The minimum is either
-  brute force over (affected cells × nearby obstacles) or, when that product is large, the full
-  scipy EDT of the grown box; both are exact.
+  brute force over (affected cells × nearby obstacles; a numba loop on integers) or, when that
+  product is large, the full scipy EDT of the grown box; both are exact. Removals far apart
+  (more than 2 d_max in x or y) are handled as separate groups, each with its own small box.
 * Fallback: when an update is predicted to cost more than a full recompute (many changes, large
   affected areas), the whole grid is recomputed with scipy.
 
@@ -45,6 +46,7 @@ import logging
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 import scipy.ndimage
 
@@ -59,11 +61,29 @@ _log = logging.getLogger(__name__)
 # pair, a windowed EDT per box cell, an insert stamp per window cell, a removal per window cell
 # (1 % occupancy), and the fixed cost of a call. Only used to choose the cheapest exact path.
 _FULL_NS_PER_CELL = 60.0
-_PAIR_NS = 4.0
+_PAIR_NS = 1.0
 _WINDOW_NS_PER_CELL = 90.0
 _STAMP_NS_PER_CELL = 2.5
 _REMOVE_NS_PER_WINDOW_CELL = 22.0
 _CALL_OVERHEAD_NS = 15_000.0
+
+
+@numba.njit(cache=True, nogil=True)
+def _brute_min(
+    sq: np.ndarray, py: np.ndarray, px: np.ndarray, oy: np.ndarray, ox: np.ndarray, cap: int
+) -> None:  # pragma: no cover
+    """sq[py[i], px[i]] = min(cap, min_j (py[i] - oy[j])**2 + (px[i] - ox[j])**2), integers."""
+    for i in range(py.shape[0]):
+        y = py[i]
+        x = px[i]
+        best = cap
+        for j in range(oy.shape[0]):
+            dy = y - oy[j]
+            dx = x - ox[j]
+            d2 = dy * dy + dx * dx
+            if d2 < best:
+                best = d2
+        sq[y, x] = best
 
 
 def truncated_squared_edt(occupied: np.ndarray, d_max_cells: int) -> np.ndarray:
@@ -255,15 +275,8 @@ class IncrementalEDT:
             self._sq[py, px] = self._cap
             return "brute"
         if n_aff * m * _PAIR_NS <= box_cells * _WINDOW_NS_PER_CELL:
-            # 3a. Brute force, in chunks to bound memory: exact integer minimum.
-            oy = oy + y0
-            ox = ox + x0
-            chunk = max(1, 4_000_000 // m)
-            for s in range(0, n_aff, chunk):
-                cy = py[s : s + chunk, None]
-                cx = px[s : s + chunk, None]
-                d2 = ((cy - oy[None, :]) ** 2 + (cx - ox[None, :]) ** 2).min(axis=1)
-                self._sq[py[s : s + chunk], px[s : s + chunk]] = np.minimum(d2, self._cap)
+            # 3a. Brute force: exact integer minimum over the nearby obstacles.
+            _brute_min(self._sq, py, px, oy + y0, ox + x0, self._cap)
             return "brute"
         # 3b. Exact EDT of the grown box; only the affected cells are written.
         sub = truncated_squared_edt(box, self._d)

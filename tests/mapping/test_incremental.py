@@ -86,18 +86,17 @@ def test_random_insert_remove_sequences_stay_exact_after_every_update(data: st.D
 def test_every_update_path_is_exercised_and_exact() -> None:
     """Scripted so each internal method (stamp, brute, window, full) runs at least once."""
     rng = np.random.default_rng(0)
-    occ = rng.random((300, 300)) < 0.05
+    occ = rng.random((300, 300)) < 0.1
     edt = IncrementalEDT(occ.shape, 16, occ)
     assert_exact(edt)
     present = np.argwhere(edt.occupied)
-    inside = (present[:, 0] > 100) & (present[:, 0] < 140)
-    blob = present[inside & (present[:, 1] > 100) & (present[:, 1] < 140)]
+    blob = present[(np.abs(present - 150) < 20).all(axis=1)]
     seen = set()
     for action, cells in (
         ("remove", blob),  # many overlapping removals in dense obstacles: windowed EDT
         ("insert", blob),  # a few dozen inserts: stamps
         ("remove", present[:3]),  # three removals near the south edge: brute force
-        ("insert", np.argwhere(rng.random((300, 300)) < 0.05)),  # thousands: full recompute
+        ("insert", np.argwhere(rng.random((300, 300)) < 0.1)),  # thousands: full recompute
         ("remove", np.argwhere(edt.occupied)[::2]),  # half of everything: full recompute
         ("remove", np.argwhere(edt.occupied)),  # everything: empty grid
         ("insert", np.array([[0, 0], [299, 299], [0, 299], [299, 0]])),  # corners
