@@ -179,10 +179,5 @@ def marcher() -> Callable[..., tuple[float | None, int | None]]:
 
 
 @pytest.fixture(scope="session")
-def inside() -> Callable[..., tuple[np.ndarray, np.ndarray]]:
-    return inside_mask
-
-
-@pytest.fixture(scope="session")
 def obstacles_factory() -> Callable[..., list[Obstacle]]:
     return random_obstacles
