@@ -66,6 +66,9 @@ SLUGFT2_KGM2 = 1.3558179483314
 _WGS84_A_M = 6378137.0
 _WGS84_E2 = 6.69437999014e-3
 _TWO_PI = 2.0 * math.pi
+_PI = math.pi
+_isfinite = math.isfinite
+_new_state = tuple.__new__  # builds the NamedTuple without its Python-level __new__
 
 #: JSBSim's trim modes used here.
 _TRIM_FULL = 1
@@ -357,6 +360,9 @@ class JSBSimFDM:
         fdm["ic/terrain-elevation-ft"] = self._h0_m / FT_M
         self._energy_used_wh = 0.0
         self._motor_on = not self._battery.is_empty(0.0)
+        self._h_per_step = self._dt / 3600.0
+        self._available_wh = self._battery.available_wh
+        self._inv_capacity = 1.0 / self._battery.usable_capacity_wh
         fdm["ic/h-sl-ft"] = (self._h0_m + 100.0) / FT_M
         fdm["ic/vt-fps"] = 20.0 / FT_M
         try:  # brings the mass model (payload) and the derived properties up to date
@@ -511,16 +517,9 @@ class JSBSimFDM:
         if not ok:
             raise SimulationDiverged("JSBSim stopped the run")
         power_w = self._get_power()
-        used = self._energy_used_wh + (power_w if power_w > 0.0 else 0.0) * self._dt / 3600.0
-        available = self._battery.available_wh
-        if used >= available:
-            used = available
-            if self._motor_on:
-                self._motor_on = False
-                self._set_motor(0.0)
-                _LOG.info(
-                    "battery empty at t = %.2f s: motor off", self._fdm["simulation/sim-time-sec"]
-                )
+        used = self._energy_used_wh + (power_w if power_w > 0.0 else 0.0) * self._h_per_step
+        if used >= self._available_wh:
+            used = self._cut_motor()
         self._energy_used_wh = used
         (
             g_t,
@@ -542,45 +541,56 @@ class JSBSimFDM:
         ) = self._getters
         tt, lat, lon, h_ft, ve, vn, vd = g_t(), g_lat(), g_lon(), g_h(), g_ve(), g_vn(), g_vd()
         phi, theta, psi, p, q, rr = g_phi(), g_th(), g_psi(), g_p(), g_q(), g_r()
-        vt, alpha, beta = g_vt(), g_a(), g_b()
-        if not math.isfinite(
-            lat + lon + h_ft + ve + vn + vd + phi + theta + psi + p + q + rr + vt + alpha + beta
-        ):
+        # the integrated states: a NaN force or moment shows in them within the step
+        if not _isfinite(lat + lon + h_ft + ve + vn + vd + phi + theta + psi + p + q + rr):
             raise SimulationDiverged(f"non-finite state at t = {tt:.3f} s")
         dlon = lon - self._lon0
-        if dlon > math.pi:
+        if dlon > _PI:
             dlon -= _TWO_PI
-        elif dlon < -math.pi:
+        elif dlon < -_PI:
             dlon += _TWO_PI
-        if psi > math.pi:
+        if psi > _PI:
             psi -= _TWO_PI
         h_m = h_ft * FT_M
-        return AircraftState(
-            tt,
-            dlon * self._m_per_rad_lon,
-            (lat - self._lat0) * self._m_per_rad_lat,
-            h_m - self._h0_m,
-            ve * FT_M,
-            vn * FT_M,
-            -vd * FT_M,
-            phi,
-            theta,
-            psi,
-            p,
-            q,
-            rr,
-            vt * FT_M,
-            alpha,
-            beta,
-            h_m,
-            a,
-            e,
-            r,
-            t if self._motor_on else 0.0,
-            (available - used) / self._battery.usable_capacity_wh,
-            power_w,
-            used,
+        return _new_state(
+            AircraftState,
+            (
+                tt,
+                dlon * self._m_per_rad_lon,
+                (lat - self._lat0) * self._m_per_rad_lat,
+                h_m - self._h0_m,
+                ve * FT_M,
+                vn * FT_M,
+                -vd * FT_M,
+                phi,
+                theta,
+                psi,
+                p,
+                q,
+                rr,
+                g_vt() * FT_M,
+                g_a(),
+                g_b(),
+                h_m,
+                a,
+                e,
+                r,
+                t if self._motor_on else 0.0,
+                (self._available_wh - used) * self._inv_capacity,
+                power_w,
+                used,
+            ),
         )
+
+    def _cut_motor(self) -> float:
+        """The battery is empty: motor off for good. Returns the (capped) energy used, Wh."""
+        if self._motor_on:
+            self._motor_on = False
+            self._set_motor(0.0)
+            _LOG.info(
+                "battery empty at t = %.2f s: motor off", self._fdm["simulation/sim-time-sec"]
+            )
+        return self._available_wh
 
     # ------------------------------------------------------------------ trim
     def trim(
@@ -784,26 +794,30 @@ def _clip(x: float, lo: float, hi: float) -> float:
     return lo if x < lo else (hi if x > hi else x)
 
 
-def bare_step_seconds(n_steps: int = 20000, rate_hz: float = 120.0, repeats: int = 5) -> float:
+def bare_step_seconds(n_steps: int = 20000, rate_hz: float = 120.0, block: int = 200) -> float:
     """Seconds per bare ``FGFDMExec.run()`` of the P 200 trimmed at 20 m/s, 100 m MSL, MTOW.
 
-    The baseline other benchmarks divide by. Robust: 2000 warm-up steps, then the best of
-    ``repeats`` timed runs of ``n_steps`` each, re-trimmed before each run (so every run flies
-    the same calm, trimmed condition).
+    The baseline other benchmarks divide by. Robust on a shared machine: after a warm-up,
+    ``n_steps`` are timed in blocks of ``block`` steps (re-trimmed every 25 blocks, so the
+    aircraft always flies the same calm trimmed condition) and the fastest block counts, i.e.
+    the cost when no other process interrupted it. Time the other side of a ratio the same way.
     """
+    if n_steps < block or block < 1:
+        raise ValueError(f"need n_steps >= block >= 1, got {n_steps}, {block}")
     fdm = JSBSimFDM(FdmConfig(rate_hz=rate_hz, origin_alt_msl_m=0.0))
     try:
-        best = math.inf
         run = fdm._fdm.run
-        for i in range(repeats + 1):
-            fdm.trim(alt_msl_m=100.0, heading_rad=0.0, airspeed_mps=20.0)
-            n = 2000 if i == 0 else n_steps
+        fdm.trim(alt_msl_m=100.0, heading_rad=0.0, airspeed_mps=20.0)
+        for _ in range(block):  # warm-up
+            run()
+        best = math.inf
+        for i in range(n_steps // block):
+            if i % 25 == 0:
+                fdm.trim(alt_msl_m=100.0, heading_rad=0.0, airspeed_mps=20.0)
             t0 = time.perf_counter()
-            for _ in range(n):
+            for _ in range(block):
                 run()
-            elapsed = time.perf_counter() - t0
-            if i > 0:
-                best = min(best, elapsed / n)
-        return best
+            best = min(best, time.perf_counter() - t0)
+        return best / block
     finally:
         fdm.close()

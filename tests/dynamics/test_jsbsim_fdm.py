@@ -340,5 +340,7 @@ def test_no_console_output(capfd: pytest.CaptureFixture) -> None:
 
 
 def test_bare_step_seconds_is_a_positive_time() -> None:
-    seconds = bare_step_seconds(n_steps=500, repeats=2)
+    seconds = bare_step_seconds(n_steps=400, block=100)
     assert 0.0 < seconds < 1e-2
+    with pytest.raises(ValueError):
+        bare_step_seconds(n_steps=10, block=100)

@@ -43,12 +43,17 @@ def derived(aero: ModuleType):
     return aero.derive()
 
 
+@pytest.fixture(scope="module")
+def thrust_map(prop: ModuleType):
+    return prop.thrust_map()
+
+
 def test_checked_in_model_is_the_derivation_output(aero: ModuleType, derived) -> None:
     assert (P200 / "p200.xml").read_text() == aero.model_xml(derived)
 
 
-def test_checked_in_propulsion_is_the_derivation_output(prop: ModuleType) -> None:
-    assert prop.SYSTEM_PATH.read_text() == prop.system_xml(prop.thrust_map(), prop.THRUST_REF_N)
+def test_checked_in_propulsion_is_the_derivation_output(prop: ModuleType, thrust_map) -> None:
+    assert prop.SYSTEM_PATH.read_text() == prop.system_xml(thrust_map, prop.THRUST_REF_N)
     assert prop.ENGINE_PATH.read_text() == prop.engine_xml()
 
 
@@ -131,8 +136,8 @@ def test_bem_zero_thrust_advance_ratio(prop: ModuleType) -> None:
     assert j_zero == pytest.approx(j0, abs=0.05)
 
 
-def test_bem_efficiency_curve(prop: ModuleType) -> None:
-    tm = prop.thrust_map()
+def test_bem_efficiency_curve(prop: ModuleType, thrust_map) -> None:
+    tm = thrust_map
     j = prop.ADVANCE_RATIOS
     eta = np.where(tm.cp > 0, tm.ct * j / np.where(tm.cp > 0, tm.cp, 1), 0)
     assert np.all(np.diff(tm.ct) < 0)  # thrust falls with advance ratio
@@ -140,8 +145,8 @@ def test_bem_efficiency_curve(prop: ModuleType) -> None:
     assert 0.4 < j[int(np.argmax(eta))] < 0.7
 
 
-def test_motor_prop_map_is_monotonic_and_physical(prop: ModuleType) -> None:
-    tm = prop.thrust_map()
+def test_motor_prop_map_is_monotonic_and_physical(prop: ModuleType, thrust_map) -> None:
+    tm = thrust_map
     assert np.all(np.diff(tm.thrust_n, axis=1) >= -1e-12)  # more throttle, more thrust
     producing = tm.thrust_n[:, :-1] > 0  # near the freewheel boundary power may dip by mW
     assert np.all(np.diff(tm.battery_power_w, axis=1)[producing] > 0)
