@@ -206,19 +206,22 @@ def _watch_parent(parent_pid: int) -> None:
         time.sleep(0.5)
 
 
-def _worker_init(parent_pid: int) -> None:
-    """Make a local worker die with the campaign process, so a SIGKILLed campaign leaves no
-    orphans (``PR_SET_PDEATHSIG`` on Linux, a watcher thread elsewhere)."""
+def _worker_init(parent_pid: int | None) -> None:
+    """Make a local worker die with its parent (the campaign process, or the fork server that
+    dies with it), so a SIGKILLed campaign leaves no orphans: ``PR_SET_PDEATHSIG`` on Linux, a
+    watcher thread elsewhere. ``parent_pid`` (when known) catches a parent that died first."""
+    if parent_pid is not None and os.getppid() != parent_pid:
+        os._exit(1)
     if sys.platform.startswith("linux"):
         with contextlib.suppress(OSError, AttributeError):
             import ctypes
 
             libc = ctypes.CDLL(None, use_errno=True)
             libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG = 1
-    if os.getppid() != parent_pid:  # the parent died before prctl took effect
-        os._exit(1)
-    if not sys.platform.startswith("linux"):
-        threading.Thread(target=_watch_parent, args=(parent_pid,), daemon=True).start()
+        if parent_pid is not None and os.getppid() != parent_pid:  # died before prctl
+            os._exit(1)
+    else:
+        threading.Thread(target=_watch_parent, args=(os.getppid(),), daemon=True).start()
 
 
 class Backend(Protocol):
@@ -277,11 +280,13 @@ class ProcessBackend:
         return self.workers
 
     def new_executor(self, workers: int | None = None) -> Executor:
+        # forkserver workers are children of the fork server (which exits with us), not ours
+        parent = None if self._context.get_start_method() == "forkserver" else os.getpid()
         return ProcessPoolExecutor(
             max_workers=workers or self.workers,
             mp_context=self._context,
             initializer=_worker_init,
-            initargs=(os.getpid(),),
+            initargs=(parent,),
         )
 
     def healthy(self) -> bool:
@@ -397,6 +402,17 @@ def _culprits(
             return {}
         found[key] = _exit_message(code)
     return found
+
+
+def _started(marker_dir: str | None, process: Any, task: CampaignTask) -> bool:
+    """Whether the (dead) worker ``process`` had started ``task`` (True without markers)."""
+    if marker_dir is None:
+        return True
+    try:
+        with open(os.path.join(marker_dir, str(process.pid)), encoding="utf-8") as marker:
+            return marker.read() == f"{task.index}\t{task.strategy}"
+    except OSError:
+        return False
 
 
 def _death_message(processes: Iterable[Any]) -> str:
@@ -543,10 +559,11 @@ class _Runner:
         """Charge the task(s) whose worker died; resubmit the innocent ones uncharged.
 
         ``culprits`` are the suspects known (by their worker's pid) to have died. When none is
-        known and several tasks were in flight, each suspect is re-run alone to find it.
+        known, each suspect is re-run alone in a one-worker pool to find it; a worker that dies
+        there before starting its task (its marker never written) charges nobody, and when
+        that keeps happening the workers cannot start at all: :class:`CampaignError`.
         """
         suspects.sort(key=lambda task: task.key)
-        alone: deque[CampaignTask] = deque()
         if culprits:
             for task in reversed(suspects):
                 if task.key in culprits:
@@ -557,32 +574,34 @@ class _Runner:
                         continue
                 self.pending.appendleft(task)  # innocent, or a culprit's retry
             return
-        if len(suspects) == 1:  # it was running alone: it is the culprit
-            task = suspects[0]
-            log.warning("run %d %s: %s", task.index, task.strategy, message)
-            outcome = self._failed(task, message, 0.0)
-            if outcome is not None:
-                yield outcome
-            else:
-                alone.append(task)
-        else:
-            log.warning("%s; re-running the %d tasks in flight one by one", message, len(suspects))
-            alone.extend(suspects)
+        log.warning("%s; re-running the %d task(s) in flight alone", message, len(suspects))
+        alone: deque[CampaignTask] = deque(suspects)
         executor: Executor | None = None
+        unborn = 0  # consecutive workers that died before starting their task
         ok = False
         try:
             while alone:
                 task = alone.popleft()
                 if executor is None:
                     executor = self.backend.new_executor(workers=1)
-                future = executor.submit(_attempt, self.run_fn, task)
+                future = executor.submit(_attempt, self.run_fn, task, self.backend.marker_dir)
                 wait([future])
                 error = _error_of(future)
+                outcome = None
                 if isinstance(error, BrokenProcessPool):
                     processes = _processes(executor)
                     _shutdown(executor)  # joins the workers: their exit codes are known after
-                    death = _death_message(processes)
                     executor = None
+                    death = _death_message(processes)
+                    if not any(_started(self.backend.marker_dir, p, task) for p in processes):
+                        unborn += 1
+                        if unborn >= _MAX_STERILE_BREAKS:
+                            raise CampaignError(
+                                f"the worker processes die before they start a run ({death}): "
+                                "they cannot start or cannot load the run function"
+                            )
+                        alone.appendleft(task)  # not its fault: it never ran
+                        continue
                     log.warning("run %d %s: %s", task.index, task.strategy, death)
                     outcome = self._failed(task, death, 0.0)
                     if outcome is None:
@@ -593,6 +612,7 @@ class _Runner:
                         self.pending.appendleft(task)
                 else:
                     outcome = self._finished(task, future.result())
+                unborn = 0
                 if outcome is not None:
                     yield outcome
             ok = True

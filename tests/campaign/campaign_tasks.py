@@ -192,3 +192,15 @@ def campaign(out_dir: Path, run_fn: Callable[[CampaignTask], Any] = seeded_task,
     from sna.campaign import run_campaign
 
     return run_campaign(spec, run_fn, out_dir, **options)
+
+
+class DiesOnArrival:
+    """Pickles fine here; unpickling it in a worker calls ``os._exit(5)``: the worker dies
+    before it can start any run (like a worker that cannot import the run function)."""
+
+    def __reduce__(self) -> tuple[Any, tuple[int]]:
+        return (os._exit, (5,))
+
+
+def payload_task(payload: object, task: CampaignTask) -> dict[str, Any]:
+    return seeded_result(task)

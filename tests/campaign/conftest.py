@@ -23,8 +23,8 @@ HANG_LIMIT_S = 120.0
 
 
 def _ours(cmdline: str) -> bool:
-    # multiprocessing's resource tracker lives as long as the test process: not a leak
-    return "resource_tracker" not in cmdline
+    # multiprocessing's resource tracker and fork server live as long as the test process
+    return "resource_tracker" not in cmdline and "forkserver" not in cmdline
 
 
 @pytest.fixture(autouse=True)

@@ -9,9 +9,11 @@ from pathlib import Path
 
 import pytest
 from campaign_tasks import (
+    DiesOnArrival,
     alive,
     bad_result_task,
     completions,
+    payload_task,
     pids,
     seeded_result,
     seeded_task,
@@ -124,6 +126,21 @@ def test_a_single_worker_pool_charges_its_only_task(tmp_path: Path) -> None:
     assert outcomes[(1, "none")].ok and outcomes[(1, "none")].attempts == 1
     assert outcomes[(2, "none")].error == "worker process died: killed by SIGKILL"
     assert starts(tmp_path, 1, "none") == 1 and starts(tmp_path, 2, "none") == 2
+
+
+def test_workers_that_cannot_start_stop_the_campaign_instead_of_failing_every_run() -> None:
+    run_fn = functools.partial(payload_task, DiesOnArrival())
+    with pytest.raises(CampaignError, match=r"die before they start a run \(.*exit code 5\)"):
+        list(run_tasks(run_fn, make_tasks(4), ProcessBackend(2)))
+
+
+@pytest.mark.parametrize("start_method", ["fork", "forkserver"])
+def test_other_start_methods_attribute_deaths_too(tmp_path: Path, start_method: str) -> None:
+    run_fn = functools.partial(traced_task, str(tmp_path), {1: "sigkill"}, 0.05)
+    with ProcessBackend(2, start_method) as backend:
+        outcomes = by_key(run_tasks(run_fn, make_tasks(4), backend))
+    assert outcomes[(1, "none")].error == "worker process died: killed by SIGKILL"
+    assert all(outcomes[(i, "none")].attempts == 1 for i in (0, 2, 3))
 
 
 def test_invalid_results_are_errors_with_a_clear_message() -> None:
