@@ -153,3 +153,30 @@ def test_bad_parameters_are_input_errors(bad: dict[str, float]) -> None:
 def test_bad_initial_state_is_an_input_error() -> None:
     with pytest.raises(InputError, match="airspeed"):
         make(airspeed_mps=5.0)
+
+
+def test_track_is_nearly_independent_of_the_step_size() -> None:
+    """Exact lags and exact arcs: a 20 Hz twin flies the 120 Hz twin's track (so campaigns can
+    run it at the control rate). Bank reversals, speed and altitude steps, wind."""
+
+    def final(dt_s: float) -> AircraftState:
+        ac = make(
+            params=KinematicParams(dt_s=dt_s),
+            heading_rad=0.3,
+            airspeed_mps=18.0,
+            wind_enu_mps=(3.0, -2.0, 0.0),
+        )
+        for k in range(round(60.0 / dt_s)):
+            t = k * dt_s
+            bank = math.radians(25.0) * (1.0 if (t // 10) % 2 == 0 else -1.0)
+            ac.step(
+                KinematicCommand(bank, 18.0 + 4.0 * ((t // 15) % 2), 100.0 + 30.0 * ((t // 20) % 2))
+            )
+        return ac.state()
+
+    fine, coarse = final(1.0 / 120.0), final(1.0 / 20.0)
+    assert fine.t_s == pytest.approx(60.0) and coarse.t_s == pytest.approx(60.0)
+    assert math.hypot(coarse.east_m - fine.east_m, coarse.north_m - fine.north_m) < 0.5
+    assert coarse.up_m == pytest.approx(fine.up_m, abs=0.05)
+    assert coarse.heading_rad == pytest.approx(fine.heading_rad, abs=1e-3)
+    assert math.hypot(fine.east_m, fine.north_m) > 500.0  # it went somewhere
