@@ -84,6 +84,7 @@ RESERVED_FIELDS = frozenset(
 
 _BROKEN_SETTLE_S = 30.0  # how long the other futures of a broken pool may take to fail too
 _MAX_STERILE_BREAKS = 3  # a pool that breaks this often without running anything cannot start
+_MAX_EXECUTOR_FAILURES = 8  # executor-level failures in a row (no run got to report) = systemic
 
 
 @dataclass(frozen=True, slots=True)
@@ -488,6 +489,7 @@ class _Runner:
             raise CampaignError("a (run index, strategy) pair appears twice in the tasks")
         inflight: dict[Future[_Attempt], CampaignTask] = {}
         sterile_breaks = 0
+        executor_failures = 0
         ok = False
         try:
             while self.pending or inflight:
@@ -526,10 +528,18 @@ class _Runner:
                                     f"{_one_line(error)}; finished runs are kept, --resume "
                                     "continues"
                                 )
+                            executor_failures += 1
+                            if executor_failures >= _MAX_EXECUTOR_FAILURES:
+                                raise CampaignError(
+                                    f"the workers ({self.backend.description}) fail to run "
+                                    f"anything: {_one_line(error)} (can they import the run "
+                                    "function?); finished runs are kept"
+                                )
                             outcome = self._failed(task, _one_line(error), 0.0)
                             if outcome is None:
                                 self.pending.appendleft(task)
                         else:
+                            executor_failures = 0
                             outcome = self._finished(task, future.result())
                         if outcome is not None:
                             sterile_breaks = 0

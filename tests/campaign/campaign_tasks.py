@@ -204,3 +204,12 @@ class DiesOnArrival:
 
 def payload_task(payload: object, task: CampaignTask) -> dict[str, Any]:
     return seeded_result(task)
+
+
+class FailsOnArrival:
+    """Pickles fine here; unpickling it in a worker raises ZeroDivisionError."""
+
+    def __reduce__(self) -> tuple[Any, tuple[int, int]]:
+        import operator
+
+        return (operator.truediv, (1, 0))

@@ -14,8 +14,10 @@ import pytest
 from campaign_tasks import (
     JOB_RUNS,
     JOB_STRATEGIES,
+    FailsOnArrival,
     campaign,
     child_processes,
+    payload_task,
     pids,
     starts,
     traced_task,
@@ -62,6 +64,14 @@ def test_a_dask_campaign_equals_the_local_one(reference_campaign, cluster, tmp_p
             assert row == want
     ran_in = pids(trace)  # both Dask worker processes ran tasks, this process none
     assert len(ran_in) == 2 and os.getpid() not in ran_in
+
+
+def test_workers_that_cannot_load_the_run_function_stop_the_campaign(cluster, tmp_path) -> None:
+    run_fn = functools.partial(payload_task, FailsOnArrival())
+    with pytest.raises(CampaignError, match="fail to run anything"):
+        campaign(tmp_path / "out", run_fn, scheduler=cluster.scheduler_address)
+    rows = (tmp_path / "out" / "results.jsonl").read_text().splitlines()
+    assert len(rows) < JOB_RUNS * len(JOB_STRATEGIES)  # stopped early, not a file of errors
 
 
 def _free_port() -> int:
