@@ -1,0 +1,437 @@
+"""Design of the P 200 autopilot loops with python-control, from the linearized JSBSim model.
+
+The autopilot (:mod:`sna.autopilot.laws`) is a classic cascade:
+
+- yaw damper: rudder = k_r · washout(s) · r (raises Dutch roll damping);
+- roll: aileron = kp (φc − φ) + ki ∫(φc − φ) − kd p;
+- course: φc = kp (χc − χ) + ki ∫(χc − χ) (+ the guidance's bank feed-forward);
+- pitch: elevator = −[kp (θc − θ) + ki ∫(θc − θ) − kd q] (positive elevator pitches nose down);
+- altitude: θc = kp (hc − h) + ki ∫(hc − h);
+- airspeed: throttle = kp (Vc − V) + ki ∫(Vc − V).
+
+Method. The plant is the 12-state linear model of :meth:`JSBSimFDM.linearize` at each design
+speed (15.3 and 20 m/s by default) in series with an actuator model per input (a first-order
+servo lag) and the control-rate delay (1.5 control periods: the zero-order hold's half period
+plus one period of computation, as a 2nd-order Padé approximation). Loops are designed inner to
+outer. Each loop's gains are one scalar ``kp`` times a fixed shape (integral and derivative
+ratios from a small candidate set); for every candidate the loop is broken at its own output
+with every other designed loop closed, and ``control.stability_margins`` gives the gain and
+phase margins at EVERY design speed. The chosen candidate is the one with the highest worst-case
+crossover frequency that keeps at least ``DESIGN_PM_DEG`` / ``DESIGN_GM_DB`` at every speed and a
+stable closed loop; one gain set serves the whole speed range (no scheduling), which the
+margins at both ends of the range justify. The design targets are stricter than the
+requirements (45°, 6 dB) so that the flown, nonlinear loops keep a reserve.
+
+Everything here runs at design time only; at run time the gains are plain floats
+(:mod:`sna.autopilot.gains`, :mod:`sna.autopilot.laws`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import control
+import numpy as np
+
+from sna.autopilot.gains import AutopilotGains, LoopGains, YawDamperGains
+
+__all__ = [
+    "ACTUATOR_LAG_S",
+    "DESIGN_GM_DB",
+    "DESIGN_PM_DEG",
+    "LOOPS",
+    "LoopMargins",
+    "closed_loop",
+    "design_autopilot",
+    "loop_margins",
+    "plant",
+]
+
+DESIGN_PM_DEG = 50.0
+DESIGN_GM_DB = 8.0
+LOOPS = ("yaw_damper", "roll", "course", "pitch", "altitude", "airspeed")
+
+# Servo lag of the control surfaces (a digital hobby servo: ~0.1 s per 60°, about a 0.05 s
+# first-order lag for small moves) and of the motor and propeller spinning up.
+ACTUATOR_LAG_S = {"thr": 0.15, "ail": 0.05, "elv": 0.05, "rud": 0.05}
+
+_STATE_SIGNALS = {
+    "airspeed_mps": "V",
+    "alpha_rad": "alpha",
+    "pitch_rad": "theta",
+    "q_radps": "q",
+    "beta_rad": "beta",
+    "roll_rad": "phi",
+    "p_radps": "p",
+    "heading_rad": "psi",
+    "r_radps": "r",
+    "north_m": "n",
+    "east_m": "e",
+    "alt_msl_m": "h",
+}
+_INPUT_SIGNALS = {
+    "throttle_norm": "thr",
+    "aileron_norm": "ail",
+    "elevator_norm": "elv",
+    "rudder_norm": "rud",
+}
+# Which signal each loop drives (its output, where the loop is broken for its margins).
+_LOOP_OUTPUT = {
+    "yaw_damper": "rud_c",
+    "roll": "ail_c",
+    "course": "phi_c",
+    "pitch": "elv_c",
+    "altitude": "theta_c",
+    "airspeed": "thr_c",
+}
+
+
+@dataclass(frozen=True, slots=True)
+class LoopMargins:
+    """Stability margins of one loop broken at its output, the others closed."""
+
+    loop: str
+    airspeed_mps: float
+    gain_margin_db: float
+    phase_margin_deg: float
+    crossover_radps: float
+    stable: bool
+
+
+def plant(linear_model: object, control_dt_s: float) -> control.InputOutputSystem:
+    """The linear P 200 with servo lags and the control-rate delay, as a named-signal system.
+
+    Inputs ``thr_c, ail_c, elv_c, rud_c`` (normalized commands); outputs the state deviations
+    ``V, alpha, theta, q, beta, phi, p, psi, r, h`` in SI units.
+    """
+    # North and east position feed nothing back: drop them (they are pure integrators).
+    states = tuple(s for s in linear_model.state_names if s not in ("north_m", "east_m"))  # type: ignore[attr-defined]
+    lm = linear_model.subsystem(states, tuple(linear_model.input_names))  # type: ignore[attr-defined]
+    names = [_STATE_SIGNALS[s] for s in lm.state_names]
+    inputs = [_INPUT_SIGNALS[u] for u in lm.input_names]  # type: ignore[attr-defined]
+    airframe = control.ss(
+        lm.A,  # type: ignore[attr-defined]
+        lm.B,  # type: ignore[attr-defined]
+        np.eye(len(names)),
+        np.zeros((len(names), len(inputs))),
+        inputs=inputs,
+        outputs=names,
+        name="airframe",
+    )
+    num, den = control.pade(1.5 * control_dt_s, 2)
+    delay = control.tf(num, den)
+    actuators = []
+    for signal in inputs:
+        servo = control.tf([1.0], [ACTUATOR_LAG_S[signal], 1.0]) * delay
+        actuators.append(
+            control.ss(servo, inputs=f"{signal}_c", outputs=signal, name=f"act_{signal}")
+        )
+    return control.interconnect(
+        [airframe, *actuators],
+        inplist=[f"{s}_c" for s in inputs],
+        outlist=names,
+        inputs=[f"{s}_c" for s in inputs],
+        outputs=names,
+        name="p200",
+    )
+
+
+def _pi_block(
+    name: str, ref: str, meas: str, out: str, g: LoopGains, sign: float = 1.0, rate: str = ""
+) -> control.StateSpace:
+    """out = sign · [kp (ref − meas) + ki ∫(ref − meas) − kd · rate]."""
+    inputs = [ref, meas] + ([rate] if rate else [])
+    d = [g.kp, -g.kp] + ([-g.kd] if rate else [])
+    return control.ss(
+        [[0.0]],
+        [[1.0, -1.0] + ([0.0] if rate else [])],
+        [[sign * g.ki]],
+        [[sign * v for v in d]],
+        inputs=inputs,
+        outputs=[out],
+        name=name,
+    )
+
+
+def _controllers(gains: AutopilotGains, loops: Sequence[str]) -> list[control.StateSpace]:
+    blocks = []
+    if "yaw_damper" in loops:
+        yd = gains.yaw_damper
+        tau = yd.washout_s
+        blocks.append(
+            control.ss(
+                [[-1.0 / tau]],
+                [[1.0 / tau]],
+                [[-yd.k_r]],
+                [[yd.k_r]],
+                inputs=["r"],
+                outputs=["rud_c"],
+                name="yaw_damper",
+            )
+        )
+    if "roll" in loops:
+        blocks.append(_pi_block("roll", "phi_c", "phi", "ail_c", gains.roll, rate="p"))
+    if "course" in loops:
+        blocks.append(_pi_block("course", "psi_c", "psi", "phi_c", gains.course))
+    if "pitch" in loops:
+        blocks.append(_pi_block("pitch", "theta_c", "theta", "elv_c", gains.pitch, -1.0, "q"))
+    if "altitude" in loops:
+        blocks.append(_pi_block("altitude", "h_c", "h", "theta_c", gains.altitude))
+    if "airspeed" in loops:
+        blocks.append(_pi_block("airspeed", "V_c", "V", "thr_c", gains.airspeed))
+    return blocks
+
+
+def _reference_of(loop: str) -> str:
+    return {
+        "roll": "phi_c",
+        "course": "psi_c",
+        "pitch": "theta_c",
+        "altitude": "h_c",
+        "airspeed": "V_c",
+    }.get(loop, "")
+
+
+def closed_loop(
+    p200: control.InputOutputSystem,
+    gains: AutopilotGains,
+    loops: Sequence[str],
+    *,
+    broken: str | None = None,
+) -> control.InputOutputSystem:
+    """The plant with ``loops`` closed.
+
+    Without ``broken``: inputs are the references of the outermost closed loops (and the plant
+    commands no loop drives); outputs every state signal. With ``broken``: that loop's output
+    signal is cut; the system maps the injected signal ``brk_in`` to the loop's own output
+    ``brk_out`` (so the loop transfer is ``L = −brk_out/brk_in``).
+    """
+    blocks = _controllers(gains, loops)
+    driven = {_LOOP_OUTPUT[name] for name in loops}
+    if broken is not None:
+        cut = _LOOP_OUTPUT[broken]
+        index = [b.name for b in blocks].index(broken)
+        block = blocks[index]
+        blocks[index] = control.ss(
+            block.A,
+            block.B,
+            block.C,
+            block.D,
+            inputs=block.input_labels,
+            outputs=["brk_out"],
+            name=block.name,
+        )
+        # Feed the cut signal from the external injection instead of the controller.
+        feed = control.ss([], [], [], [[1.0]], inputs=["brk_in"], outputs=[cut], name="brk")
+        return control.interconnect(
+            [p200, *blocks, feed],
+            inplist=["brk_in"],
+            outlist=["brk_out"],
+            inputs=["brk_in"],
+            outputs=["brk_out"],
+            check_unused=False,
+        )
+    references = [_reference_of(name) for name in loops if _reference_of(name)]
+    references = [r for r in references if r not in driven]
+    free_commands = [c for c in ("thr_c", "ail_c", "elv_c", "rud_c") if c not in driven]
+    outputs = list(p200.output_labels)
+    return control.interconnect(
+        [p200, *blocks],
+        inplist=references + free_commands,
+        outlist=outputs,
+        inputs=references + free_commands,
+        outputs=outputs,
+        check_unused=False,
+    )
+
+
+# Surface loops drive a control input; guidance loops command a surface loop. A surface loop's
+# margins are taken with the other surface loops closed and the guidance loops open (the usual
+# inner-loop practice: closing an outer integrator around an inner loop adds low-frequency
+# crossings that say nothing about the inner loop); a guidance loop's with every other loop closed.
+SURFACE_LOOPS = ("yaw_damper", "roll", "pitch", "airspeed")
+GUIDANCE_LOOPS = ("course", "altitude")
+
+
+def context_loops(loop: str) -> list[str]:
+    """The loops closed while ``loop`` is broken for its margins (``loop`` included)."""
+    if loop in SURFACE_LOOPS:
+        return list(SURFACE_LOOPS)
+    return list(LOOPS)
+
+
+def loop_transfer(
+    p200: control.InputOutputSystem, gains: AutopilotGains, loop: str, loops: Sequence[str]
+) -> control.StateSpace:
+    """L(s) of ``loop`` broken at its output with ``loops`` closed (closed loop = 1/(1 + L))."""
+    opened = closed_loop(p200, gains, loops, broken=loop)
+    return -control.ss(opened.A, opened.B, opened.C, opened.D)
+
+
+def margins_of(loop_tf: control.StateSpace, loop: str, airspeed_mps: float) -> LoopMargins:
+    """Gain margin (the smaller of the upper and, for conditionally stable loops, the lower
+    one, in dB), the smallest phase margin over all gain crossovers, the highest crossover."""
+    # python-control evaluates polynomials of high-order loops far beyond the band of interest,
+    # where numpy overflows harmlessly to inf: silence that, not anything else.
+    with np.errstate(over="ignore"):
+        gms, pms, _sms, _wpcs, wgcs, _wms = control.stability_margins(loop_tf, returnall=True)
+    gms = [float(g) for g in np.atleast_1d(gms) if np.isfinite(g) and g > 0.0]
+    upper = min((g for g in gms if g > 1.0), default=math.inf)
+    lower = max((g for g in gms if g <= 1.0), default=0.0)
+    gm_db = min(
+        20.0 * math.log10(upper) if math.isfinite(upper) else math.inf,
+        -20.0 * math.log10(lower) if lower > 0.0 else math.inf,
+    )
+    pm = min((float(p) for p in np.atleast_1d(pms) if np.isfinite(p)), default=math.inf)
+    wgc = max((float(w) for w in np.atleast_1d(wgcs) if np.isfinite(w)), default=0.0)
+    # Closing the loop must not add unstable poles (with guidance loops open the spiral mode
+    # may stay unstable; the complete autopilot is checked for none at all).
+    closed = control.feedback(loop_tf, 1)
+    stable = _unstable_poles(closed) <= _unstable_poles(loop_tf)
+    return LoopMargins(loop, airspeed_mps, float(gm_db), pm, wgc, stable)
+
+
+def loop_margins(
+    p200: control.InputOutputSystem, gains: AutopilotGains, loop: str, airspeed_mps: float
+) -> LoopMargins:
+    """Margins of ``loop`` broken at its output, its context loops closed."""
+    return margins_of(loop_transfer(p200, gains, loop, context_loops(loop)), loop, airspeed_mps)
+
+
+def _unstable_poles(system: control.LTI) -> int:
+    # 1e-4 1/s: slower than a doubling in two hours counts as neutral (the pure integrators of
+    # heading and altitude come out of the numerics at +-1e-6).
+    return int(np.sum(np.real(system.poles()) > 1e-4))
+
+
+def is_stable(p200: control.InputOutputSystem, gains: AutopilotGains) -> bool:
+    """True when the complete autopilot closed around ``p200`` has no unstable pole."""
+    return _unstable_poles(closed_loop(p200, gains, list(LOOPS))) == 0
+
+
+def _acceptable(margins: Sequence[LoopMargins]) -> bool:
+    return all(
+        m.stable and m.phase_margin_deg >= DESIGN_PM_DEG and m.gain_margin_db >= DESIGN_GM_DB
+        for m in margins
+    )
+
+
+_KP_GRID = np.geomspace(0.005, 20.0, 49)
+
+
+def _search(
+    plants: dict[float, control.InputOutputSystem],
+    gains: AutopilotGains,
+    loop: str,
+    shapes: Sequence[tuple[float, float]],
+) -> AutopilotGains:
+    """Best ``kp`` times shape (ki/kp, kd/kp) for ``loop``: highest worst-case crossover with
+    the design margins at every speed and no crossover above the loop's cap. The loop gain is
+    linear in ``kp``, so L(s) is built once per shape (kp = 1) and scaled."""
+    cap = CROSSOVER_CAP_RADPS[loop]
+    best: tuple[float, LoopGains] | None = None
+    for ki_ratio, kd_ratio in shapes:
+        unit = LoopGains(kp=1.0, ki=ki_ratio, kd=kd_ratio)
+        trial = gains.replace(**{loop: unit})
+        unit_tfs = {
+            v: loop_transfer(p, trial, loop, context_loops(loop)) for v, p in plants.items()
+        }
+        for kp in _KP_GRID:
+            margins = [margins_of(kp * tf, loop, v) for v, tf in unit_tfs.items()]
+            if not _acceptable(margins) or max(m.crossover_radps for m in margins) > cap:
+                continue
+            score = min(m.crossover_radps for m in margins)
+            if best is None or score > best[0]:
+                best = (score, _scaled(unit, float(kp)))
+    if best is None:
+        raise RuntimeError(f"no {loop} gains meet the design margins at every speed")
+    return gains.replace(**{loop: best[1]})
+
+
+def _scaled(unit: LoopGains, kp: float) -> LoopGains:
+    """Gains rounded to 4 significant digits: what is stored is exactly what is analysed."""
+    return LoopGains(
+        kp=float(f"{kp:.4g}"), ki=float(f"{kp * unit.ki:.4g}"), kd=float(f"{kp * unit.kd:.4g}")
+    )
+
+
+def _yaw_damper(
+    plants: dict[float, control.InputOutputSystem], gains: AutopilotGains
+) -> AutopilotGains:
+    """Smallest washout yaw-damper gain that brings the Dutch roll damping to >= 0.4 at every
+    speed (or the best damping reachable within the design margins)."""
+    best: tuple[float, AutopilotGains] | None = None
+    for k_r in np.geomspace(0.02, 2.0, 25):
+        trial = gains.replace(yaw_damper=YawDamperGains(k_r=float(f"{k_r:.4g}"), washout_s=1.0))
+        margins = [
+            margins_of(loop_transfer(p, trial, "yaw_damper", ["yaw_damper"]), "yaw_damper", v)
+            for v, p in plants.items()
+        ]
+        if not _acceptable(margins):
+            continue
+        zeta = min(
+            _dutch_roll_damping(closed_loop(p, trial, ["yaw_damper"])) for p in plants.values()
+        )
+        if zeta >= 0.4:
+            return trial
+        if best is None or zeta > best[0]:
+            best = (zeta, trial)
+    if best is None:
+        raise RuntimeError("no yaw damper gain meets the design margins")
+    return best[1]
+
+
+def _dutch_roll_damping(system: control.InputOutputSystem) -> float:
+    """Damping of the oscillatory lateral pole pair with 1.5-9 rad/s natural frequency."""
+    zetas = [-p.real / abs(p) for p in system.poles() if p.imag > 1e-6 and 1.5 < abs(p) < 9.0]
+    return min(zetas) if zetas else 1.0
+
+
+# Candidate shapes per loop: (ki/kp in 1/s, kd/kp in s). Integral zeros sit a decade or so
+# below the expected crossover; rate damping only on the attitude loops. The altitude loop keeps
+# a small integral: the pitch needed for level flight changes with airspeed and bank.
+SHAPES: dict[str, list[tuple[float, float]]] = {
+    "roll": [(r, td) for r in (0.5, 1.0) for td in (0.05, 0.1, 0.15, 0.2, 0.3)],
+    "pitch": [(r, td) for r in (0.5, 1.0, 2.0) for td in (0.05, 0.1, 0.15, 0.2)],
+    "airspeed": [(r, 0.0) for r in (0.1, 0.2, 0.5)],
+    # The heading integrates the bank, so a proportional course loop already follows steps and
+    # ramps without steady error (course is measured over ground, so wind needs no integrator
+    # either); an integrator would make the loop type 2 and every course step overshoot.
+    "course": [(0.0, 0.0)],
+    "altitude": [(r, 0.0) for r in (0.02, 0.05, 0.1)],
+}
+
+
+# Highest crossover each loop may have at any design speed (rad/s). The attitude loops stay
+# below a third of the 60 Hz control rate's Nyquist-limited bandwidth and well inside the servo
+# bandwidth; each guidance loop sits about a decade below the attitude loop it commands, and the
+# throttle loop below the motor and propeller's spin-up (0.15 s) so throttle does not chatter.
+CROSSOVER_CAP_RADPS = {
+    "roll": 10.0,
+    "pitch": 10.0,
+    "airspeed": 1.0,
+    "course": 0.8,
+    "altitude": 1.0,
+}
+
+
+def design_autopilot(
+    linear_models: dict[float, object], control_rate_hz: float
+) -> tuple[AutopilotGains, list[LoopMargins]]:
+    """Design every loop at all ``linear_models`` (trim airspeed in m/s → linear model).
+
+    Order: yaw damper, roll, pitch, airspeed (surface loops), then course and altitude. Returns
+    the gains and the margins of every loop at every speed (:func:`loop_margins`).
+    """
+    dt = 1.0 / control_rate_hz
+    plants = {v: plant(lm, dt) for v, lm in sorted(linear_models.items())}
+    gains = AutopilotGains.zero(control_rate_hz, tuple(sorted(linear_models)))
+    gains = _yaw_damper(plants, gains)
+    for loop in ("roll", "pitch", "airspeed", "course", "altitude"):
+        gains = _search(plants, gains, loop, SHAPES[loop])
+    if not all(is_stable(p, gains) for p in plants.values()):
+        raise RuntimeError("the complete autopilot is not stable at every design speed")
+    margins = [loop_margins(p, gains, loop, v) for loop in LOOPS for v, p in plants.items()]
+    return gains, margins

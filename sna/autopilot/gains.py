@@ -1,0 +1,135 @@
+"""The autopilot's gains: the output of the design script, loaded at run time.
+
+The file ``aircraft/p200/autopilot_gains.json`` is written by
+``aircraft/p200/design_autopilot.py`` (which calls :func:`sna.autopilot.design.design_autopilot`)
+and read here. Units: each loop maps its error (rad, m or m/s) to its output (normalized
+command, rad of bank or pitch, or throttle fraction); ``ki`` per second, ``kd`` times seconds
+(applied to the measured body rate).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from sna.errors import AircraftFileError
+
+__all__ = [
+    "GAINS_FILE_VERSION",
+    "AutopilotGains",
+    "LoopGains",
+    "YawDamperGains",
+    "default_gains_path",
+    "load_gains",
+    "save_gains",
+]
+
+GAINS_FILE_VERSION = 1
+
+
+@dataclass(frozen=True, slots=True)
+class LoopGains:
+    """``out = kp·e + ki·∫e − kd·rate`` (see :mod:`sna.autopilot.design` for each loop's sign)."""
+
+    kp: float
+    ki: float = 0.0
+    kd: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class YawDamperGains:
+    """``rudder = k_r · τs/(τs + 1) · r`` with the washout time constant ``washout_s``."""
+
+    k_r: float
+    washout_s: float = 1.0
+
+
+@dataclass(frozen=True, slots=True)
+class AutopilotGains:
+    """Every loop's gains, the control rate they were designed for and the design speeds."""
+
+    control_rate_hz: float
+    design_airspeeds_mps: tuple[float, ...]
+    yaw_damper: YawDamperGains
+    roll: LoopGains
+    course: LoopGains
+    pitch: LoopGains
+    altitude: LoopGains
+    airspeed: LoopGains
+
+    @classmethod
+    def zero(
+        cls, control_rate_hz: float, design_airspeeds_mps: tuple[float, ...]
+    ) -> AutopilotGains:
+        """All loops open (the starting point of a design)."""
+        nil = LoopGains(0.0)
+        return cls(
+            control_rate_hz, design_airspeeds_mps, YawDamperGains(0.0), nil, nil, nil, nil, nil
+        )
+
+    def replace(self, **changes: Any) -> AutopilotGains:
+        return dataclasses.replace(self, **changes)
+
+    def to_json(self) -> dict[str, Any]:
+        data = dataclasses.asdict(self)
+        data["design_airspeeds_mps"] = list(self.design_airspeeds_mps)
+        return {"version": GAINS_FILE_VERSION, **data}
+
+
+def default_gains_path() -> Path:
+    """``aircraft/p200/autopilot_gains.json`` of this checkout."""
+    from sna.dynamics.jsbsim_fdm import default_aircraft_root
+
+    return default_aircraft_root() / "p200" / "autopilot_gains.json"
+
+
+def save_gains(gains: AutopilotGains, path: Path, extra: dict[str, Any] | None = None) -> None:
+    """Write ``gains`` (plus ``extra`` records such as the achieved margins) as stable JSON."""
+    data = gains.to_json()
+    if extra:
+        data.update(extra)
+    path.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+
+
+def load_gains(path: Path | None = None) -> AutopilotGains:
+    """Read a gains file; a missing or malformed file is an :class:`AircraftFileError`."""
+    path = default_gains_path() if path is None else Path(path)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise AircraftFileError(
+            f"{path}: no such file (run aircraft/p200/design_autopilot.py)"
+        ) from None
+    except (OSError, ValueError) as error:
+        raise AircraftFileError(f"{path}: not a valid gains file: {error}") from None
+    try:
+        if data.get("version") != GAINS_FILE_VERSION:
+            raise ValueError(f"version must be {GAINS_FILE_VERSION}, got {data.get('version')!r}")
+        gains = AutopilotGains(
+            control_rate_hz=float(data["control_rate_hz"]),
+            design_airspeeds_mps=tuple(float(v) for v in data["design_airspeeds_mps"]),
+            yaw_damper=YawDamperGains(**data["yaw_damper"]),
+            roll=LoopGains(**data["roll"]),
+            course=LoopGains(**data["course"]),
+            pitch=LoopGains(**data["pitch"]),
+            altitude=LoopGains(**data["altitude"]),
+            airspeed=LoopGains(**data["airspeed"]),
+        )
+    except (KeyError, TypeError, ValueError, AttributeError) as error:
+        raise AircraftFileError(f"{path}: not a valid gains file: {error!s}") from None
+    values = [v for f in dataclasses.fields(gains) for v in _numbers(getattr(gains, f.name))]
+    if not all(math.isfinite(v) for v in values):
+        raise AircraftFileError(f"{path}: not a valid gains file: non-finite gain")
+    return gains
+
+
+def _numbers(value: Any) -> list[float]:
+    if dataclasses.is_dataclass(value):
+        return [float(getattr(value, f.name)) for f in dataclasses.fields(value)]
+    if isinstance(value, tuple):
+        return [float(v) for v in value]
+    return [float(value)]
