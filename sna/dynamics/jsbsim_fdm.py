@@ -47,6 +47,8 @@ os.environ.setdefault("JSBSIM_DEBUG", "0")  # before the first FGFDMExec: no ban
 import jsbsim  # (after setting the environment variable)
 
 __all__ = [
+    "LATERAL_STATES",
+    "LONGITUDINAL_STATES",
     "FdmConfig",
     "JSBSimFDM",
     "LinearModel",
@@ -83,14 +85,15 @@ def default_aircraft_root() -> Path:
 class Turbulence(Enum):
     """Turbulence through JSBSim's MIL-F-8785C (Dryden, "milspec") model.
 
-    The value is (severity index, wind speed at 20 ft AGL in m/s) as in MIL-F-8785C fig. 11:
-    light 15 kt, moderate 30 kt, severe 45 kt.
+    The value is (JSBSim's probability-of-exceedance index, used above 2000 ft: 3 light,
+    4 moderate, 6 severe; wind speed at 20 ft AGL in m/s, which sets the intensity below
+    1000 ft AGL, MIL-F-8785C fig. 11: light 15 kt, moderate 30 kt, severe 45 kt).
     """
 
     NONE = (0, 0.0)
-    LIGHT = (1, 15 * 0.514444)
-    MODERATE = (3, 30 * 0.514444)
-    SEVERE = (4, 45 * 0.514444)
+    LIGHT = (3, 15 * 0.514444)
+    MODERATE = (4, 30 * 0.514444)
+    SEVERE = (6, 45 * 0.514444)
 
 
 @dataclass(frozen=True, slots=True)
