@@ -11,8 +11,10 @@ Method of each figure:
 - stall speed: the lowest airspeed at which level flight still trims, bisected to 0.02 m/s;
   the lift coefficient there, 2 m g / (rho V^2 S), is the trimmed CLmax;
 - endurance: usable battery energy / battery power in trimmed level flight at 15.3 m/s;
-- best glide ratio: the maximum over trimmed speeds (0.25 m/s grid from 12 to 25 m/s, refined
-  by a parabola) of aerodynamic lift / drag; the folding prop adds no drag power-off, so this is
+- top level speed: the highest airspeed at which level flight trims (throttle <= 1), bisected;
+- envelope: level trims every 0.25 m/s between stall and top speed (the plot);
+- best glide ratio: the maximum over the envelope (refined by a parabola) of aerodynamic
+  lift / drag; the folding prop adds no drag power-off, so this is
   the power-off glide ratio;
 - 45 deg turn: JSBSim turn trim (level, coordinated) at 20 m/s and 45 deg bank; the margin is
   the thrust and battery power at full throttle (same speed) minus those in the turn;
@@ -56,6 +58,7 @@ __all__ = [
     "format_datasheet",
     "linear_modes",
     "main_aircraft",
+    "max_level_speed",
     "plot_trim_envelope",
     "roll_time_to_bank",
     "stall_speed",
@@ -172,6 +175,8 @@ class Datasheet:
     battery_wh: float
     trim_table: tuple[TrimRow, ...]
     trim_paper_speed: TrimRow
+    envelope: tuple[TrimRow, ...]  # level trims every 0.25 m/s from stall to top speed
+    max_level_speed_mps: float
     stall_speed_mps: float
     stall_alpha_rad: float
     cl_max: float
@@ -303,9 +308,36 @@ def _turn_margin(fdm: JSBSimFDM, airspeed_mps: float, bank_rad: float) -> TurnMa
     )
 
 
-def _best_glide(fdm: JSBSimFDM, lo_mps: float) -> tuple[float, float]:
-    speeds = np.arange(max(12.0, lo_mps + 0.25), 25.001, 0.25)
-    ld = np.array([_trim_level(fdm, float(v)).lift_to_drag for v in speeds])
+def max_level_speed(fdm: JSBSimFDM, lo_mps: float = 25.0, hi_mps: float = 40.0) -> float:
+    """Highest airspeed (m/s) at which level flight trims with throttle <= 1 (bisection)."""
+    _trim_level(fdm, lo_mps)
+    try:
+        _trim_level(fdm, hi_mps)
+    except TrimError:
+        pass
+    else:
+        raise TrimError(f"level flight still trims at {hi_mps} m/s: no top speed found")
+    while hi_mps - lo_mps > 0.02:
+        mid = 0.5 * (lo_mps + hi_mps)
+        try:
+            _trim_level(fdm, mid)
+            lo_mps = mid
+        except TrimError:
+            hi_mps = mid
+    return lo_mps
+
+
+def _envelope(fdm: JSBSimFDM, lo_mps: float, hi_mps: float) -> tuple[TrimRow, ...]:
+    """Level trims on a 0.25 m/s grid strictly inside (lo_mps, hi_mps)."""
+    first = math.floor(lo_mps * 4.0) / 4.0 + 0.25
+    speeds = np.arange(first, hi_mps, 0.25)
+    return tuple(TrimRow.from_trim(_trim_level(fdm, float(v))) for v in speeds)
+
+
+def _best_glide(rows: tuple[TrimRow, ...]) -> tuple[float, float]:
+    """Maximum lift/drag over ``rows`` (refined by a parabola through the best three)."""
+    speeds = np.array([r.airspeed_mps for r in rows])
+    ld = np.array([r.lift_to_drag for r in rows])
     i = int(np.argmax(ld))
     if 0 < i < len(speeds) - 1:
         c2, c1, c0 = np.polyfit(speeds[i - 1 : i + 2], ld[i - 1 : i + 2], 2)
@@ -326,7 +358,9 @@ def compute_datasheet(config: FdmConfig | None = None) -> Datasheet:
         area = fdm.property_value("metrics/Sw-sqft") * FT_M**2
         mass = fdm.mass_kg
         cl_max = 2 * mass * G_MPS2 / (rho * v_stall**2 * area)
-        best_ld, best_ld_v = _best_glide(fdm, v_stall)
+        v_max = max_level_speed(fdm)
+        envelope = _envelope(fdm, v_stall, v_max)
+        best_ld, best_ld_v = _best_glide(envelope)
         turn = _turn_margin(fdm, SIM_SPEED_MPS, math.radians(45.0))
         modes = tuple(linear_modes(fdm, v) for v in (PAPER_SPEED_MPS, SIM_SPEED_MPS))
         rolls = tuple(roll_time_to_bank(fdm, v) for v in (PAPER_SPEED_MPS, SIM_SPEED_MPS))
@@ -342,6 +376,8 @@ def compute_datasheet(config: FdmConfig | None = None) -> Datasheet:
             battery_wh=fdm.battery.available_wh,
             trim_table=rows,
             trim_paper_speed=paper,
+            envelope=envelope,
+            max_level_speed_mps=v_max,
             stall_speed_mps=v_stall,
             stall_alpha_rad=stall_tp.alpha_rad,
             cl_max=cl_max,
@@ -367,7 +403,7 @@ def format_datasheet(ds: Datasheet) -> str:
         "",
         "  V m/s  alpha deg  throttle  elevator  thrust N  power W   L/D",
     ]
-    for r in (ds.trim_paper_speed, *ds.trim_table):
+    for r in sorted((ds.trim_paper_speed, *ds.trim_table), key=lambda r: r.airspeed_mps):
         lines.append(
             f"  {r.airspeed_mps:5.1f}  {deg(r.alpha_rad):9.2f}  {r.throttle_norm:8.3f}  "
             f"{r.elevator_norm:8.3f}  {r.thrust_n:8.2f}  {r.battery_power_w:7.1f}  "
@@ -377,7 +413,7 @@ def format_datasheet(ds: Datasheet) -> str:
     lines += [
         "",
         f"stall speed {ds.stall_speed_mps:.2f} m/s (alpha {deg(ds.stall_alpha_rad):.1f} deg, "
-        f"trimmed CLmax {ds.cl_max:.2f})",
+        f"trimmed CLmax {ds.cl_max:.2f}); top level speed {ds.max_level_speed_mps:.2f} m/s",
         f"endurance at {ds.trim_paper_speed.airspeed_mps:.1f} m/s: {ds.endurance_s / 60:.1f} min "
         f"({ds.trim_paper_speed.battery_power_w:.0f} W)",
         f"best glide ratio {ds.best_lift_to_drag:.2f} at {ds.best_lift_to_drag_speed_mps:.1f} m/s",
@@ -418,7 +454,7 @@ def plot_trim_envelope(ds: Datasheet, path: Path) -> None:
     matplotlib.use("Agg")
     from matplotlib.figure import Figure
 
-    rows = sorted((ds.trim_paper_speed, *ds.trim_table), key=lambda r: r.airspeed_mps)
+    rows = ds.envelope
     v = [r.airspeed_mps for r in rows]
     fig = Figure(figsize=(7, 8), dpi=100)
     axes = fig.subplots(3, 1, sharex=True)
@@ -427,15 +463,23 @@ def plot_trim_envelope(ds: Datasheet, path: Path) -> None:
         ([r.throttle_norm for r in rows], "throttle"),
         ([r.battery_power_w for r in rows], "battery power, W"),
     )
-    for ax, (y, label) in zip(axes, series, strict=True):
-        ax.plot(v, y, marker="o")
+    table = sorted((ds.trim_paper_speed, *ds.trim_table), key=lambda r: r.airspeed_mps)
+    marks = (
+        [math.degrees(r.alpha_rad) for r in table],
+        [r.throttle_norm for r in table],
+        [r.battery_power_w for r in table],
+    )
+    for ax, (y, label), ym in zip(axes, series, marks, strict=True):
+        ax.plot(v, y, color="tab:blue")
+        ax.plot([r.airspeed_mps for r in table], ym, "o", color="tab:blue", markersize=4)
         ax.set_ylabel(label)
-        ax.axvline(ds.stall_speed_mps, color="tab:red", linestyle="--", linewidth=1)
+        for speed in (ds.stall_speed_mps, ds.max_level_speed_mps):
+            ax.axvline(speed, color="tab:red", linestyle="--", linewidth=1)
         ax.grid(True, alpha=0.3)
     axes[0].set_title(
         f"{ds.model.upper()} trim envelope, {ds.mass_kg:.1f} kg, {ds.alt_msl_m:.0f} m MSL"
     )
-    axes[-1].set_xlabel("true airspeed, m/s (dashed: stall)")
+    axes[-1].set_xlabel("true airspeed, m/s (dashed: stall and top level speed; dots: table)")
     fig.tight_layout()
     fig.savefig(path, format="png")
 

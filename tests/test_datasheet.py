@@ -72,6 +72,18 @@ def test_b_stall_speed(ds: Datasheet) -> None:
         fdm.trim(alt_msl_m=100.0, heading_rad=0.0, airspeed_mps=ds.stall_speed_mps + 0.3)
 
 
+def test_envelope_spans_stall_to_top_speed(ds: Datasheet) -> None:
+    v = [r.airspeed_mps for r in ds.envelope]
+    assert ds.stall_speed_mps < v[0] <= ds.stall_speed_mps + 0.25
+    assert ds.max_level_speed_mps - 0.25 <= v[-1] < ds.max_level_speed_mps
+    assert ds.max_level_speed_mps > 25.0
+    assert all(r.throttle_norm <= 1.0 for r in ds.envelope)
+    assert all(a1 > a2 for a1, a2 in itertools.pairwise(r.alpha_rad for r in ds.envelope))
+    with JSBSimFDM(FdmConfig(payload_kg=1.0, origin_alt_msl_m=0.0)) as fdm:
+        with pytest.raises(TrimError):  # not enough thrust just above the top speed
+            fdm.trim(alt_msl_m=100.0, heading_rad=0.0, airspeed_mps=ds.max_level_speed_mps + 0.3)
+
+
 def test_c_alpha_and_power_at_15_3_and_20(ds: Datasheet) -> None:
     slow, fast = _row(ds, 15.3), _row(ds, 20.0)
     assert 3.0 <= math.degrees(slow.alpha_rad) <= 6.0
@@ -90,7 +102,7 @@ def test_d_endurance_at_15_3(ds: Datasheet) -> None:
 def test_e_best_glide_ratio(ds: Datasheet) -> None:
     assert 9.0 <= ds.best_lift_to_drag <= 13.0
     assert ds.stall_speed_mps < ds.best_lift_to_drag_speed_mps < 20.0
-    assert ds.best_lift_to_drag >= max(r.lift_to_drag for r in ds.trim_table) - 1e-9
+    assert ds.best_lift_to_drag >= max(r.lift_to_drag for r in ds.envelope) - 1e-9
 
 
 def test_f_45_deg_turn_at_20_mps_has_power_margin(ds: Datasheet) -> None:
