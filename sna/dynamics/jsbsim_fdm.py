@@ -34,6 +34,7 @@ from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
 from typing import ClassVar
+from xml.etree import ElementTree
 
 import numpy as np
 
@@ -320,8 +321,10 @@ class JSBSimFDM:
         self._battery = BatteryPack(config.battery_capacity_wh, config.battery_initial_soc)
         self._sandbox = Path(tempfile.mkdtemp(prefix="sna-jsbsim-"))
         self._finalizer = weakref.finalize(self, shutil.rmtree, self._sandbox, ignore_errors=True)
+        referenced = _referenced_properties(self.model_file)  # also: XML errors, missing files
         _install_logger()
         _BRIDGE.last_error = ""
+        _BRIDGE.quiet, _BRIDGE.captured = True, []  # load messages go into the error, if any
         try:
             fdm = jsbsim.FGFDMExec(str(self._sandbox))
             fdm.set_output_path(str(self._sandbox))
@@ -331,12 +334,26 @@ class JSBSimFDM:
             loaded = fdm.load_model(config.model)
         except Exception as error:  # JSBSim raises on some malformed XML
             self.close()
-            detail = " ".join(str(error).split())
+            detail = " ".join("; ".join([*_BRIDGE.captured, str(error)]).split())
             raise AircraftFileError(f"{self.model_file}: cannot load: {detail}") from error
+        finally:
+            _BRIDGE.quiet = False
         if not loaded:
             self.close()
-            detail = " ".join((_BRIDGE.last_error or "JSBSim rejected the model").split())
+            detail = " ".join(("; ".join(_BRIDGE.captured) or "JSBSim rejected the model").split())
             raise AircraftFileError(f"{self.model_file}: cannot load: {detail}")
+        pm = fdm.get_property_manager()
+        missing = sorted(n for n in referenced if not pm.hasNode(n))
+        if missing:
+            # JSBSim aborts the whole process when it evaluates, or merely destroys, a model
+            # that reads a property nobody defines: define them before letting go of it.
+            for name in missing:
+                pm.get_node(name, True)
+            self.close()
+            raise AircraftFileError(
+                f"{self.model_file}: unknown JSBSim propert{'y' if len(missing) == 1 else 'ies'} "
+                + ", ".join(missing)
+            )
         self._fdm = fdm
         fdm.set_dt(self._dt)
         fdm["inertia/pointmass-weight-lbs[0]"] = config.payload_kg / KG_LB
@@ -791,6 +808,53 @@ class JSBSimFDM:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+_PROPERTY_TAGS = frozenset({"property", "independentVar", "input"})
+
+
+def _parse_xml(path: Path) -> ElementTree.Element:
+    try:
+        return ElementTree.parse(path).getroot()
+    except ElementTree.ParseError as error:
+        line, column = error.position
+        raise AircraftFileError(f"{path}:{line}:{column}: not valid XML: {error.msg}") from None
+    except OSError as error:
+        raise AircraftFileError(f"{path}: cannot read: {error.strerror}") from None
+
+
+def _referenced_properties(model_file: Path) -> set[str]:
+    """Property names read by the aircraft file and the system/engine/thruster files it uses.
+
+    Checks on the way that every file is well-formed XML and that every referenced file
+    exists (JSBSim's own messages for those are vague or go missing).
+    """
+    model_dir = model_file.parent
+    files = [model_file]
+    root = _parse_xml(model_file)
+    for element in root.iter():
+        name = element.get("file")
+        if name is None:
+            continue
+        if element.tag == "system":
+            candidates = [model_dir / f"{name}.xml", model_dir / "Systems" / f"{name}.xml"]
+        elif element.tag in ("engine", "thruster"):
+            candidates = [model_dir / "Engines" / f"{name}.xml"]
+        else:
+            continue
+        found = next((c for c in candidates if c.is_file()), None)
+        if found is None:
+            raise AircraftFileError(
+                f"{candidates[-1]}: {element.tag} file not found (used by {model_file})"
+            )
+        files.append(found)
+    names: set[str] = set()
+    for path in files:
+        tree = root if path == model_file else _parse_xml(path)
+        for element in tree.iter():
+            if element.tag in _PROPERTY_TAGS and element.text and element.text.strip():
+                names.add(element.text.strip().lstrip("-"))
+    return names
 
 
 def _clip(x: float, lo: float, hi: float) -> float:

@@ -3,9 +3,11 @@ battery, errors, sandbox and logging."""
 
 from __future__ import annotations
 
+import gc
 import logging
 import math
 import os
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -310,6 +312,49 @@ def test_corrupt_aircraft_file(tmp_path: Path, text: str) -> None:
         JSBSimFDM(FdmConfig(aircraft_root=tmp_path))
     assert str(tmp_path / "p200" / "p200.xml") in str(info.value)
     assert "\n" not in str(info.value)
+
+
+def _copy_model(tmp_path: Path) -> Path:
+    shutil.copytree(default_aircraft_root() / "p200", tmp_path / "p200")
+    return tmp_path / "p200"
+
+
+def test_missing_system_file_is_named(tmp_path: Path) -> None:
+    model = _copy_model(tmp_path)
+    (model / "Systems" / "thrust_map.xml").unlink()
+    with pytest.raises(AircraftFileError, match=r"thrust_map\.xml: system file not found"):
+        JSBSimFDM(FdmConfig(aircraft_root=tmp_path))
+
+
+def test_missing_engine_file_is_named(tmp_path: Path) -> None:
+    model = _copy_model(tmp_path)
+    (model / "Engines" / "p200_motor.xml").unlink()
+    with pytest.raises(AircraftFileError, match=r"p200_motor\.xml: engine file not found"):
+        JSBSimFDM(FdmConfig(aircraft_root=tmp_path))
+
+
+def test_corrupt_system_file_is_named(tmp_path: Path) -> None:
+    model = _copy_model(tmp_path)
+    (model / "Systems" / "thrust_map.xml").write_text("<system name='x'><channel>")
+    with pytest.raises(AircraftFileError, match=r"thrust_map\.xml:1:\d+: not valid XML"):
+        JSBSimFDM(FdmConfig(aircraft_root=tmp_path))
+
+
+def test_unknown_property_is_an_error_not_a_crash(tmp_path: Path) -> None:
+    """JSBSim aborts the process when it destroys a model reading an undefined property; the
+    adapter must turn that into a one-line error (this test would kill pytest otherwise)."""
+    model = _copy_model(tmp_path)
+    xml = (model / "p200.xml").read_text()
+    bad = xml.replace(
+        "<property>fcs/elevator-pos-rad</property>", "<property>fcs/no-such-thing</property>", 1
+    )
+    assert bad != xml
+    (model / "p200.xml").write_text(bad)
+    with pytest.raises(AircraftFileError) as info:
+        JSBSimFDM(FdmConfig(aircraft_root=tmp_path))
+    assert "unknown JSBSim property fcs/no-such-thing" in str(info.value)
+    assert str(model / "p200.xml") in str(info.value)
+    gc.collect()  # the broken model is destroyed here: the process must survive it
 
 
 def test_no_files_in_cwd_and_sandbox_removed(
