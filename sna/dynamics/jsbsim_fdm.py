@@ -502,7 +502,7 @@ class JSBSimFDM:
             f["fcs/aileron-cmd-norm"],
             f["fcs/elevator-cmd-norm"],
             f["fcs/rudder-cmd-norm"],
-            f["fcs/throttle-cmd-norm"],
+            f["fcs/throttle-cmd-norm"] if self._motor_on else 0.0,
             self._battery.soc(self._energy_used_wh),
             self._get_power(),
             self._energy_used_wh,

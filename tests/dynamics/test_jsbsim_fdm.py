@@ -256,7 +256,7 @@ def test_turbulence_is_seeded() -> None:
 
 
 def test_linearize_si_names_and_dt_restored(fdm: JSBSimFDM) -> None:
-    fdm.trim(alt_msl_m=100.0, heading_rad=0.0, airspeed_mps=20.0)
+    tp = fdm.trim(alt_msl_m=100.0, heading_rad=0.0, airspeed_mps=20.0)
     lm = fdm.linearize()
     assert isinstance(lm, LinearModel)
     assert lm.state_names[:4] == ("airspeed_mps", "alpha_rad", "pitch_rad", "q_radps")
@@ -273,6 +273,9 @@ def test_linearize_si_names_and_dt_restored(fdm: JSBSimFDM) -> None:
     t0 = fdm.state().t_s
     fdm.step(SurfaceCommand(*lm.u0[[1, 2, 3, 0]]))
     assert fdm.state().t_s - t0 == pytest.approx(1 / 120)  # JSBSim's dt was restored
+    # the linearization left the trimmed flight alone
+    s = _fly(fdm, _hold(tp), 2.0)
+    assert abs(s.airspeed_mps - 20.0) < 0.01 and abs(s.alt_msl_m - 100.0) < 0.05
 
 
 def test_linear_model_predicts_the_elevator_response(fdm: JSBSimFDM) -> None:
