@@ -3,9 +3,11 @@ protocol. The only module of sna that imports ``jsbsim``.
 
 Outside this module everything is SI, radians and the scenario's local ENU frame (x east,
 y north, z up about the scenario origin). Inside, JSBSim works in feet, slugs and geodetic
-coordinates on the WGS84 Earth; the conversion to ENU is the local tangent-plane map at the
-origin (east = dlon (N0 + h0) cos lat0, north = dlat (M0 + h0), up = h_msl - h0), which is exact
-at the origin and off by less than 0.1 % of the distance within 10 km of it. It is applied the
+coordinates on the WGS84 Earth; the conversion to ENU is the linear map at the origin
+(east = dlon (N0 + h0) cos lat0, north = dlat (M0 + h0), with N0, M0 the WGS84 radii of
+curvature there) and up = h_msl - h0, the height above the origin (so the ground stays flat at
+up = 0, as sna's world assumes). The horizontal scale is exact at the origin and changes by
+tan(lat0) dnorth / R away from it (0.2 % 10 km north of a 52 deg origin). The map is applied the
 same way in both directions, so a position set through :meth:`JSBSimFDM.trim` reads back exactly.
 
 Each :class:`JSBSimFDM` runs in its own temporary directory (JSBSim's root and output path), so
@@ -255,8 +257,7 @@ class _LoggingBridge(jsbsim.FGLogger):
         self._level = logging.DEBUG
         self._parts: list[str] = []
         self._where = ""
-        self.last_error = ""
-        self.quiet = False  # while True, records go to DEBUG and are kept in ``captured``
+        self.quiet = False  # while True: all records at DEBUG, warnings/errors kept in ``captured``
         self.captured: list[str] = []
 
     def set_level(self, level: jsbsim.LogLevel) -> None:
@@ -279,10 +280,9 @@ class _LoggingBridge(jsbsim.FGLogger):
         if not text:
             return
         level = self._level
-        if level >= logging.WARNING:
-            self.last_error = self._where + text
         if self.quiet:
-            self.captured.append(text)
+            if level >= logging.INFO:  # JSBSim warnings and errors explain a failure
+                self.captured.append(text)
             level = logging.DEBUG
         _JSBSIM_LOG.log(level, "%s%s", self._where, text)
 
@@ -323,7 +323,6 @@ class JSBSimFDM:
         self._finalizer = weakref.finalize(self, shutil.rmtree, self._sandbox, ignore_errors=True)
         referenced = _referenced_properties(self.model_file)  # also: XML errors, missing files
         _install_logger()
-        _BRIDGE.last_error = ""
         _BRIDGE.quiet, _BRIDGE.captured = True, []  # load messages go into the error, if any
         try:
             fdm = jsbsim.FGFDMExec(str(self._sandbox))
