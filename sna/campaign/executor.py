@@ -35,6 +35,7 @@ import logging
 import math
 import multiprocessing
 import os
+import pickle
 import shutil
 import signal
 import sys
@@ -196,8 +197,43 @@ def _attempt(run_fn: RunFunction, task: CampaignTask, marker_dir: str | None = N
     try:
         result = normalize_result(run_fn(task))
     except (Exception, SystemExit) as error:
-        return _Attempt(None, _one_line(error), traceback.format_exc(), time.perf_counter() - start)
-    return _Attempt(result, None, None, time.perf_counter() - start)
+        attempt = _Attempt(
+            None, _one_line(error), traceback.format_exc(), time.perf_counter() - start
+        )
+    else:
+        attempt = _Attempt(result, None, None, time.perf_counter() - start)
+    if marker_dir is not None:  # kept until delivered: a pool that breaks now cannot lose it
+        path = _salvage_path(marker_dir, task)
+        tmp = f"{path}.{os.getpid()}.tmp"
+        with open(tmp, "wb") as handle:
+            pickle.dump(attempt, handle)
+        os.replace(tmp, path)
+    return attempt
+
+
+def _salvage_path(marker_dir: str, task: CampaignTask) -> str:
+    """Where a worker leaves a finished attempt until the campaign has received it."""
+    return os.path.join(marker_dir, f"done-{task.index}-{task.strategy.encode().hex()}")
+
+
+def _salvaged(marker_dir: str | None, task: CampaignTask) -> _Attempt | None:
+    """The attempt a worker finished before its pool broke (consumed), or None."""
+    if marker_dir is None:
+        return None
+    path = _salvage_path(marker_dir, task)
+    try:
+        with open(path, "rb") as handle:
+            attempt = pickle.load(handle)
+    except (OSError, EOFError, pickle.UnpicklingError):
+        return None
+    os.unlink(path)
+    return attempt if isinstance(attempt, _Attempt) else None
+
+
+def _delivered(marker_dir: str | None, task: CampaignTask) -> None:
+    if marker_dir is not None:
+        with contextlib.suppress(OSError):
+            os.unlink(_salvage_path(marker_dir, task))
 
 
 def _watch_parent(parent_pid: int) -> None:
@@ -480,6 +516,14 @@ class _Runner:
             self.pending.appendleft(task)  # an ordinary exception: retry in the pool
         return outcome
 
+    def _salvage(self, task: CampaignTask, into: list[tuple[CampaignTask, _Attempt]]) -> bool:
+        """Recover the finished attempt of a task whose result the broken pool dropped."""
+        attempt = _salvaged(self.backend.marker_dir, task)
+        if attempt is None:
+            return False
+        into.append((task, attempt))
+        return True
+
     # -- the main loop -------------------------------------------------------------------
 
     def run(self, tasks: Iterable[CampaignTask]) -> Iterator[TaskOutcome]:
@@ -508,6 +552,7 @@ class _Runner:
                         break
                     inflight[future] = task
                 suspects: list[CampaignTask] = []
+                salvaged: list[tuple[CampaignTask, _Attempt]] = []
                 if inflight:
                     done, _ = wait(inflight, return_when=FIRST_COMPLETED)
                     if any(isinstance(_error_of(f), BrokenProcessPool) for f in done):
@@ -540,6 +585,7 @@ class _Runner:
                                 self.pending.appendleft(task)
                         else:
                             executor_failures = 0
+                            _delivered(self.backend.marker_dir, task)
                             outcome = self._finished(task, future.result())
                         if outcome is not None:
                             sterile_breaks = 0
@@ -548,8 +594,15 @@ class _Runner:
                     processes = _processes(self.executor)
                     _shutdown(self.executor)  # joins the workers: their exit codes are known after
                     self.executor = None
+                    # a task that finished before the break left its attempt: not re-run
+                    suspects = [t for t in suspects if not self._salvage(t, salvaged)]
+                    for task, attempt in salvaged:
+                        outcome = self._finished(task, attempt)
+                        if outcome is not None:
+                            sterile_breaks = 0
+                            yield outcome
                     if not suspects:
-                        sterile_breaks += 1
+                        sterile_breaks += 0 if salvaged else 1
                         if sterile_breaks >= _MAX_STERILE_BREAKS:
                             raise CampaignError(
                                 "the worker processes keep dying before running anything: "
@@ -598,7 +651,13 @@ class _Runner:
                 wait([future])
                 error = _error_of(future)
                 outcome = None
-                if isinstance(error, BrokenProcessPool):
+                salvaged = _salvaged(self.backend.marker_dir, task)
+                if salvaged is not None:  # it finished; the pool broke afterwards
+                    if isinstance(error, BrokenProcessPool):
+                        _shutdown(executor)
+                        executor = None
+                    outcome = self._finished(task, salvaged)
+                elif isinstance(error, BrokenProcessPool):
                     processes = _processes(executor)
                     _shutdown(executor)  # joins the workers: their exit codes are known after
                     executor = None
