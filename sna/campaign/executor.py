@@ -17,7 +17,13 @@ Fault tolerance, per task (one ``(run index, strategy)`` pair):
   be told (a worker killed by SIGTERM from outside, no marker yet), the tasks that were in
   flight are re-run **alone** one by one in a one-worker pool to find it. The culprit is retried
   once, then recorded as an ``error`` naming the signal or exit code. Innocent tasks are never
-  charged; no task is lost, and each task yields exactly one outcome.
+  charged; no task is lost, and each task yields exactly one outcome. A worker also leaves each
+  finished attempt in the marker folder until the campaign has received it, so a task that had
+  finished when the pool broke (its result dropped in transit) is not run again.
+* workers that die before they start any task (they cannot import the run function), or an
+  executor that fails task after task without any run reporting, stop the campaign with
+  :class:`CampaignError` instead of recording every run as an error; so does a Dask client
+  that lost its scheduler. Rows already stored stay; ``--resume`` continues.
 * Dask re-runs a task whose worker died by itself (``distributed.scheduler.allowed-failures``
   times, default 3) before failing it with ``KilledWorker``; that failure then counts as one
   attempt here like any exception.
