@@ -166,15 +166,20 @@ def _json_value(value: Any, where: str) -> Any:
     raise TypeError(f"result field {where} is not JSON-able: {type(value).__name__}")
 
 
-def normalize_result(raw: Mapping[str, Any]) -> dict[str, Any]:
+def normalize_result(raw: Mapping[str, Any], task: CampaignTask | None = None) -> dict[str, Any]:
     """Check a run function's return value and turn it into plain JSON values.
 
     Numpy scalars and arrays become Python numbers and lists, enums their values, tuples lists;
-    NaN and infinities become ``None`` (JSON has no NaN). Raises ``TypeError``/``ValueError``
-    for a result that is not a mapping, lacks ``"outcome"`` or uses a reserved key.
+    NaN and infinities become ``None`` (JSON has no NaN). ``index``, ``seed`` and ``strategy``
+    equal to ``task``'s are dropped (a run's ``result.json`` carries its seed). Raises
+    ``TypeError``/``ValueError`` for a result that is not a mapping, lacks ``"outcome"`` or
+    uses a reserved key otherwise.
     """
     if not isinstance(raw, Mapping):
         raise TypeError(f"run function must return a mapping, got {type(raw).__name__}")
+    if task is not None:
+        echoes = {"index": task.index, "seed": task.seed, "strategy": task.strategy}
+        raw = {k: v for k, v in raw.items() if not (k in echoes and v == echoes[k])}
     clash = sorted(str(k) for k in raw if k in RESERVED_FIELDS)
     if clash:
         raise ValueError(f"run function returned reserved field(s): {', '.join(clash)}")
@@ -201,7 +206,7 @@ def _attempt(run_fn: RunFunction, task: CampaignTask, marker_dir: str | None = N
             marker.write(f"{task.index}\t{task.strategy}")
     start = time.perf_counter()
     try:
-        result = normalize_result(run_fn(task))
+        result = normalize_result(run_fn(task), task)
     except (Exception, SystemExit) as error:
         attempt = _Attempt(
             None, _one_line(error), traceback.format_exc(), time.perf_counter() - start

@@ -114,8 +114,14 @@ def bad_result_task(task: CampaignTask) -> Any:
     if task.index == 1:
         return {"min_separation_m": 1.0}  # no outcome
     if task.index == 2:
-        return {"outcome": "reached_goal", "seed": 5}  # reserved key
-    return {"outcome": "reached_goal", "value": float("nan")}
+        return {"outcome": "reached_goal", "seed": task.seed + 1}  # reserved key, other value
+    # echoing the task's own seed and strategy is fine (dropped); NaN becomes None
+    return {
+        "outcome": "reached_goal",
+        "value": float("nan"),
+        "seed": task.seed,
+        "strategy": task.strategy,
+    }
 
 
 # --- watching processes (Linux /proc) ---------------------------------------------------
