@@ -34,6 +34,10 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument("--seed", type=_non_negative_int, help="override the scenario's seed")
     run.add_argument("--out", type=Path, help="output folder (default logs/<scenario stem>/)")
     run.add_argument("--duration", type=_positive_float, metavar="S", help="simulated seconds")
+    run.add_argument(
+        "--dynamics", choices=("jsbsim", "kinematic"), help="override the scenario's backend"
+    )
+    run.add_argument("--no-log", action="store_true", help="do not write DIR/run.mcap")
     run.set_defaults(handler=_cmd_run)
 
     validate = commands.add_parser("validate", help="check scenario files without flying them")
@@ -42,6 +46,18 @@ def _build_parser() -> argparse.ArgumentParser:
 
     schema = commands.add_parser("schema", help="print the JSON Schema of the scenario format")
     schema.set_defaults(handler=_cmd_schema)
+
+    inspect = commands.add_parser("inspect", help="summarize a run log (MCAP), or recover one")
+    inspect.add_argument("log", nargs="?", type=Path, help="the run.mcap to summarize")
+    inspect.add_argument(
+        "--recover", nargs=2, type=Path, metavar=("BROKEN", "FIXED"), help="rebuild a cut log"
+    )
+    inspect.set_defaults(handler=_cmd_inspect)
+
+    plot = commands.add_parser("plot", help="draw a scenario file or a flown run folder (PNG)")
+    plot.add_argument("target", type=Path, help="SCENARIO.toml, or a RUN_DIR with run.mcap")
+    plot.add_argument("--out", type=Path, metavar="FILE.png", help="where to write the picture")
+    plot.set_defaults(handler=_cmd_plot)
 
     aircraft = commands.add_parser("aircraft", help="print the P 200 datasheet, computed live")
     aircraft.add_argument("--plot", type=Path, metavar="FILE.png", help="draw the trim envelope")
@@ -85,8 +101,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
     out_dir = args.out if args.out is not None else Path("logs") / loaded.stem
     if out_dir.exists() and not out_dir.is_dir():
         raise InputError(f"{out_dir}: --out must be a folder, and this is a file")
-    result = run_scenario(loaded, seed=args.seed, duration_s=args.duration)
     out_dir.mkdir(parents=True, exist_ok=True)
+    result = run_scenario(
+        loaded,
+        seed=args.seed,
+        duration_s=args.duration,
+        dynamics=args.dynamics,
+        log_path=None if args.no_log else out_dir / "run.mcap",
+    )
     _write_atomic(out_dir / "result.json", result.to_json_text())
     print(format_run_summary(result, out_dir))
     return EXIT_OK
@@ -113,6 +135,43 @@ def _cmd_schema(args: argparse.Namespace) -> int:
     from sna.scenario import json_schema
 
     print(json.dumps(json_schema(), indent=2, sort_keys=True))
+    return EXIT_OK
+
+
+def _cmd_inspect(args: argparse.Namespace) -> int:
+    from sna.telemetry.inspect import main_inspect
+
+    if args.recover is None and args.log is None:
+        raise InputError("sna inspect: give a LOG.mcap, or --recover BROKEN FIXED")
+    return main_inspect(args)
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from sna import plots
+
+    target: Path = args.target
+    if target.is_dir():
+        log = target / "run.mcap"
+        if not log.exists():
+            part = log.with_name("run.mcap.part")
+            hint = (
+                f" (an unfinished {part.name} is there: sna inspect --recover)"
+                if part.exists()
+                else ""
+            )
+            raise InputError(f"{log}: no such file; sna plot RUN_DIR needs the run's log{hint}")
+        out = args.out if args.out is not None else target / "plot.png"
+        written = plots.plot_run(log, out)
+    else:
+        from sna.paths.bezier import BezierPath
+        from sna.scenario import load_scenario
+
+        loaded = load_scenario(target)
+        scenario = loaded.scenario
+        path = BezierPath.from_points(scenario.path.waypoints_m, scenario.path.construction)
+        out = args.out if args.out is not None else Path("logs") / loaded.stem / "scenario.png"
+        written = plots.plot_path(path, scenario.path.waypoints_m, out, title=scenario.name)
+    print(f"wrote {written}")
     return EXIT_OK
 
 

@@ -1,4 +1,5 @@
-"""Pictures: the scenario drawn from above (the paper's Fig. 3 and Fig. 4 style).
+"""Pictures: a scenario drawn from above (the paper's Fig. 3 and Fig. 4 style) and a flown run
+(Fig. 7 style top view and time histories, read back from its MCAP log).
 
 Drawn with matplotlib's object API on the Agg canvas (no pyplot, no global state). PNGs are
 deterministic: fixed size and dpi, and no ``Software`` or time stamps in the metadata, so the
@@ -9,6 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -19,7 +21,7 @@ from matplotlib.patches import Circle, Polygon
 
 from sna.paths.bezier import BezierPath
 
-__all__ = ["obstacle_outline", "plot_path"]
+__all__ = ["RunTrack", "obstacle_outline", "plot_path", "plot_run", "read_run_track"]
 
 _PNG_METADATA: dict[str, Any] = {"Software": None}
 
@@ -114,6 +116,111 @@ def plot_path(
     if title:
         ax.set_title(title)
     fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, format="png", metadata=_PNG_METADATA)
+    return out
+
+
+@dataclass(frozen=True, slots=True)
+class RunTrack:
+    """What a run's log holds for plotting: time series (SI) and the scenario it flew."""
+
+    t_s: np.ndarray
+    east_m: np.ndarray
+    north_m: np.ndarray
+    alt_msl_m: np.ndarray
+    cmd_alt_msl_m: np.ndarray
+    airspeed_mps: np.ndarray
+    cmd_airspeed_mps: np.ndarray
+    roll_rad: np.ndarray
+    cmd_roll_rad: np.ndarray
+    cross_track_m: np.ndarray
+    laser_t_s: np.ndarray
+    laser_range_m: np.ndarray
+    scenario_text: str
+    outcome: str
+
+
+def read_run_track(log_path: str | Path) -> RunTrack:
+    """Read the aircraft state, laser range and scenario from a run log (``run.mcap``)."""
+    from sna.telemetry.mcap_log import read_messages, scan_log
+
+    scan = scan_log(log_path)
+    metadata = {name: dict(fields) for name, fields in scan.metadata}
+    names = (
+        "t_s east_m north_m alt_msl_m cmd_alt_msl_m airspeed_mps cmd_airspeed_mps roll_rad "
+        "cmd_roll_rad cross_track_m"
+    ).split()
+    rows = [
+        [getattr(m.decoded, n) for n in names] for m in read_messages(log_path, ["/aircraft/state"])
+    ]
+    states = np.array(rows, dtype=float).reshape(-1, len(names))
+    laser = np.array(
+        [
+            (m.decoded.t_s, m.decoded.range_m if m.decoded.has_return else math.nan)
+            for m in read_messages(log_path, ["/laser/range"])
+        ],
+        dtype=float,
+    ).reshape(-1, 2)
+    return RunTrack(
+        *(states[:, i] for i in range(len(names))),
+        laser_t_s=laser[:, 0],
+        laser_range_m=laser[:, 1],
+        scenario_text=metadata.get("sna.run", {}).get("scenario_text", ""),
+        outcome=metadata.get("sna.outcome", {}).get("outcome", "unfinished"),
+    )
+
+
+def plot_run(log_path: str | Path, out_png: str | Path, *, dpi: int = 110) -> Path:
+    """A flown run: top view (planned path dashed, flown track solid, obstacles, the paper's
+    Fig. 7 style) beside time histories of altitude, airspeed, bank, cross-track error and
+    laser range."""
+    from sna.scenario import parse_scenario
+
+    track = read_run_track(log_path)
+    scenario = parse_scenario(track.scenario_text, source=str(log_path))
+    path = BezierPath.from_points(scenario.path.waypoints_m, scenario.path.construction)
+    fig = Figure(figsize=(13.0, 7.5), dpi=dpi)
+    FigureCanvasAgg(fig)
+    grid = fig.add_gridspec(5, 2, width_ratios=(1.25, 1.0))
+    top = fig.add_subplot(grid[:, 0])
+    planned = path.polyline(step_m=max(path.length_m / 2000.0, 0.05))
+    top.plot(planned[:, 0], planned[:, 1], "--", color="0.35", linewidth=1.2, label="planned")
+    top.plot(track.east_m, track.north_m, "-", color="tab:blue", linewidth=1.6, label="flown")
+    waypoints = np.asarray(scenario.path.waypoints_m, dtype=float)
+    top.plot(waypoints[:, 0], waypoints[:, 1], "o", mfc="none", mec="tab:orange", label="d_k")
+    top.set_aspect("equal", adjustable="datalim")
+    top.set_xlabel("east x [m]")
+    top.set_ylabel("north y [m]")
+    top.grid(True, linewidth=0.3)
+    top.legend(loc="best", fontsize=8)
+    top.set_title(f"{scenario.name}: {track.outcome}")
+    panels = (
+        ("altitude [m MSL]", track.alt_msl_m, track.cmd_alt_msl_m),
+        ("airspeed [m/s]", track.airspeed_mps, track.cmd_airspeed_mps),
+        ("bank [deg]", np.degrees(track.roll_rad), np.degrees(track.cmd_roll_rad)),
+        ("cross-track [m]", track.cross_track_m, None),
+    )
+    axes = []
+    for row, (label, value, command) in enumerate(panels):
+        ax = fig.add_subplot(grid[row, 1], sharex=axes[0] if axes else None)
+        ax.plot(track.t_s, value, color="tab:blue", linewidth=1.0)
+        if command is not None:
+            ax.plot(track.t_s, command, "--", color="tab:red", linewidth=0.8)
+        ax.set_ylabel(label, fontsize=8)
+        ax.ticklabel_format(axis="y", useOffset=False)
+        ax.grid(True, linewidth=0.3)
+        axes.append(ax)
+    ax = fig.add_subplot(grid[4, 1], sharex=axes[0])
+    if track.laser_t_s.size:
+        ax.plot(track.laser_t_s, track.laser_range_m, ".", markersize=2, color="tab:green")
+    else:
+        ax.text(0.5, 0.5, "no laser in this run", ha="center", va="center", transform=ax.transAxes)
+    ax.set_ylabel("laser range [m]", fontsize=8)
+    ax.set_xlabel("sim time [s]")
+    ax.grid(True, linewidth=0.3)
+    fig.tight_layout()
+    out = Path(out_png)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, format="png", metadata=_PNG_METADATA)
     return out

@@ -32,6 +32,7 @@ from sna.errors import ScenarioError
 __all__ = [
     "SCHEMA_VERSION",
     "AircraftSection",
+    "AutopilotSection",
     "EnvironmentSection",
     "InitialSection",
     "LoadedScenario",
@@ -89,6 +90,16 @@ class SimSection(_Section):
     fdm_rate_hz: float = Field(
         120.0, ge=60.0, le=1000.0, description="dynamics integration rate (JSBSim and kinematic)"
     )
+
+
+class AutopilotSection(_Section):
+    """Limits of the autopilot (the gains come from aircraft/p200/autopilot_gains.json)."""
+
+    bank_limit_deg: float = Field(35.0, ge=10.0, le=60.0, description="largest commanded bank")
+
+    @property
+    def bank_limit_rad(self) -> float:
+        return math.radians(self.bank_limit_deg)
 
 
 class AircraftSection(_Section):
@@ -166,6 +177,7 @@ class Scenario(_Section):
     origin: OriginSection = OriginSection()
     sim: SimSection = SimSection()
     aircraft: AircraftSection = AircraftSection()
+    autopilot: AutopilotSection = AutopilotSection()
     initial: InitialSection
     path: PathSection
     environment: EnvironmentSection = EnvironmentSection()

@@ -13,23 +13,34 @@ import json
 import logging
 import math
 import platform
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import StrEnum
+from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from sna import __version__
-from sna.dynamics.interface import AircraftState, Dynamics, SurfaceCommand
-from sna.errors import SimulationDiverged
+from sna.autopilot.gains import AutopilotGains, load_gains, load_kinematic_twin
+from sna.autopilot.laws import AutopilotLimits
+from sna.autopilot.pilots import AutopilotPilot, KinematicPilot, Pilot
+from sna.dynamics.interface import AircraftState, SurfaceCommand
+from sna.errors import ScenarioError, SimulationDiverged
+from sna.guidance.path_follower import FollowerParams, PathFollower
+from sna.paths.bezier import BezierPath
 from sna.scenario import LoadedScenario, Scenario
 
 __all__ = [
+    "TRACKING_SETTLE_S",
     "Outcome",
     "RunResult",
-    "build_dynamics",
+    "build_backend",
     "run_scenario",
     "versions",
 ]
+
+TRACKING_SETTLE_S = 10.0
+"""Tracking errors are counted from this time on (the first seconds join the path)."""
 
 log = logging.getLogger(__name__)
 
@@ -68,6 +79,10 @@ class RunResult:
     path_length_m: float
     energy_used_wh: float
     min_separation_m: float | None
+    rms_cross_track_m: float | None = None
+    max_cross_track_m: float | None = None
+    max_altitude_error_m: float | None = None
+    dynamics: str = "jsbsim"
     versions: dict[str, str] = field(default_factory=versions)
     final_state: AircraftState | None = None
     message: str = ""
@@ -82,6 +97,10 @@ class RunResult:
             "path_length_m": _finite_or_none(self.path_length_m),
             "energy_used_wh": _finite_or_none(self.energy_used_wh),
             "min_separation_m": _finite_or_none(self.min_separation_m),
+            "rms_cross_track_m": _finite_or_none(self.rms_cross_track_m),
+            "max_cross_track_m": _finite_or_none(self.max_cross_track_m),
+            "max_altitude_error_m": _finite_or_none(self.max_altitude_error_m),
+            "dynamics": self.dynamics,
             "message": self.message,
             "versions": dict(self.versions),
         }
@@ -97,9 +116,41 @@ def _finite_or_none(value: float | None) -> float | None:
     return round(float(value), 6)
 
 
-def build_dynamics(scenario: Scenario, seed: int) -> tuple[Dynamics, Callable[[], SurfaceCommand]]:
-    """The scenario's dynamics backend, trimmed at its initial state, and its trim command."""
-    from sna.dynamics.jsbsim_fdm import FdmConfig, JSBSimFDM
+def _wind_enu_mps(scenario: Scenario) -> tuple[float, float, float]:
+    """The steady wind as an ENU vector (the scenario gives where it blows FROM)."""
+    env = scenario.environment
+    return (
+        -env.wind_speed_mps * math.sin(env.wind_from_rad),
+        -env.wind_speed_mps * math.cos(env.wind_from_rad),
+        0.0,
+    )
+
+
+def build_backend(
+    scenario: Scenario, seed: int, dynamics: str, gains: AutopilotGains
+) -> tuple[Any, Pilot]:
+    """The dynamics backend, trimmed (JSBSim) or set (kinematic) at the initial state, and the
+    pilot that flies it from guidance commands."""
+    init = scenario.initial
+    limits = AutopilotLimits(bank_limit_rad=math.radians(scenario.autopilot.bank_limit_deg))
+    if dynamics == "kinematic":
+        from sna.dynamics.kinematic import KinematicAircraft, KinematicParams
+
+        params = KinematicParams(dt_s=1.0 / scenario.sim.fdm_rate_hz, **load_kinematic_twin())
+        aircraft = KinematicAircraft(
+            params,
+            east_m=init.position_m[0],
+            north_m=init.position_m[1],
+            alt_msl_m=init.alt_msl_m,
+            heading_rad=init.heading_rad,
+            airspeed_mps=init.airspeed_mps,
+            origin_alt_msl_m=scenario.origin.alt_msl_m,
+            wind_enu_mps=_wind_enu_mps(scenario),
+            battery_soc=scenario.aircraft.battery_soc,
+        )
+        return aircraft, KinematicPilot(gains, limits)
+
+    from sna.dynamics.jsbsim_fdm import FdmConfig, JSBSimFDM, Turbulence
 
     config = FdmConfig(
         model=scenario.aircraft.model,
@@ -110,12 +161,11 @@ def build_dynamics(scenario: Scenario, seed: int) -> tuple[Dynamics, Callable[[]
         origin_alt_msl_m=scenario.origin.alt_msl_m,
         wind_from_rad=scenario.environment.wind_from_rad,
         wind_speed_mps=scenario.environment.wind_speed_mps,
-        turbulence=scenario.environment.turbulence,
+        turbulence=Turbulence[scenario.environment.turbulence.upper()],
         seed=seed,
         battery_initial_soc=scenario.aircraft.battery_soc,
     )
     fdm = JSBSimFDM(config)
-    init = scenario.initial
     trim = fdm.trim(
         east_m=init.position_m[0],
         north_m=init.position_m[1],
@@ -129,7 +179,62 @@ def build_dynamics(scenario: Scenario, seed: int) -> tuple[Dynamics, Callable[[]
         rudder_norm=trim.rudder_norm,
         throttle_norm=trim.throttle_norm,
     )
-    return fdm, lambda: command
+    return fdm, AutopilotPilot(gains, command, limits)
+
+
+class _Tracking:
+    """Cross-track and altitude errors after ``TRACKING_SETTLE_S`` (control-rate samples)."""
+
+    __slots__ = ("max_alt_m", "max_xt_m", "n", "sum_sq_m2")
+
+    def __init__(self) -> None:
+        self.n = 0
+        self.sum_sq_m2 = 0.0
+        self.max_xt_m = 0.0
+        self.max_alt_m = 0.0
+
+    def add(self, cross_track_m: float, alt_error_m: float) -> None:
+        self.n += 1
+        self.sum_sq_m2 += cross_track_m * cross_track_m
+        self.max_xt_m = max(self.max_xt_m, abs(cross_track_m))
+        self.max_alt_m = max(self.max_alt_m, abs(alt_error_m))
+
+    def figures(self) -> tuple[float | None, float | None, float | None]:
+        if self.n == 0:
+            return None, None, None
+        return math.sqrt(self.sum_sq_m2 / self.n), self.max_xt_m, self.max_alt_m
+
+
+def _control_divider(loaded: LoadedScenario, gains: AutopilotGains) -> int:
+    ratio = loaded.scenario.sim.fdm_rate_hz / gains.control_rate_hz
+    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        raise ScenarioError(
+            f"{loaded.path}: sim.fdm_rate_hz: must be a multiple of the autopilot's control "
+            f"rate {gains.control_rate_hz:g} Hz, got {loaded.scenario.sim.fdm_rate_hz:g}"
+        )
+    return round(ratio)
+
+
+def _open_log(loaded: LoadedScenario, seed: int, log_path: Path, path: BezierPath) -> Any:
+    from sna.telemetry import GeoOrigin, PathKind, RunLogger
+
+    origin = loaded.scenario.origin
+    logger = RunLogger(log_path, origin=GeoOrigin(origin.lat_deg, origin.lon_deg, origin.alt_msl_m))
+    logger.open(
+        seed=seed,
+        scenario_name=loaded.scenario.name,
+        scenario_text=loaded.text,
+        scenario_file_name=loaded.path.name,
+    )
+    logger.log_path(0.0, "planned", PathKind.PLANNED, _path_points(path, loaded.scenario))
+    return logger
+
+
+def _path_points(path: BezierPath, scenario: Scenario) -> np.ndarray:
+    """The path sampled every 10 m as ENU points at the commanded height."""
+    points = path.polyline(10.0)
+    up = np.full((len(points), 1), scenario.path.alt_msl_m - scenario.origin.alt_msl_m)
+    return np.hstack([points, up])
 
 
 def run_scenario(
@@ -137,37 +242,75 @@ def run_scenario(
     *,
     seed: int | None = None,
     duration_s: float | None = None,
+    dynamics: str | None = None,
+    log_path: Path | None = None,
 ) -> RunResult:
-    """Fly ``loaded`` headless and return its result (writes no files).
+    """Fly ``loaded`` headless and return its result.
 
-    ``seed`` and ``duration_s`` override the scenario's values. A diverging model ends the run
-    with outcome ``diverged``; it never raises for what happens in flight.
+    ``seed``, ``duration_s`` and ``dynamics`` override the scenario's values. With ``log_path``
+    the run is logged to that MCAP file (written as ``.part`` and renamed when finished); the
+    log only observes, the flight is the same without it. A diverging model ends the run with
+    outcome ``diverged``; what happens in flight never raises.
     """
     scenario = loaded.scenario
     seed = scenario.seed if seed is None else seed
     duration_s = scenario.sim.duration_s if duration_s is None else duration_s
+    dynamics = scenario.dynamics if dynamics is None else dynamics
+    gains = load_gains()
+    divider = _control_divider(loaded, gains)
+    control_dt_s = 1.0 / gains.control_rate_hz
     goal_e, goal_n = scenario.path.waypoints_m[-1]
     goal_radius_m = scenario.path.goal_radius_m
     ground_up_m = 0.0  # the ground plane is the ENU origin's height
 
+    path = BezierPath.from_points(scenario.path.waypoints_m, scenario.path.construction)
+    follower = PathFollower(
+        path,
+        FollowerParams(bank_limit_rad=math.radians(scenario.autopilot.bank_limit_deg)),
+        alt_cmd_msl_m=scenario.path.alt_msl_m,
+        airspeed_cmd_mps=scenario.path.airspeed_mps,
+    )
     try:
-        dynamics, pilot = build_dynamics(scenario, seed)
+        backend, pilot = build_backend(scenario, seed, dynamics, gains)
     except SimulationDiverged as error:
-        return _result(loaded, seed, Outcome.DIVERGED, None, 0.0, str(error))
+        return _result(loaded, seed, dynamics, Outcome.DIVERGED, None, 0.0, _Tracking(), str(error))
 
-    state = dynamics.state()
-    n_steps = round(duration_s / dynamics.dt_s)
+    logger = _open_log(loaded, seed, log_path, path) if log_path is not None else None
+    tracking = _Tracking()
+    state = backend.state()
+    guidance = follower.step(state, control_dt_s)
+    pilot.engage(state, guidance)
+    command = pilot.command(state, guidance)
+    n_steps = round(duration_s / backend.dt_s)
     path_length_m = 0.0
     outcome = Outcome.TIMEOUT
     message = ""
     try:
-        for _ in range(n_steps):
+        for k in range(1, n_steps + 1):
             previous = state
-            state = dynamics.step(pilot())
+            state = backend.step(command)
             path_length_m += math.dist(
                 (previous.east_m, previous.north_m, previous.up_m),
                 (state.east_m, state.north_m, state.up_m),
             )
+            if k % divider == 0:
+                guidance = follower.step(state, control_dt_s)
+                command = pilot.command(state, guidance)
+                if state.t_s >= TRACKING_SETTLE_S - 1e-9:
+                    tracking.add(guidance.cross_track_m, guidance.alt_cmd_msl_m - state.alt_msl_m)
+            if logger is not None:
+                logger.log_state(
+                    state,
+                    cmd_roll_rad=pilot.bank_cmd_rad,
+                    cmd_pitch_rad=pilot.pitch_cmd_rad,
+                    cmd_course_rad=guidance.course_cmd_rad,
+                    cmd_alt_msl_m=guidance.alt_cmd_msl_m,
+                    cmd_airspeed_mps=guidance.airspeed_cmd_mps,
+                    cross_track_m=guidance.cross_track_m,
+                    alt_error_m=state.alt_msl_m - guidance.alt_cmd_msl_m,
+                    airspeed_error_mps=state.airspeed_mps - guidance.airspeed_cmd_mps,
+                    along_track_m=guidance.along_track_m,
+                )
             if state.up_m <= ground_up_m:
                 outcome = Outcome.GROUND_IMPACT
                 break
@@ -180,25 +323,44 @@ def run_scenario(
     except SimulationDiverged as error:
         outcome = Outcome.DIVERGED
         message = str(error)
-    return _result(loaded, seed, outcome, state, path_length_m, message)
+    result = _result(loaded, seed, dynamics, outcome, state, path_length_m, tracking, message)
+    if logger is not None:
+        from sna.telemetry import EventLevel
+
+        logger.log_outcome(
+            result.sim_time_s,
+            outcome.value,
+            {k: v for k, v in result.to_json().items() if k not in ("versions", "scenario")},
+            level=EventLevel.INFO if outcome is Outcome.REACHED_GOAL else EventLevel.WARNING,
+        )
+        logger.close()
+    return result
 
 
 def _result(
     loaded: LoadedScenario,
     seed: int,
+    dynamics: str,
     outcome: Outcome,
     state: AircraftState | None,
     path_length_m: float,
+    tracking: _Tracking,
     message: str,
 ) -> RunResult:
+    rms, max_xt, max_alt = tracking.figures()
+    finite = state is not None and state.is_finite()
     return RunResult(
         scenario=loaded.scenario.name,
         seed=seed,
         outcome=outcome,
         sim_time_s=state.t_s if state is not None else 0.0,
         path_length_m=path_length_m,
-        energy_used_wh=state.energy_used_wh if state is not None else 0.0,
+        energy_used_wh=state.energy_used_wh if finite else math.nan,
         min_separation_m=None,
+        rms_cross_track_m=rms,
+        max_cross_track_m=max_xt,
+        max_altitude_error_m=max_alt,
+        dynamics=dynamics,
         final_state=state,
         message=message,
     )

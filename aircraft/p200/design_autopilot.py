@@ -18,9 +18,10 @@ import math
 import sys
 from pathlib import Path
 
-from sna.autopilot.design import design_autopilot
+from sna.autopilot.design import design_autopilot, kinematic_twin_response, plant
 from sna.autopilot.gains import save_gains
 from sna.dynamics.jsbsim_fdm import FdmConfig, JSBSimFDM
+from sna.errors import TrimError
 
 DESIGN_AIRSPEEDS_MPS = (15.3, 20.0)
 DESIGN_ALT_MSL_M = 100.0
@@ -28,15 +29,53 @@ CONTROL_RATE_HZ = 60.0
 GAINS_FILE = Path(__file__).resolve().parent / "autopilot_gains.json"
 
 
+TWIN_AIRSPEED_MPS = 20.0  # the kinematic twin copies the P 200 at the paper's speed
+
+
+def _twin_performance(fdm: JSBSimFDM, model: object) -> dict[str, float]:
+    """Cruise power, the largest steady climb rate (bisection on the trimmed flight-path angle
+    with throttle <= 1) and the steady full-aileron roll rate at the twin's speed."""
+    cruise = fdm.trim(alt_msl_m=DESIGN_ALT_MSL_M, heading_rad=0.0, airspeed_mps=TWIN_AIRSPEED_MPS)
+    low, high = 0.0, 0.5
+    for _ in range(20):
+        gamma = 0.5 * (low + high)
+        try:
+            ok = (
+                fdm.trim(
+                    alt_msl_m=DESIGN_ALT_MSL_M,
+                    heading_rad=0.0,
+                    airspeed_mps=TWIN_AIRSPEED_MPS,
+                    flight_path_rad=gamma,
+                ).throttle_norm
+                <= 1.0
+            )
+        except TrimError:
+            ok = False
+        low, high = (gamma, high) if ok else (low, gamma)
+    p = model.state_names.index("p_radps")  # type: ignore[attr-defined]
+    a = model.input_names.index("aileron_norm")  # type: ignore[attr-defined]
+    roll_rate = -model.B[p, a] / model.A[p, p]  # type: ignore[attr-defined]
+    return {
+        "power_w": round(cruise.battery_power_w, 2),
+        "climb_max_mps": round(TWIN_AIRSPEED_MPS * math.sin(low), 3),
+        "bank_rate_max_radps": round(float(roll_rate), 4),
+    }
+
+
 def design_text() -> str:
     """The gains file's text, computed from the model."""
     models = {}
+    performance: dict[str, float] = {}
     for airspeed in DESIGN_AIRSPEEDS_MPS:
         config = FdmConfig(payload_kg=1.0, origin_alt_msl_m=0.0)
         with JSBSimFDM(config) as fdm:
             fdm.trim(alt_msl_m=DESIGN_ALT_MSL_M, heading_rad=0.0, airspeed_mps=airspeed)
             models[airspeed] = fdm.linearize()
+            if airspeed == TWIN_AIRSPEED_MPS:
+                performance = _twin_performance(fdm, models[airspeed])
     gains, margins = design_autopilot(models, CONTROL_RATE_HZ)
+    twin = kinematic_twin_response(plant(models[TWIN_AIRSPEED_MPS], 1.0 / CONTROL_RATE_HZ), gains)
+    twin.update(performance)
     record = [
         {
             "loop": m.loop,
@@ -52,7 +91,11 @@ def design_text() -> str:
         for m in margins
     ]
     tmp = GAINS_FILE.with_suffix(".tmp")
-    save_gains(gains, tmp, extra={"design_margins": record})
+    save_gains(
+        gains,
+        tmp,
+        extra={"design_margins": record, "kinematic_twin": dict(sorted(twin.items()))},
+    )
     text = tmp.read_text(encoding="utf-8")
     tmp.unlink()
     return text
@@ -74,6 +117,7 @@ def main() -> int:
             f"{m['loop']:<11} {m['airspeed_mps']:5.1f} m/s  GM {m['gain_margin_db']} dB  "
             f"PM {m['phase_margin_deg']} deg  wc {m['crossover_radps']} rad/s"
         )
+    print("kinematic twin:", json.loads(text)["kinematic_twin"])
     print(f"wrote {GAINS_FILE}")
     return 0
 

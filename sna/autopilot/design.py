@@ -435,3 +435,41 @@ def design_autopilot(
         raise RuntimeError("the complete autopilot is not stable at every design speed")
     margins = [loop_margins(p, gains, loop, v) for loop in LOOPS for v, p in plants.items()]
     return gains, margins
+
+
+def _time_to_63(system: control.LTI, t_end_s: float) -> float:
+    """Time for a unit step response to reach 63.2 % of its final value."""
+    t = np.linspace(0.0, t_end_s, 4001)
+    response = control.step_response(system, T=t)
+    y = np.squeeze(response.outputs)
+    final = y[-1]
+    index = int(np.argmax(y >= 0.632 * final))
+    return float(t[index])
+
+
+def kinematic_twin_response(
+    p200: control.InputOutputSystem, gains: AutopilotGains
+) -> dict[str, float]:
+    """The closed-loop response figures the kinematic twin copies (SI units).
+
+    ``bank_tau_s``: 63 % time of bank to a bank command (surface loops closed);
+    ``airspeed_tau_s``: of airspeed to an airspeed command (all loops but course closed);
+    ``climb_tau_s`` and ``altitude_gain_1ps``: the twin's altitude hold is critically damped
+    (``k·τ = 1/4``, a double pole at −1/(2τ), whose step reaches 63 % at 4.3 τ), matched to the
+    autopilot's altitude 63 % time ``T_h``: τ = T_h / 4.3, k = 1 / (4 τ).
+    """
+    surface = list(SURFACE_LOOPS)
+    bank = closed_loop(p200, gains, surface)
+    bank_tau = _time_to_63(bank[bank.output_labels.index("phi"), "phi_c"], 5.0)
+    level = [*surface, "altitude"]
+    speed = closed_loop(p200, gains, level)
+    speed_tau = _time_to_63(speed[speed.output_labels.index("V"), "V_c"], 30.0)
+    height = closed_loop(p200, gains, level)
+    t_h = _time_to_63(height[height.output_labels.index("h"), "h_c"], 30.0)
+    climb_tau = t_h / 4.3
+    return {
+        "bank_tau_s": round(bank_tau, 4),
+        "airspeed_tau_s": round(speed_tau, 4),
+        "climb_tau_s": round(climb_tau, 4),
+        "altitude_gain_1ps": round(1.0 / (4.0 * climb_tau), 4),
+    }

@@ -25,6 +25,7 @@ __all__ = [
     "YawDamperGains",
     "default_gains_path",
     "load_gains",
+    "load_kinematic_twin",
     "save_gains",
 ]
 
@@ -125,6 +126,24 @@ def load_gains(path: Path | None = None) -> AutopilotGains:
     if not all(math.isfinite(v) for v in values):
         raise AircraftFileError(f"{path}: not a valid gains file: non-finite gain")
     return gains
+
+
+def load_kinematic_twin(path: Path | None = None) -> dict[str, float]:
+    """The kinematic twin's parameters derived by the design script from the P 200 model
+    (``KinematicParams`` keyword arguments: time constants, climb and roll-rate limits, power)."""
+    path = default_gains_path() if path is None else Path(path)
+    try:
+        twin = json.loads(path.read_text(encoding="utf-8"))["kinematic_twin"]
+        values = {str(k): float(v) for k, v in twin.items()}
+    except FileNotFoundError:
+        raise AircraftFileError(
+            f"{path}: no such file (run aircraft/p200/design_autopilot.py)"
+        ) from None
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as error:
+        raise AircraftFileError(f"{path}: no valid kinematic_twin section: {error!s}") from None
+    if not all(math.isfinite(v) and v > 0.0 for v in values.values()):
+        raise AircraftFileError(f"{path}: kinematic_twin values must be finite and > 0")
+    return values
 
 
 def _numbers(value: Any) -> list[float]:

@@ -25,16 +25,9 @@ from sna.autopilot.gains import AutopilotGains, LoopGains
 from sna.autopilot.pid import DerivativeMethod, Pid, PidGains, PidLimits
 from sna.dynamics.interface import AircraftState, SurfaceCommand
 from sna.errors import InputError
+from sna.guidance.path_follower import wrap_angle
 
 __all__ = ["Autopilot", "AutopilotLimits"]
-
-_PI = math.pi
-_TWO_PI = 2.0 * math.pi
-
-
-def _wrap(angle_rad: float) -> float:
-    """Angle wrapped into [-pi, pi)."""
-    return (angle_rad + _PI) % _TWO_PI - _PI
 
 
 @dataclass(frozen=True, slots=True)
@@ -125,7 +118,7 @@ class Autopilot:
     ) -> None:
         """Take over bumplessly from ``trim`` with the aircraft in state ``aircraft``."""
         a = aircraft
-        course_error = _wrap(course_cmd_rad - a.course_rad)
+        course_error = wrap_angle(course_cmd_rad - a.course_rad)
         self.bank_cmd_rad = a.roll_rad
         self._course.engage(course_error, a.roll_rad - bank_ff_rad)
         self._roll.engage(self.bank_cmd_rad - a.roll_rad, trim.aileron_norm)
@@ -148,7 +141,7 @@ class Autopilot:
         """One control period: guidance commands and the measured state in, surfaces out."""
         a = aircraft
         bank_limit = self.limits.bank_limit_rad
-        bank = bank_ff_rad + self._course.step(_wrap(course_cmd_rad - a.course_rad))
+        bank = bank_ff_rad + self._course.step(wrap_angle(course_cmd_rad - a.course_rad))
         bank = -bank_limit if bank < -bank_limit else (bank_limit if bank > bank_limit else bank)
         self.bank_cmd_rad = bank
         aileron = self._roll.step(bank - a.roll_rad, -a.p_radps)
