@@ -141,6 +141,11 @@ class FdmConfig:
             raise ValueError(f"wind_speed_mps must be >= 0, got {self.wind_speed_mps}")
         if not -90.0 < self.origin_lat_deg < 90.0:
             raise ValueError(f"origin_lat_deg must be in (-90, 90), got {self.origin_lat_deg}")
+        for name in ("origin_lon_deg", "origin_alt_msl_m", "wind_from_rad"):
+            if not math.isfinite(getattr(self, name)):
+                raise ValueError(f"{name} must be finite, got {getattr(self, name)}")
+        if self.seed < 0:
+            raise ValueError(f"seed must be >= 0, got {self.seed}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -627,8 +632,13 @@ class JSBSimFDM:
         north) and true airspeed (m/s), and trim it: steady straight flight on the flight-path
         angle ``flight_path_rad`` (climb positive) or, with ``bank_rad`` != 0, a steady level
         coordinated turn at that bank (positive right). Uses JSBSim's full / turn trim; the
-        trimmed controls become the held commands (trim offsets folded in). Simulation time and
-        battery are not reset. Raises :class:`TrimError` when no trim is found.
+        trimmed controls become the held commands (trim offsets folded in). The trim is done in
+        the air mass (calm air, no turbulence); with a steady wind the trimmed state is then
+        re-initialized with ground velocity = air velocity + wind, so airspeed, alpha and beta
+        are the trimmed ones and ``heading_rad`` is where the nose points (the course differs
+        by the drift). Simulation time and battery are not reset. Raises :class:`TrimError`
+        when no trim is found (below the stall speed, above the top speed, a descent steeper
+        than the glide, a turn tighter than the stall allows).
         """
         f = self._fdm
         values = (east_m, north_m, alt_msl_m, heading_rad, airspeed_mps, flight_path_rad, bank_rad)
