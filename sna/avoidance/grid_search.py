@@ -45,6 +45,7 @@ __all__ = [
     "GridSearchParams",
     "SearchStatus",
     "blocked_cells",
+    "compile_kernels",
     "danger_map",
     "path_cost_m",
     "plan_path",
@@ -134,16 +135,18 @@ def path_cost_m(
     return float(np.sum(step * (1.0 + danger_weight * 0.5 * (dz[:-1] + dz[1:]))))
 
 
+_DY = (-1, -1, -1, 0, 0, 1, 1, 1)
+_DX = (-1, 0, 1, -1, 1, -1, 0, 1)
 _F_QUANTUM = 1e-9
 """Quantum of the A* ordering, relative to the start's heuristic (see :func:`_astar`)."""
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@numba.njit(cache=False, nogil=True)
 def _quantize(f: float, inv_q: float) -> int:  # pragma: no cover
     return np.int64(math.floor(f * inv_q + 0.5))
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=False, nogil=True)
 def _sift_up(
     hf: np.ndarray,
     hg: np.ndarray,
@@ -172,7 +175,7 @@ def _sift_up(
     pos[node] = i
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=False, nogil=True)
 def _pop_root(
     hf: np.ndarray, hg: np.ndarray, hn: np.ndarray, pos: np.ndarray, size: int
 ) -> int:  # pragma: no cover
@@ -207,7 +210,30 @@ def _pop_root(
     return size
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=False, nogil=True, inline="always")
+def _is_blocked(
+    dist: np.ndarray,
+    state: np.ndarray,
+    danger: np.ndarray,
+    v: int,
+    vy: int,
+    vx: int,
+    cell_m: float,
+    clearance_m: float,
+    scale: float,
+) -> bool:  # pragma: no cover
+    """Lazy per-cell state: 0 unseen, 1 free, 2 blocked (as :func:`blocked_cells`), 3 closed;
+    the danger (as :func:`danger_map`) is filled in on first sight."""
+    b = state[v]
+    if b == 0:
+        dv = dist[vy, vx]
+        b = 2 if (dv * cell_m < clearance_m or dv <= 0.0) else 1
+        state[v] = b
+        danger[v] = 1.0 - min(dv * scale, 1.0)
+    return b == 2
+
+
+@numba.njit(cache=False, nogil=True)
 def _astar(
     dist: np.ndarray,
     cell_m: float,
@@ -216,33 +242,23 @@ def _astar(
     weight: float,
     start: int,
     goal: int,
-    parent: np.ndarray,
-    gscore: np.ndarray,
+    work: tuple,
 ) -> int:  # pragma: no cover
-    """A* from flat index ``start`` to ``goal`` on the distance map ``dist`` (cells); fills
-    ``parent``/``gscore``; returns the number of expanded nodes, negative if the goal was not
-    reached. Blocked and danger are evaluated on the fly, exactly as :func:`blocked_cells` and
-    :func:`danger_map` define them."""
+    """A* from flat index ``start`` to ``goal`` on the distance map ``dist`` (cells).
+
+    ``work`` = (parent int64, gscore float64 [inf], state int8 [0], danger float64, heap slot
+    of each node int32, heap keys int64, heap -g float64, heap nodes int64), each of length
+    ny * nx, initialised as in brackets (see :func:`_work_arrays`). A node is open iff it is not
+    closed and has a finite g; with decrease-key it is in the heap at most once, so the heap
+    never outgrows the arrays. Fills parent/gscore; returns the number of
+    expanded nodes, negative if the goal was not reached."""
+    parent, gscore, state, danger, pos, hf, hg, hn = work
     ny, nx = dist.shape
-    n = ny * nx
-    closed = np.zeros(n, dtype=np.bool_)
-    blocked = np.zeros(n, dtype=np.int8)  # 0 unknown, 1 free, 2 blocked
-    danger = np.empty(n, dtype=np.float64)
-    for k in range(n):
-        gscore[k] = np.inf
-        parent[k] = -1
     scale = cell_m / saturation_m
     gy = goal // nx
     gx = goal % nx
     sqrt2 = math.sqrt(2.0)
     diag_h = (sqrt2 - 1.0) * cell_m
-    dys = (-1, -1, -1, 0, 0, 1, 1, 1)
-    dxs = (-1, 0, 1, -1, 1, -1, 0, 1)
-    cap = 1 << 16
-    hf = np.empty(cap, dtype=np.int64)
-    hg = np.empty(cap, dtype=np.float64)
-    hn = np.empty(cap, dtype=np.int64)
-    pos = np.full(n, -1, dtype=np.int32)
     gscore[start] = 0.0
     sy = start // nx
     sx = start % nx
@@ -253,16 +269,14 @@ def _astar(
     # last bits, which would defeat the tie-break towards the goal and flood the f-plateaus of
     # the 8-connected grid. The cost stays within q per path step of the optimum.
     inv_q = 1.0 / (_F_QUANTUM * max(h0, cell_m))
+    _is_blocked(dist, state, danger, start, sy, sx, cell_m, clearance_m, scale)
     _sift_up(hf, hg, hn, pos, 0, _quantize(h0, inv_q), -0.0, start)
     size = 1
-    d0 = dist[sy, sx]
-    danger[start] = 1.0 - min(d0 * scale, 1.0)
-    blocked[start] = 1
     expanded = 0
     while size > 0:
         u = hn[0]
         size = _pop_root(hf, hg, hn, pos, size)
-        closed[u] = True
+        state[u] = 3
         expanded += 1
         if u == goal:
             return expanded
@@ -271,65 +285,59 @@ def _astar(
         gu = gscore[u]
         du = danger[u]
         for k in range(8):
-            vy = uy + dys[k]
-            vx = ux + dxs[k]
+            dy = _DY[k]
+            dx = _DX[k]
+            vy = uy + dy
+            vx = ux + dx
             if vy < 0 or vy >= ny or vx < 0 or vx >= nx:
                 continue
             v = vy * nx + vx
-            if closed[v]:
+            if state[v] == 3:
                 continue
-            b = blocked[v]
-            if b == 0:
-                dv = dist[vy, vx]
-                b = 2 if (dv * cell_m < clearance_m or dv <= 0.0) else 1
-                blocked[v] = b
-                danger[v] = 1.0 - min(dv * scale, 1.0)
-            if b == 2:
+            if _is_blocked(dist, state, danger, v, vy, vx, cell_m, clearance_m, scale):
                 continue
-            if dys[k] != 0 and dxs[k] != 0:
-                ok = True
-                for w, wy, wx in ((uy * nx + vx, uy, vx), (vy * nx + ux, vy, ux)):
-                    bw = blocked[w]
-                    if bw == 0:
-                        dw = dist[wy, wx]
-                        bw = 2 if (dw * cell_m < clearance_m or dw <= 0.0) else 1
-                        blocked[w] = bw
-                        danger[w] = 1.0 - min(dw * scale, 1.0)
-                    if bw == 2:
-                        ok = False
-                if not ok:
+            if dy != 0 and dx != 0:
+                w1 = uy * nx + vx
+                if _is_blocked(dist, state, danger, w1, uy, vx, cell_m, clearance_m, scale):
+                    continue
+                w2 = vy * nx + ux
+                if _is_blocked(dist, state, danger, w2, vy, ux, cell_m, clearance_m, scale):
                     continue
                 step = sqrt2 * cell_m
             else:
                 step = cell_m
             g = gu + step * (1.0 + weight * 0.5 * (du + danger[v]))
-            if g < gscore[v]:
+            gv = gscore[v]
+            if g < gv:
                 gscore[v] = g
                 parent[v] = u
                 ay = abs(vy - gy)
                 ax = abs(vx - gx)
-                h = cell_m * max(ay, ax) + diag_h * min(ay, ax)
-                slot = pos[v]
-                if slot >= 0:  # already open: decrease its key
-                    _sift_up(hf, hg, hn, pos, slot, _quantize(g + h, inv_q), -g, v)
-                    continue
-                if size == cap:
-                    cap *= 2
-                    nf = np.empty(cap, dtype=np.int64)
-                    ng = np.empty(cap, dtype=np.float64)
-                    nn = np.empty(cap, dtype=np.int64)
-                    nf[:size] = hf[:size]
-                    ng[:size] = hg[:size]
-                    nn[:size] = hn[:size]
-                    hf = nf
-                    hg = ng
-                    hn = nn
-                _sift_up(hf, hg, hn, pos, size, _quantize(g + h, inv_q), -g, v)
-                size += 1
+                key = _quantize(g + cell_m * max(ay, ax) + diag_h * min(ay, ax), inv_q)
+                if gv < np.inf:  # already open (not closed, has a g): decrease its key
+                    _sift_up(hf, hg, hn, pos, pos[v], key, -g, v)
+                else:
+                    _sift_up(hf, hg, hn, pos, size, key, -g, v)
+                    size += 1
     return -expanded
 
 
-@numba.njit(cache=True, nogil=True)
+def _work_arrays(n: int) -> tuple:
+    """The work arrays of :func:`_astar` for ``n`` cells. Only gscore (inf) and state (0) need
+    values; the others are written before they are read (``np.empty`` pages stay untouched)."""
+    return (
+        np.empty(n, dtype=np.int64),
+        np.full(n, np.inf),
+        np.zeros(n, dtype=np.int8),
+        np.empty(n, dtype=np.float64),
+        np.empty(n, dtype=np.int32),
+        np.empty(n, dtype=np.int64),
+        np.empty(n, dtype=np.float64),
+        np.empty(n, dtype=np.int64),
+    )
+
+
+@numba.njit(cache=False, nogil=True)
 def _sees(
     blocked: np.ndarray, gx0: float, gy0: float, gx1: float, gy1: float
 ) -> bool:  # pragma: no cover
@@ -383,7 +391,7 @@ def _sees(
     return False
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=False, nogil=True)
 def _prune(blocked: np.ndarray, pts: np.ndarray, keep: np.ndarray) -> int:  # pragma: no cover
     """Greedy line-of-sight pruning of the polyline ``pts`` (cell units, (n, 2) as x, y); writes
     the kept vertex indices into ``keep`` and returns their count."""
@@ -438,12 +446,12 @@ def plan_path(
     if d[gy, gx] * spec.cell_m < p.clearance_m or d[gy, gx] <= 0.0:
         return _result(SearchStatus.GOAL_BLOCKED)
     ny, nx = spec.shape
-    parent = np.empty(ny * nx, dtype=np.int64)
-    gscore = np.empty(ny * nx, dtype=np.float64)
+    work = _work_arrays(ny * nx)
+    parent, gscore = work[0], work[1]
     start = sy * nx + sx
     goal = gy * nx + gx
     expanded = _astar(
-        d, spec.cell_m, p.clearance_m, p.saturation_m, p.danger_weight, start, goal, parent, gscore
+        d, spec.cell_m, p.clearance_m, p.saturation_m, p.danger_weight, start, goal, work
     )
     if expanded < 0:
         return _result(SearchStatus.NO_PATH, -expanded)
@@ -470,3 +478,16 @@ def plan_path(
     steps = np.abs(np.diff(cells, axis=0)).sum(axis=1)
     length_m = float(np.sum(np.where(steps == 2, _SQRT2, 1.0)) * spec.cell_m)
     return GridPath(SearchStatus.FOUND, cells, way, float(gscore[goal]), length_m, expanded)
+
+
+def compile_kernels() -> None:
+    """Compile the search and pruning kernels now (about 2 s) instead of at the first replan.
+
+    Kernels are not cached on disk (``cache=False``, as in :mod:`sna.world.raycast`: numba's
+    file cache is not safe for concurrent writers); a parent process that calls this before
+    forking its workers hands them compiled code.
+    """
+    spec = GridSpec((0.0, 0.0), 1.0, (4, 4))
+    params = GridSearchParams(clearance_m=0.0, saturation_m=1.0)
+    path = plan_path(np.full(spec.shape, 9.0), spec, (0.5, 0.5), (3.5, 2.5), params)
+    assert path.found

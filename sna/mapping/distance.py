@@ -43,6 +43,7 @@ __all__ = [
     "chamfer_transform",
     "chessboard_transform",
     "city_block_transform",
+    "compile_kernels",
     "distance_transform",
     "euclidean_transform",
     "mask_transform",
@@ -80,7 +81,7 @@ def node_distance(node1: tuple[float, float], node2: tuple[float, float], metric
     return math.hypot(dx, dy)
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=False, nogil=True)
 def _two_pass_scan(obstacles: np.ndarray, d1: float, d2: float) -> np.ndarray:  # pragma: no cover
     ny, nx = obstacles.shape
     out = np.empty((ny, nx), dtype=np.float64)
@@ -196,3 +197,13 @@ def normalized_map(distance_cells: np.ndarray, cell_m: float, saturation_m: floa
         raise ValueError(f"saturation_m must be finite and > 0, got {saturation_m}")
     d = np.asarray(distance_cells, dtype=np.float64)
     return np.minimum(d * (cell_m / saturation_m), 1.0)
+
+
+def compile_kernels() -> None:
+    """Compile the Fig. 8 scan now (about 1 s) instead of at the first transform.
+
+    Kernels are not cached on disk (``cache=False``, as in :mod:`sna.world.raycast`: numba's
+    file cache is not safe for concurrent writers); a parent process that calls this before
+    forking its workers hands them compiled code.
+    """
+    chessboard_transform(np.eye(2, dtype=bool))

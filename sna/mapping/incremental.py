@@ -52,7 +52,12 @@ import scipy.ndimage
 
 from sna.mapping.occupancy import GridSpec
 
-__all__ = ["IncrementalEDT", "UpdateStats", "truncated_squared_edt"]
+__all__ = [
+    "IncrementalEDT",
+    "UpdateStats",
+    "compile_kernels",
+    "truncated_squared_edt",
+]
 
 _log = logging.getLogger(__name__)
 
@@ -68,7 +73,7 @@ _REMOVE_NS_PER_WINDOW_CELL = 22.0
 _CALL_OVERHEAD_NS = 15_000.0
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=False, nogil=True)
 def _brute_min(
     sq: np.ndarray, py: np.ndarray, px: np.ndarray, oy: np.ndarray, ox: np.ndarray, cap: int
 ) -> None:  # pragma: no cover
@@ -353,3 +358,15 @@ class IncrementalEDT:
             slice(gx0, gx1),
             slice(gx0 - ix + d, gx1 - ix + d),
         )
+
+
+def compile_kernels() -> None:
+    """Compile the removal kernel now (well under 1 s) instead of at the first removal.
+
+    Kernels are not cached on disk (``cache=False``, as in :mod:`sna.world.raycast`: numba's
+    file cache is not safe for concurrent writers); a parent process that calls this before
+    forking its workers hands them compiled code.
+    """
+    edt = IncrementalEDT((4, 4), 2)
+    edt.insert(np.array([[1, 1], [2, 2]]))
+    edt.remove(np.array([[1, 1]]))

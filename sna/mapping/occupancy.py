@@ -43,6 +43,7 @@ __all__ = [
     "ObstacleMatrixError",
     "OccupancyGrid",
     "OccupancyParams",
+    "compile_kernels",
     "load_obstacle_matrix",
     "traverse_cells",
 ]
@@ -160,7 +161,7 @@ class CellChanges:
         return self.occupied.shape[0] == 0 and self.freed.shape[0] == 0
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=False, nogil=True)
 def _walk(
     gx0: float, gy0: float, gx1: float, gy1: float, out: np.ndarray
 ) -> int:  # pragma: no cover
@@ -214,7 +215,7 @@ def _walk(
     return n
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=False, nogil=True)
 def _integrate(
     log_odds: np.ndarray,
     occ: np.ndarray,
@@ -429,3 +430,16 @@ def load_obstacle_matrix(path: Path | str) -> np.ndarray:
             f"{path}: values must be 0 or 1, got {raw[iy, ix]!r} at [{iy}, {ix}]"
         )
     return raw.astype(bool)
+
+
+def compile_kernels() -> None:
+    """Compile the beam traversal and update kernels now (about 1 s) instead of at the first
+    laser sample.
+
+    Kernels are not cached on disk (``cache=False``, as in :mod:`sna.world.raycast`: numba's
+    file cache is not safe for concurrent writers); a parent process that calls this before
+    forking its workers hands them compiled code.
+    """
+    grid = OccupancyGrid(GridSpec((0.0, 0.0), 1.0, (3, 3)))
+    grid.integrate_beam(np.array([0.5, 0.5, 10.0]), np.array([1.0, 1.0, 0.0]), 2.0)
+    traverse_cells(grid.spec, np.array([0.5, 0.5]), np.array([2.5, 1.5]))

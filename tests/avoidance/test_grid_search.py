@@ -214,3 +214,11 @@ def test_bad_parameters_and_shapes() -> None:
     spec = GridSpec((0.0, 0.0), 1.0, (5, 5))
     with pytest.raises(ValueError):
         plan_path(np.zeros((4, 5)), spec, np.zeros(2), np.ones(2))
+
+
+def test_compile_kernels_compiles_every_kernel() -> None:
+    from sna.avoidance import grid_search
+
+    grid_search.compile_kernels()
+    for kernel in (grid_search._astar, grid_search._sees, grid_search._prune):
+        assert kernel.signatures, kernel

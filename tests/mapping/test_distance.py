@@ -43,12 +43,35 @@ def obstacle_grids(draw: st.DrawFn) -> np.ndarray:
 
 
 def brute_force(grid: np.ndarray, metric: Metric) -> np.ndarray:
-    """Min over all obstacle cells of the (corrected) eq. (4)–(6) distance, cell by cell."""
-    obstacles = np.argwhere(grid)
-    out = np.empty(grid.shape)
-    for iy, ix in np.ndindex(grid.shape):
-        out[iy, ix] = min(node_distance((ix, iy), (ox, oy), metric) for oy, ox in obstacles)
-    return out
+    """Min over all obstacle cells of the (corrected) eq. (4)–(6) distance, for every cell at
+    once (cells x obstacles broadcast)."""
+    oy, ox = np.nonzero(grid)
+    iy, ix = np.indices(grid.shape)
+    dy = np.abs(iy[..., None] - oy).astype(np.float64)
+    dx = np.abs(ix[..., None] - ox).astype(np.float64)
+    if metric is Metric.CHESSBOARD:
+        d = np.maximum(dx, dy)
+    elif metric is Metric.CITY_BLOCK:
+        d = dx + dy
+    elif metric is Metric.CHAMFER:
+        d = np.maximum(dx, dy) + (math.sqrt(2.0) - 1.0) * np.minimum(dx, dy)
+    else:
+        d = np.sqrt(dx * dx + dy * dy)
+    return d.min(axis=-1)
+
+
+def test_brute_force_oracle_agrees_with_node_distance() -> None:
+    grid = np.zeros((4, 5), dtype=bool)
+    grid[1, 3] = grid[3, 0] = True
+    for metric in Metric:
+        ref = [
+            [
+                min(node_distance((x, y), (3, 1), metric), node_distance((x, y), (0, 3), metric))
+                for x in range(5)
+            ]
+            for y in range(4)
+        ]
+        assert np.allclose(brute_force(grid, metric), ref, rtol=1e-15)
 
 
 @settings(max_examples=150, deadline=None)
@@ -82,7 +105,7 @@ def test_chamfer_mask_lies_within_its_bound_of_the_exact_edt(grid: np.ndarray) -
     assert np.all(ratio <= CHAMFER_MAX_RATIO + 1e-12)
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=150, deadline=None)
 @given(obstacle_grids())
 def test_chamfer_mask_is_the_exact_shortest_1_sqrt2_path(grid: np.ndarray) -> None:
     """Two passes suffice for the 3 x 3 mask: the result is the min over obstacles of
@@ -104,7 +127,7 @@ def test_chamfer_bound_is_reached_in_the_worst_direction() -> None:
     assert np.array_equal(chamfer_transform(grid)[0], np.arange(120.0))
 
 
-@settings(max_examples=80, deadline=None)
+@settings(max_examples=150, deadline=None)
 @given(obstacle_grids())
 def test_exact_edt_matches_brute_force(grid: np.ndarray) -> None:
     ours = euclidean_transform(grid)
@@ -113,7 +136,7 @@ def test_exact_edt_matches_brute_force(grid: np.ndarray) -> None:
     assert np.array_equal(np.rint(ours**2), np.rint(ref**2))
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=150, deadline=None)
 @given(obstacle_grids())
 def test_masks_match_brute_force_of_corrected_equations(grid: np.ndarray) -> None:
     assert np.array_equal(chessboard_transform(grid), brute_force(grid, Metric.CHESSBOARD))
@@ -166,3 +189,10 @@ def test_normalized_map_is_zero_on_obstacles_linear_then_saturated() -> None:
     assert norm[0, 25] == 1.0 and np.all(norm[0, 25:] == 1.0)
     assert np.all(np.diff(norm[0]) >= 0.0)
     assert norm.min() >= 0.0 and norm.max() <= 1.0
+
+
+def test_compile_kernels_compiles_the_scan() -> None:
+    from sna.mapping import distance
+
+    distance.compile_kernels()
+    assert distance._two_pass_scan.signatures

@@ -201,3 +201,10 @@ def test_for_grid_covers_the_saturation_distance() -> None:
     assert IncrementalEDT.for_grid(spec, 1.0).shape == (30, 40)
     with pytest.raises(ValueError):
         IncrementalEDT.for_grid(spec, 0.0)
+
+
+def test_compile_kernels_compiles_the_removal_kernel() -> None:
+    from sna.mapping import incremental
+
+    incremental.compile_kernels()
+    assert incremental._brute_min.signatures

@@ -227,3 +227,10 @@ def test_obstacle_matrix_validation(tmp_path: Path, content: object, message: st
         load_obstacle_matrix(path)
     assert isinstance(info.value, InputError)
     assert str(path) in str(info.value)
+
+
+def test_compile_kernels_compiles_the_beam_kernels() -> None:
+    from sna.mapping import occupancy
+
+    occupancy.compile_kernels()
+    assert occupancy._walk.signatures and occupancy._integrate.signatures
