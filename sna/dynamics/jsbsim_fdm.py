@@ -103,11 +103,13 @@ class Turbulence(Enum):
 class FdmConfig:
     """How to build one flight-dynamics model.
 
-    ``rate_hz``: the integration rate. 120 Hz is the default because it is stable and accurate
-    for a 5 kg airframe (roll subsidence -19 1/s, short period -7 ± 6j 1/s at 20 m/s: the
-    fastest pole times dt is 0.16; against a 960 Hz reference the peak rate errors were
-    1-2.6 %, ../shared/NOTES.md) while a step costs only ~10 µs, and the benchmarks compare
-    at 120 Hz. Use 240 Hz for sub-percent rate accuracy.
+    ``rate_hz``: the integration rate. 120 Hz is the default: it is stable for this 5 kg
+    airframe (fastest pole, the roll subsidence, -19 1/s at 20 m/s: |lambda| dt = 0.16), a step
+    costs only ~6 µs (1/1300 of real time), and the benchmarks compare at 120 Hz. Accuracy,
+    measured on this model against 960 Hz for a ±0.5 aileron doublet and a -0.2 elevator pulse
+    at 20 m/s: peak roll rate within 3.4 %, peak pitch rate within 0.6 % (240 Hz: 1.4 % and
+    0.3 %); right after a step input the fast roll response lags by about half a step. Use
+    240 Hz where roll-rate transients matter to the percent.
 
     ``origin_*``: the scenario's ENU origin (geodetic WGS84 latitude/longitude in degrees, as
     typed in the scenario file, and its altitude MSL, which is also the terrain elevation that
