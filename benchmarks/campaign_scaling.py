@@ -26,6 +26,7 @@ import argparse
 import functools
 import json
 import math
+import os
 import tempfile
 import time
 from pathlib import Path
@@ -73,6 +74,7 @@ def main() -> int:
     )
     args = parser.parse_args()
 
+    load_before = os.getloadavg()[0]
     iterations = calibrate(args.task_s)
     run_fn = functools.partial(stand_in_cpu_run, iterations)
     spec = CampaignSpec({"gap_m": Uniform(0.0, 10.0)}, seed=1)
@@ -140,6 +142,9 @@ def main() -> int:
                 "one_worker_s": round(walls[1], 3),
                 "two_workers_s": round(walls[2], 3),
                 "run_fn": "stand_in_cpu_run (CPU-bound stand-in, not sna.sim)",
+                "cpus": os.cpu_count(),
+                # other processes on the machine steal cores from the 2-worker campaign
+                "load_avg_1min_before_after": [round(load_before, 2), round(os.getloadavg()[0], 2)],
             }
         )
     )
