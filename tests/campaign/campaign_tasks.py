@@ -219,3 +219,9 @@ class FailsOnArrival:
         import operator
 
         return (operator.truediv, (1, 0))
+
+
+def sleepy_task(delays_s: Mapping[int, float], task: CampaignTask) -> dict[str, Any]:
+    """Sleeps ``delays_s[task.index]`` (default 0) and returns the seeded result."""
+    time.sleep(delays_s.get(task.index, 0.0))
+    return seeded_result(task)

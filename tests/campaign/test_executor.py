@@ -17,6 +17,7 @@ from campaign_tasks import (
     pids,
     seeded_result,
     seeded_task,
+    sleepy_task,
     starts,
     traced_task,
     wait_until,
@@ -56,6 +57,13 @@ def test_every_task_yields_the_result_of_calling_it_directly() -> None:
         outcome = outcomes[task.key]
         assert outcome.ok and outcome.attempts == 1 and outcome.wall_s > 0
         assert outcome.result == normalize_result(seeded_result(task))
+
+
+def test_results_come_as_they_finish_not_in_submission_order() -> None:
+    run_fn = functools.partial(sleepy_task, {0: 1.0})
+    order = [o.task.index for o in run_tasks(run_fn, make_tasks(5), ProcessBackend(2))]
+    assert sorted(order) == [0, 1, 2, 3, 4]
+    assert order[-1] == 0  # the slow first task finishes last while the other worker goes on
 
 
 def test_a_raising_task_is_retried_once_then_recorded_as_error(tmp_path: Path) -> None:
