@@ -459,13 +459,17 @@ class JSBSimFDM:
         return self._fdm["inertia/mass-slugs"] * 14.59390294
 
     def inertia_kgm2(self) -> tuple[float, float, float, float]:
-        """(Ixx, Iyy, Izz, Ixz) about the CG in body axes, kg·m², payload included."""
+        """(Ixx, Iyy, Izz, Ixz) about the CG in body axes, kg·m², payload included.
+
+        Ixz is the textbook product of inertia, the integral of x z dm (Etkin's sign); JSBSim's
+        ``inertia/ixz-slugs_ft2`` is the tensor element, its negative.
+        """
         f = self._fdm
         return (
             f["inertia/ixx-slugs_ft2"] * SLUGFT2_KGM2,
             f["inertia/iyy-slugs_ft2"] * SLUGFT2_KGM2,
             f["inertia/izz-slugs_ft2"] * SLUGFT2_KGM2,
-            f["inertia/ixz-slugs_ft2"] * SLUGFT2_KGM2,
+            -f["inertia/ixz-slugs_ft2"] * SLUGFT2_KGM2,
         )
 
     def property_value(self, name: str) -> float:

@@ -12,7 +12,7 @@ from types import ModuleType
 import numpy as np
 import pytest
 
-from sna.dynamics.jsbsim_fdm import default_aircraft_root
+from sna.dynamics.jsbsim_fdm import FdmConfig, JSBSimFDM, default_aircraft_root
 
 P200 = default_aircraft_root() / "p200"
 
@@ -114,6 +114,22 @@ def test_mass_breakdown(aero: ModuleType, derived) -> None:
     assert np.all(np.linalg.eigvalsh(inertia) > 0)
     assert m.izz < m.ixx + m.iyy  # triangle inequality of a real body
     assert 0.0 < derived.values["battery_x_m"] < aero.AIRFRAME.pod_length_m
+
+
+def test_jsbsim_reads_the_derived_mass_and_inertia(derived) -> None:
+    """The derived empty mass properties come back from JSBSim in SI with the textbook Ixz
+    sign; the payload at the CG adds its mass and almost no inertia."""
+    m = derived.mass
+    with (
+        JSBSimFDM(FdmConfig(payload_kg=0.0)) as empty,
+        JSBSimFDM(FdmConfig(payload_kg=1.0)) as full,
+    ):
+        assert empty.mass_kg == pytest.approx(m.empty_kg, abs=1e-6)
+        assert full.mass_kg == pytest.approx(m.empty_kg + 1.0, abs=1e-6)
+        # (JSBSim converts KG*M2 with a 5-digit factor: 1e-4 relative)
+        assert empty.inertia_kgm2() == pytest.approx((m.ixx, m.iyy, m.izz, m.ixz), rel=5e-4)
+        for e, f in zip(empty.inertia_kgm2(), full.inertia_kgm2(), strict=True):
+            assert f == pytest.approx(e, abs=0.005)
 
 
 def test_bem_static_figure_of_merit(prop: ModuleType) -> None:
