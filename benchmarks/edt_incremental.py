@@ -28,6 +28,7 @@ import time
 import numpy as np
 import scipy.ndimage
 
+from sna.mapping import incremental, occupancy
 from sna.mapping.incremental import IncrementalEDT, truncated_squared_edt
 from sna.mapping.occupancy import GridSpec, OccupancyGrid, OccupancyParams
 from sna.randomness import stream
@@ -112,7 +113,8 @@ def forest_samples(seed: int, quick: bool) -> dict[str, float | int]:
     """Per-sample map-update cost in a 200 Hz forest flight (synthetic kinematic flight)."""
     rng = stream(seed, "benchmark.edt_incremental.forest")
     spec = GridSpec((0.0, 0.0), 1.0, SHAPE)
-    grid = OccupancyGrid(spec, OccupancyParams(max_range_m=360.0))
+    # clear_on_no_return: the costlier setting (every sample walks up to 360 cells)
+    grid = OccupancyGrid(spec, OccupancyParams(max_range_m=360.0, clear_on_no_return=True))
     edt = IncrementalEDT(SHAPE, D_MAX)
     trees = rng.uniform(50.0, 950.0, (50, 2))
     radius_m = 5.0
@@ -147,7 +149,7 @@ def forest_samples(seed: int, quick: bool) -> dict[str, float | int]:
         hits += rng_m is not None
         pos = pos + speed_mps * dt_s * np.array([math.sin(heading_rad), math.cos(heading_rad), 0])
     exact = bool(np.array_equal(edt.sq_cells, truncated_squared_edt(grid.occupied, D_MAX)))
-    c = np.array(costs[20:])  # leave out the first samples (numba cache load)
+    c = np.array(costs)
     out = {
         "samples": int(c.size),
         "returns": hits,
@@ -173,6 +175,8 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--quick", action="store_true", help="fewer repetitions")
     args = parser.parse_args()
+    occupancy.compile_kernels()  # numba, not cached on disk: compile before timing
+    incremental.compile_kernels()
     cases = update_cases(args.seed, args.quick)
     sample = forest_samples(args.seed, args.quick)
     rel = {k: v["ratio"] / v["goal"] for k, v in cases.items() if not k.startswith("_")}

@@ -6,7 +6,7 @@ does when the map changes: take the maintained distances (``distance_cells()``),
 inflated obstacles (clearance 20 m) and the danger, run A* (danger weight 1) from the current
 position to the goal and prune the path by line of sight (:func:`plan_path`). Timed over several
 start/goal pairs that cross the forest; baseline: ``scipy.ndimage.distance_transform_edt`` of the
-same grid, median of several, in the same run.
+same grid, timed in interleaved rounds with the replan (best of 5 each) in the same run.
 
 Last line: one JSON object; ``value`` is the WORST replan time over the pairs divided by the
 baseline (the median ratio is reported too).
@@ -22,7 +22,7 @@ import time
 import numpy as np
 import scipy.ndimage
 
-from sna.avoidance.grid_search import GridSearchParams, plan_path
+from sna.avoidance.grid_search import GridSearchParams, compile_kernels, plan_path
 from sna.mapping.incremental import IncrementalEDT
 from sna.mapping.occupancy import GridSpec
 from sna.randomness import stream
@@ -44,17 +44,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seed", type=int, default=1)
     args = parser.parse_args()
+    compile_kernels()  # numba, not cached on disk: compile before timing
     occ = forest(args.seed)
     spec = GridSpec((0.0, 0.0), 1.0, SHAPE)
     params = GridSearchParams(clearance_m=20.0, saturation_m=40.0, danger_weight=1.0)
     edt = IncrementalEDT(SHAPE, 40, occ)
-    times = []
-    for _ in range(7):
-        t0 = time.perf_counter()
-        scipy.ndimage.distance_transform_edt(~occ)
-        times.append(time.perf_counter() - t0)
-    full_s = float(np.median(times))
-    print(f"full scipy EDT of the forest grid: {full_s * 1e3:.1f} ms (median of 7)")
     pairs = [
         ((10.0, 10.0), (990.0, 990.0)),
         ((10.0, 500.0), (990.0, 500.0)),
@@ -62,20 +56,27 @@ def main() -> None:
         ((10.0, 990.0), (990.0, 10.0)),
         ((200.0, 30.0), (800.0, 970.0)),
     ]
-    plan_path(edt.distance_cells(), spec, np.array(pairs[0][0]), np.array(pairs[0][1]), params)
     ratios = []
+    fulls = []
     for start, goal in pairs:
-        best = np.inf
-        for _ in range(3):
+        # Interleaved rounds, best of each: other jobs on a shared machine slow both alike.
+        best_full = best_plan = np.inf
+        for _ in range(5):
+            t0 = time.perf_counter()
+            scipy.ndimage.distance_transform_edt(~occ)
+            best_full = min(best_full, time.perf_counter() - t0)
             t0 = time.perf_counter()
             path = plan_path(edt.distance_cells(), spec, np.array(start), np.array(goal), params)
-            best = min(best, time.perf_counter() - t0)
-        ratios.append(best / full_s)
+            best_plan = min(best_plan, time.perf_counter() - t0)
+        ratios.append(best_plan / best_full)
+        fulls.append(best_full)
         print(
-            f"replan {start} -> {goal}: {best * 1e3:6.1f} ms = {best / full_s:5.2f} x full EDT; "
-            f"{path.status.value}, {path.expanded} nodes expanded, {path.length_m:.0f} m, "
+            f"replan {start} -> {goal}: {best_plan * 1e3:6.1f} ms against a full EDT of "
+            f"{best_full * 1e3:5.1f} ms = {best_plan / best_full:5.2f} x; {path.status.value}, "
+            f"{path.expanded} nodes expanded, {path.length_m:.0f} m, "
             f"{path.waypoints_enu_m.shape[0]} waypoints"
         )
+    full_s = float(np.median(fulls))
     worst = max(ratios)
     print(
         json.dumps(

@@ -12,8 +12,9 @@ stands in that column; the vertical dimension is handled by a rule on which retu
 * Every other return marks its hit cell occupied (one log-odds "hit").
 * The cells the beam's horizontal projection crossed before the hit cell get one log-odds "miss"
   each (exact grid traversal, Amanatides & Woo 1987).
-* A sample without a return (``range_m`` is ``None``) clears the cells up to ``max_range_m``
-  when ``clear_on_no_return`` is set (the simulated laser has no dropouts), otherwise nothing.
+* A sample without a return (``range_m`` is ``None``) changes nothing by default: a missing
+  return is not "clear" (the laser has dropouts, and a narrow obstacle can slip between beams).
+  With ``clear_on_no_return`` it clears the cells up to ``max_range_m``.
 
 Log-odds ``l = log(p / (1 - p))`` per cell start at 0 (p = 0.5, unknown) and are clamped to
 ``[min_log_odds, max_log_odds]``; a cell is occupied iff ``l > occupied_log_odds``. The defaults
@@ -127,7 +128,7 @@ class OccupancyParams:
     occupied_log_odds: float = 0.0
     min_hit_height_m: float = 2.0
     max_range_m: float = 360.0
-    clear_on_no_return: bool = True
+    clear_on_no_return: bool = False
 
     def __post_init__(self) -> None:
         if not self.hit_log_odds > 0.0:

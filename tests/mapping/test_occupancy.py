@@ -141,13 +141,13 @@ def test_ground_returns_mark_nothing_occupied_but_clear_the_way() -> None:
 
 
 def test_no_return_clears_to_max_range_or_nothing() -> None:
-    params = OccupancyParams(max_range_m=30.0)
+    params = OccupancyParams(max_range_m=30.0, clear_on_no_return=True)
     grid = OccupancyGrid(SPEC, params)
     origin = np.array([-45.0, 25.0, 50.0])
     changes = grid.integrate_beam(origin, np.array([0.0, 1.0, 0.0]), None)
     assert changes.empty and changes.hit_cell is None
     assert (grid.log_odds < 0).sum() == 16  # cells 2..17 of column 2: y = 25 .. 55 m
-    off = OccupancyGrid(SPEC, OccupancyParams(max_range_m=30.0, clear_on_no_return=False))
+    off = OccupancyGrid(SPEC, OccupancyParams(max_range_m=30.0))  # the default: no change
     off.integrate_beam(origin, np.array([0.0, 1.0, 0.0]), None)
     assert not off.log_odds.any()
 
@@ -172,7 +172,7 @@ def test_changes_drive_the_incremental_edt_exactly() -> None:
     the grid's occupancy after every sample."""
     rng = np.random.default_rng(11)
     spec = GridSpec((0.0, 0.0), 1.0, (80, 80))
-    grid = OccupancyGrid(spec, OccupancyParams(max_range_m=60.0))
+    grid = OccupancyGrid(spec, OccupancyParams(max_range_m=60.0, clear_on_no_return=True))
     edt = IncrementalEDT(spec.shape, 8)
     trees = rng.uniform(10, 70, (6, 2))
     for _ in range(300):
