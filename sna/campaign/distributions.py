@@ -76,6 +76,8 @@ class Uniform:
         high = _finite("uniform: high", self.high)
         if low > high:
             raise CampaignError(f"uniform: low ({self.low}) must be <= high ({self.high})")
+        object.__setattr__(self, "low", low)
+        object.__setattr__(self, "high", high)
 
     def sample(self, rng: np.random.Generator) -> float:
         return float(rng.uniform(self.low, self.high))
@@ -89,10 +91,12 @@ class Normal:
     sigma: float
 
     def __post_init__(self) -> None:
-        _finite("normal: mean", self.mean)
+        mean = _finite("normal: mean", self.mean)
         sigma = _finite("normal: sigma", self.sigma)
         if sigma < 0.0:
             raise CampaignError(f"normal: sigma must be >= 0, got {self.sigma}")
+        object.__setattr__(self, "mean", mean)
+        object.__setattr__(self, "sigma", sigma)
 
     def sample(self, rng: np.random.Generator) -> float:
         return float(rng.normal(self.mean, self.sigma))
@@ -111,6 +115,8 @@ class IntRange:
                 raise CampaignError(f"int_range: {name} must be an integer, got {value!r}")
         if self.low > self.high:
             raise CampaignError(f"int_range: low ({self.low}) must be <= high ({self.high})")
+        object.__setattr__(self, "low", int(self.low))
+        object.__setattr__(self, "high", int(self.high))
 
     def sample(self, rng: np.random.Generator) -> int:
         return int(rng.integers(self.low, self.high, endpoint=True))

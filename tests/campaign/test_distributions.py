@@ -101,6 +101,12 @@ def test_table_errors_name_the_parameter(table, message: str) -> None:
     assert message in str(error.value)
 
 
+def test_numbers_are_stored_as_float_or_int_so_equal_specs_hash_equal() -> None:
+    assert repr(Uniform(0, 4)) == repr(Uniform(0.0, 4.0)) == "Uniform(low=0.0, high=4.0)"
+    assert repr(Normal(1, 0)) == "Normal(mean=1.0, sigma=0.0)"
+    assert repr(IntRange(np.int64(1), 3)) == "IntRange(low=1, high=3)"
+
+
 def test_tables_build_every_kind() -> None:
     assert distribution_from_table("p", {"dist": "uniform", "low": 1, "high": 2}) == Uniform(1, 2)
     assert distribution_from_table("p", {"dist": "int_range", "low": 1, "high": 2}) == IntRange(
