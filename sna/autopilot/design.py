@@ -274,8 +274,9 @@ def margins_of(loop_tf: control.StateSpace, loop: str, airspeed_mps: float) -> L
     """Gain margin (the smaller of the upper and, for conditionally stable loops, the lower
     one, in dB), the smallest phase margin over all gain crossovers, the highest crossover."""
     # python-control evaluates polynomials of high-order loops far beyond the band of interest,
-    # where numpy overflows harmlessly to inf: silence that, not anything else.
-    with np.errstate(over="ignore"):
+    # where numpy overflows to inf (and inf/inf to NaN, then dropped by its own comparisons):
+    # silence those two, not anything else.
+    with np.errstate(over="ignore", invalid="ignore"):
         gms, pms, _sms, _wpcs, wgcs, _wms = control.stability_margins(loop_tf, returnall=True)
     gms = [float(g) for g in np.atleast_1d(gms) if np.isfinite(g) and g > 0.0]
     upper = min((g for g in gms if g > 1.0), default=math.inf)

@@ -1,0 +1,173 @@
+"""The autopilot flown in JSBSim: step responses, no chatter, bumpless engagement."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+import pytest
+
+from sna.autopilot.gains import load_gains
+from sna.autopilot.laws import Autopilot, AutopilotLimits
+from sna.dynamics.interface import SurfaceCommand
+from sna.dynamics.jsbsim_fdm import FdmConfig, JSBSimFDM
+from sna.errors import InputError
+
+Commands = Callable[[float], tuple[float, float, float]]  # t -> course, altitude, airspeed
+
+
+def fly(airspeed_mps: float, duration_s: float, commands: Commands) -> dict[str, np.ndarray]:
+    """Trim at 100 m MSL heading north, engage, fly ``commands`` at the control rate."""
+    gains = load_gains()
+    rate_hz = 120.0
+    divider = round(rate_hz / gains.control_rate_hz)
+    with JSBSimFDM(FdmConfig(payload_kg=1.0, origin_alt_msl_m=0.0, rate_hz=rate_hz)) as fdm:
+        trim = fdm.trim(alt_msl_m=100.0, heading_rad=0.0, airspeed_mps=airspeed_mps)
+        held = SurfaceCommand(
+            trim.aileron_norm, trim.elevator_norm, trim.rudder_norm, trim.throttle_norm
+        )
+        autopilot = Autopilot(gains, 1.0 / gains.control_rate_hz)
+        state = fdm.state()
+        course, alt, speed = commands(0.0)
+        autopilot.engage(
+            state, held, course_cmd_rad=course, alt_cmd_msl_m=alt, airspeed_cmd_mps=speed
+        )
+        rows = []
+        command = held
+        for k in range(round(duration_s * rate_hz)):
+            if k % divider == 0:
+                course, alt, speed = commands(state.t_s)
+                command = autopilot.step(
+                    state, course_cmd_rad=course, alt_cmd_msl_m=alt, airspeed_cmd_mps=speed
+                )
+            state = fdm.step(command)
+            rows.append(
+                (state.t_s, state.course_rad, state.alt_msl_m, state.airspeed_mps, *command)
+            )
+    data = np.array(rows)
+    names = ("t", "course", "alt", "speed", "aileron", "elevator", "rudder", "throttle")
+    return {name: data[:, i] for i, name in enumerate(names)}
+
+
+def overshoot_and_settling(
+    t: np.ndarray, y: np.ndarray, start: float, target: float, band: float, t_step: float
+) -> tuple[float, float]:
+    """Overshoot beyond the target (in y's units) and the time after ``t_step`` from which y
+    stays within ``band`` of the target."""
+    direction = math.copysign(1.0, target - start)
+    overshoot = max(0.0, float(np.max((y - target) * direction)))
+    outside = np.nonzero(np.abs(y - target) > band)[0]
+    settle = float(t[outside[-1]]) - t_step if outside.size else 0.0
+    return overshoot, settle
+
+
+def test_a_30_deg_course_step_at_20_mps() -> None:
+    step = math.radians(30.0)
+    run = fly(20.0, 35.0, lambda t: (step if t >= 1.0 else 0.0, 100.0, 20.0))
+    over, settle = overshoot_and_settling(run["t"], np.degrees(run["course"]), 0.0, 30.0, 2.0, 1.0)
+    assert over <= 0.10 * 30.0
+    assert settle <= 15.0
+
+
+def test_a_20_m_altitude_step() -> None:
+    run = fly(20.0, 35.0, lambda t: (0.0, 120.0 if t >= 1.0 else 100.0, 20.0))
+    over, settle = overshoot_and_settling(run["t"], run["alt"], 100.0, 120.0, 1.0, 1.0)
+    assert over <= 2.0
+    assert settle <= 20.0
+
+
+def test_an_airspeed_step_from_15_to_20_mps() -> None:
+    run = fly(15.3, 30.0, lambda t: (0.0, 100.0, 20.0 if t >= 1.0 else 15.3))
+    _, settle = overshoot_and_settling(run["t"], run["speed"], 15.3, 20.0, 0.5, 1.0)
+    assert settle <= 15.0
+    assert np.max(np.abs(run["alt"] - 100.0)) < 3.0  # the altitude loop holds meanwhile
+
+
+SERVO_RESOLUTION = 1e-4
+"""Hysteresis of the reversal count, in normalized travel: 1e-4 of full throw is 0.002° of
+elevator, far below any servo's resolution, and far above the 1e-9 float noise of the loop's
+arithmetic (whose sign flips are not motion)."""
+
+
+def reversals(position: np.ndarray, band: float = SERVO_RESOLUTION) -> int:
+    """How often the surface changes direction by more than ``band`` (a hysteresis count)."""
+    count, direction, extreme = 0, 0, float(position[0])
+    for value in position[1:]:
+        if direction >= 0 and value < extreme - band:
+            count += direction > 0
+            direction, extreme = -1, value
+        elif direction <= 0 and value > extreme + band:
+            count += direction < 0
+            direction, extreme = 1, value
+        elif direction > 0:
+            extreme = max(extreme, value)
+        elif direction < 0:
+            extreme = min(extreme, value)
+    return count
+
+
+def test_reversal_count_sees_a_real_oscillation() -> None:
+    t = np.arange(0.0, 10.0, 1.0 / 60.0)
+    assert reversals(0.01 * np.sin(2 * math.pi * 3.0 * t)) == pytest.approx(59, abs=1)
+    assert reversals(1e-9 * np.sin(2 * math.pi * 3.0 * t)) == 0
+
+
+def test_no_chatter_in_steady_calm_tracking() -> None:
+    """Each surface's rate changes sign less than once per second on average."""
+    duration_s = 40.0
+    run = fly(20.0, duration_s, lambda t: (math.radians(10.0) * (t >= 5.0), 100.0, 20.0))
+    for surface in ("aileron", "elevator", "rudder", "throttle"):
+        assert reversals(run[surface]) / duration_s < 1.0, surface
+
+
+def test_engagement_is_bumpless() -> None:
+    """At engagement on the trim point the first commands equal the trim commands."""
+    gains = load_gains()
+    with JSBSimFDM(FdmConfig(payload_kg=1.0, origin_alt_msl_m=0.0)) as fdm:
+        trim = fdm.trim(alt_msl_m=100.0, heading_rad=0.5, airspeed_mps=18.0)
+        held = SurfaceCommand(
+            trim.aileron_norm, trim.elevator_norm, trim.rudder_norm, trim.throttle_norm
+        )
+        state = fdm.state()
+        autopilot = Autopilot(gains, 1.0 / gains.control_rate_hz)
+        kwargs = dict(
+            course_cmd_rad=state.course_rad, alt_cmd_msl_m=state.alt_msl_m, airspeed_cmd_mps=18.0
+        )
+        autopilot.engage(state, held, **kwargs)
+        first = autopilot.step(state, **kwargs)
+    assert first.aileron_norm == pytest.approx(held.aileron_norm, abs=2e-3)
+    assert first.elevator_norm == pytest.approx(held.elevator_norm, abs=2e-3)
+    assert first.rudder_norm == pytest.approx(held.rudder_norm, abs=2e-3)
+    assert first.throttle_norm == pytest.approx(held.throttle_norm, abs=2e-3)
+
+
+def test_the_bank_command_respects_the_limit() -> None:
+    gains = load_gains()
+    limits = AutopilotLimits(bank_limit_rad=math.radians(20.0))
+    run_limit = math.radians(20.0)
+    with JSBSimFDM(FdmConfig(payload_kg=1.0, origin_alt_msl_m=0.0)) as fdm:
+        trim = fdm.trim(alt_msl_m=100.0, heading_rad=0.0, airspeed_mps=20.0)
+        held = SurfaceCommand(
+            trim.aileron_norm, trim.elevator_norm, trim.rudder_norm, trim.throttle_norm
+        )
+        autopilot = Autopilot(gains, 1.0 / gains.control_rate_hz, limits)
+        state = fdm.state()
+        autopilot.engage(
+            state, held, course_cmd_rad=0.0, alt_cmd_msl_m=100.0, airspeed_cmd_mps=20.0
+        )
+        banks = []
+        for k in range(1200):
+            if k % 2 == 0:
+                command = autopilot.step(
+                    state, course_cmd_rad=math.pi / 2, alt_cmd_msl_m=100.0, airspeed_cmd_mps=20.0
+                )
+                banks.append(autopilot.bank_cmd_rad)
+            state = fdm.step(command)
+    assert max(abs(b) for b in banks) == pytest.approx(run_limit)
+    assert abs(state.roll_rad) < run_limit + math.radians(3.0)
+
+
+def test_bad_limits_are_rejected() -> None:
+    with pytest.raises(InputError, match="bank_limit_rad"):
+        AutopilotLimits(bank_limit_rad=0.0)
