@@ -125,6 +125,32 @@ def test_control_sign_conventions(fdm: JSBSimFDM, surface: str, rate: str, sign:
     assert sign * getattr(s, rate) > 0.05
 
 
+def test_rudder_rolls_through_the_dihedral_effect(fdm: JSBSimFDM) -> None:
+    """Nose-left rudder: sideslip from the right (beta > 0), and Clb < 0 rolls the aircraft
+    left: the cross-coupling a rudder-only turn relies on."""
+    tp = fdm.trim(alt_msl_m=200.0, heading_rad=0.0, airspeed_mps=20.0)
+    s = _fly(fdm, _hold(tp, rudder_norm=0.3), 0.5)
+    assert s.r_radps < 0 and s.beta_rad > math.radians(2) and s.p_radps < -0.1
+
+
+def test_aileron_has_adverse_yaw(fdm: JSBSimFDM) -> None:
+    tp = fdm.trim(alt_msl_m=200.0, heading_rad=0.0, airspeed_mps=20.0)
+    s = _fly(fdm, _hold(tp, aileron_norm=0.5), 0.1)
+    assert s.p_radps > 1.0 and s.r_radps < 0.0  # rolls right, nose swings left at first
+
+
+def test_stall_and_recovery(fdm: JSBSimFDM) -> None:
+    """Full up elevator at 14 m/s, motor idle: alpha goes past the stall (12.2 deg) and the
+    aircraft sinks; back to the trimmed elevator, alpha is below 8 deg within 1.5 s."""
+    tp = fdm.trim(alt_msl_m=300.0, heading_rad=0.0, airspeed_mps=14.0)
+    s = _fly(fdm, _hold(tp, elevator_norm=-1.0, throttle_norm=0.0), 3.0)
+    assert s.alpha_rad > math.radians(15.0)
+    assert s.v_up_mps < -2.0
+    s = _fly(fdm, _hold(tp), 1.5)
+    assert s.alpha_rad < math.radians(8.0)
+    assert s.is_finite()
+
+
 def test_commands_are_clipped_and_reported(fdm: JSBSimFDM) -> None:
     tp = fdm.trim(alt_msl_m=100.0, heading_rad=0.0, airspeed_mps=20.0)
     s = fdm.step(SurfaceCommand(2.0, tp.elevator_norm, -3.0, 1.5))
