@@ -30,8 +30,10 @@ array indexed like this grid, ``[iy, ix]`` with row 0 at the SOUTH (flip an imag
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Protocol
 
 import numba
 import numpy as np
@@ -39,6 +41,7 @@ import numpy as np
 from sna.errors import InputError
 
 __all__ = [
+    "BeamSample",
     "CellChanges",
     "GridSpec",
     "ObstacleMatrixError",
@@ -48,6 +51,20 @@ __all__ = [
     "load_obstacle_matrix",
     "traverse_cells",
 ]
+
+
+class BeamSample(Protocol):
+    """What the map reads of a laser sample (e.g. ``sna.sensing.laser.PerceivedSample``): the
+    beam origin (x, y, z) in ENU metres, its direction (ENU), the range in metres or ``None``."""
+
+    @property
+    def origin_enu_m(self) -> Sequence[float]: ...
+
+    @property
+    def direction_enu(self) -> Sequence[float]: ...
+
+    @property
+    def range_m(self) -> float | None: ...
 
 
 class ObstacleMatrixError(InputError):
@@ -332,6 +349,14 @@ class OccupancyGrid:
     def occupied(self) -> np.ndarray:
         """Cells with ``log_odds > occupied_log_odds`` (a view: do not modify)."""
         return self._occ
+
+    def integrate(self, sample: BeamSample) -> CellChanges:
+        """:meth:`integrate_beam` for one perceived laser sample."""
+        return self.integrate_beam(
+            np.asarray(sample.origin_enu_m, dtype=np.float64),
+            np.asarray(sample.direction_enu, dtype=np.float64),
+            sample.range_m,
+        )
 
     def integrate_beam(
         self,

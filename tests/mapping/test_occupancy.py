@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import pytest
@@ -234,3 +235,25 @@ def test_compile_kernels_compiles_the_beam_kernels() -> None:
 
     occupancy.compile_kernels()
     assert occupancy._walk.signatures and occupancy._integrate.signatures
+
+
+class Sample(NamedTuple):
+    t_s: float
+    origin_enu_m: tuple[float, float, float]
+    direction_enu: tuple[float, float, float]
+    range_m: float | None
+
+
+def test_integrate_reads_a_perceived_sample_like_integrate_beam() -> None:
+    a, b = OccupancyGrid(SPEC), OccupancyGrid(SPEC)
+    samples = [
+        Sample(0.0, (-40.0, 30.0, 50.0), (0.8, 0.6, 0.0), 55.0),
+        Sample(0.1, (-40.0, 30.0, 50.0), (0.6, 0.8, 0.0), None),
+        Sample(0.2, (-40.0, 30.0, 50.0), (1.0, 0.0, -0.5), 90.0),
+    ]
+    for s in samples:
+        ca = a.integrate(s)
+        cb = b.integrate_beam(np.array(s.origin_enu_m), np.array(s.direction_enu), s.range_m)
+        assert ca.hit_cell == cb.hit_cell
+        assert np.array_equal(ca.occupied, cb.occupied)
+    assert np.array_equal(a.log_odds, b.log_odds) and a.occupied.any()
