@@ -199,14 +199,7 @@ def _trim_level(fdm: JSBSimFDM, airspeed_mps: float, bank_rad: float = 0.0) -> T
 
 
 def _hold(tp: TrimPoint, **override: float) -> SurfaceCommand:
-    values = {
-        "aileron_norm": tp.aileron_norm,
-        "elevator_norm": tp.elevator_norm,
-        "rudder_norm": tp.rudder_norm,
-        "throttle_norm": tp.throttle_norm,
-    }
-    values.update(override)
-    return SurfaceCommand(**values)
+    return tp.command._replace(**override)
 
 
 def stall_speed(

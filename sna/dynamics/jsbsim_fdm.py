@@ -183,6 +183,13 @@ class TrimPoint:
         """Aerodynamic lift over drag at this condition."""
         return self.lift_n / self.drag_n
 
+    @property
+    def command(self) -> SurfaceCommand:
+        """The trimmed controls as the command that holds this condition."""
+        return SurfaceCommand(
+            self.aileron_norm, self.elevator_norm, self.rudder_norm, self.throttle_norm
+        )
+
 
 @dataclass(frozen=True, slots=True)
 class LinearModel:

@@ -151,6 +151,14 @@ def test_stall_and_recovery(fdm: JSBSimFDM) -> None:
     assert s.is_finite()
 
 
+def test_trim_point_command(fdm: JSBSimFDM) -> None:
+    tp = fdm.trim(alt_msl_m=100.0, heading_rad=0.0, airspeed_mps=18.0)
+    assert tp.command == SurfaceCommand(
+        tp.aileron_norm, tp.elevator_norm, tp.rudder_norm, tp.throttle_norm
+    )
+    assert _fly(fdm, tp.command, 0.5).airspeed_mps == pytest.approx(18.0, abs=0.01)
+
+
 def test_commands_are_clipped_and_reported(fdm: JSBSimFDM) -> None:
     tp = fdm.trim(alt_msl_m=100.0, heading_rad=0.0, airspeed_mps=20.0)
     s = fdm.step(SurfaceCommand(2.0, tp.elevator_norm, -3.0, 1.5))
