@@ -273,18 +273,15 @@ def _worker_init(parent_pid: int | None) -> None:
 
 
 class Backend(Protocol):
-    """Where tasks run: hands out executors. ``slots`` tasks are kept in flight at once;
-    ``breaks`` says whether a dead worker breaks the executor (a local process pool)."""
+    """Where tasks run: hands out executors; ``slots`` tasks are kept in flight at once."""
 
     description: str
-    marker_dir: str | None
-    """A folder where each worker names the task it runs (local pools), else None."""
+    local: bool
+    """Workers share this machine's file system (a local pool): they leave pid markers and
+    finished attempts in a temporary folder of the run."""
 
     @property
     def slots(self) -> int: ...
-
-    @property
-    def breaks(self) -> bool: ...
 
     def new_executor(self, workers: int | None = None) -> Executor:
         """A fresh executor (``workers`` = 1 for running a suspect alone)."""
@@ -310,7 +307,7 @@ class ProcessBackend:
     clean, safe next to threads, which ``fork`` is not), ``"forkserver"`` or ``"fork"``.
     """
 
-    breaks = True
+    local = True
 
     def __init__(self, workers: int | None = None, mp_context: str = "spawn") -> None:
         workers = default_workers() if workers is None else workers
@@ -320,7 +317,6 @@ class ProcessBackend:
             raise CampaignError(f"unknown multiprocessing start method {mp_context!r}")
         self.workers = workers
         self._context = multiprocessing.get_context(mp_context)
-        self.marker_dir: str | None = tempfile.mkdtemp(prefix="sna-campaign-")
         self.description = f"{workers} local worker process{'es' if workers > 1 else ''}"
 
     @property
@@ -341,9 +337,7 @@ class ProcessBackend:
         return True
 
     def close(self) -> None:
-        if self.marker_dir is not None:
-            shutil.rmtree(self.marker_dir, ignore_errors=True)
-            self.marker_dir = None
+        pass
 
     def __enter__(self) -> ProcessBackend:
         return self
@@ -359,8 +353,7 @@ class DaskBackend:
     does not answer within ``timeout_s``. Tasks are kept in flight two per worker thread.
     """
 
-    breaks = False
-    marker_dir = None
+    local = False
 
     def __init__(self, address: str, timeout_s: float = 10.0) -> None:
         try:
@@ -504,6 +497,7 @@ class _Runner:
         self.attempts: dict[tuple[int, str], int] = {}
         self.pending: deque[CampaignTask] = deque()
         self.executor: Executor | None = None
+        self.marker_dir: str | None = None
 
     # -- bookkeeping ---------------------------------------------------------------------
 
@@ -529,7 +523,7 @@ class _Runner:
 
     def _salvage(self, task: CampaignTask, into: list[tuple[CampaignTask, _Attempt]]) -> bool:
         """Recover the finished attempt of a task whose result the broken pool dropped."""
-        attempt = _salvaged(self.backend.marker_dir, task)
+        attempt = _salvaged(self.marker_dir, task)
         if attempt is None:
             return False
         into.append((task, attempt))
@@ -546,6 +540,8 @@ class _Runner:
         sterile_breaks = 0
         executor_failures = 0
         ok = False
+        if self.backend.local:
+            self.marker_dir = tempfile.mkdtemp(prefix="sna-campaign-")
         try:
             while self.pending or inflight:
                 if self.executor is None:
@@ -554,9 +550,7 @@ class _Runner:
                 while self.pending and len(inflight) < self.backend.slots:
                     task = self.pending.popleft()
                     try:
-                        future = self.executor.submit(
-                            _attempt, self.run_fn, task, self.backend.marker_dir
-                        )
+                        future = self.executor.submit(_attempt, self.run_fn, task, self.marker_dir)
                     except BrokenProcessPool:  # broke while nothing of ours was running
                         self.pending.appendleft(task)
                         broken = True
@@ -596,7 +590,7 @@ class _Runner:
                                 self.pending.appendleft(task)
                         else:
                             executor_failures = 0
-                            _delivered(self.backend.marker_dir, task)
+                            _delivered(self.marker_dir, task)
                             outcome = self._finished(task, future.result())
                         if outcome is not None:
                             sterile_breaks = 0
@@ -620,12 +614,14 @@ class _Runner:
                                 "they cannot start (is the run function importable?)"
                             )
                         continue
-                    culprits = _culprits(processes, self.backend.marker_dir, suspects)
+                    culprits = _culprits(processes, self.marker_dir, suspects)
                     yield from self._resolve(suspects, culprits, _death_message(processes))
             ok = True
         finally:
             _shutdown(self.executor, kill=not ok)
             self.executor = None
+            if self.marker_dir is not None:
+                shutil.rmtree(self.marker_dir, ignore_errors=True)
 
     def _resolve(
         self, suspects: list[CampaignTask], culprits: Mapping[tuple[int, str], str], message: str
@@ -658,11 +654,11 @@ class _Runner:
                 task = alone.popleft()
                 if executor is None:
                     executor = self.backend.new_executor(workers=1)
-                future = executor.submit(_attempt, self.run_fn, task, self.backend.marker_dir)
+                future = executor.submit(_attempt, self.run_fn, task, self.marker_dir)
                 wait([future])
                 error = _error_of(future)
                 outcome = None
-                salvaged = _salvaged(self.backend.marker_dir, task)
+                salvaged = _salvaged(self.marker_dir, task)
                 if salvaged is not None:  # it finished; the pool broke afterwards
                     if isinstance(error, BrokenProcessPool):
                         _shutdown(executor)
@@ -673,7 +669,7 @@ class _Runner:
                     _shutdown(executor)  # joins the workers: their exit codes are known after
                     executor = None
                     death = _death_message(processes)
-                    if not any(_started(self.backend.marker_dir, p, task) for p in processes):
+                    if not any(_started(self.marker_dir, p, task) for p in processes):
                         unborn += 1
                         if unborn >= _MAX_STERILE_BREAKS:
                             raise CampaignError(
