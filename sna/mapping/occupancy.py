@@ -6,9 +6,11 @@ and ``(x0, y0) = origin_enu_m`` the south-west corner, at every height. Row 0 is
 (plot with ``origin="lower"``). A cell is "occupied" when something that matters at flight level
 stands in that column; the vertical dimension is handled by a rule on which returns count:
 
-* A return whose hit point lies BELOW ``min_hit_height_m`` (ENU z, above the flat datum z = 0) is a
-  ground return. It marks nothing occupied: ground and low terrain are the business of the
-  vertical (pull-up) avoidance, not of this map. The cells its beam crossed still become freer.
+* A return whose hit point lies less than ``min_hit_height_m`` above the ground is a ground
+  return; the ground is the flat datum z = 0 unless the caller passes the terrain height under
+  the hit point (``ground_z_m``, e.g. from a known elevation model). It marks nothing occupied:
+  ground and low terrain are the business of the vertical (pull-up) avoidance, not of this map.
+  The cells its beam crossed still become freer.
 * Every other return marks its hit cell occupied (one log-odds "hit").
 * The cells the beam's horizontal projection crossed before the hit cell get one log-odds "miss"
   each (exact grid traversal, Amanatides & Woo 1987).
@@ -350,12 +352,13 @@ class OccupancyGrid:
         """Cells with ``log_odds > occupied_log_odds`` (a view: do not modify)."""
         return self._occ
 
-    def integrate(self, sample: BeamSample) -> CellChanges:
+    def integrate(self, sample: BeamSample, ground_z_m: float = 0.0) -> CellChanges:
         """:meth:`integrate_beam` for one perceived laser sample."""
         return self.integrate_beam(
             np.asarray(sample.origin_enu_m, dtype=np.float64),
             np.asarray(sample.direction_enu, dtype=np.float64),
             sample.range_m,
+            ground_z_m,
         )
 
     def integrate_beam(
@@ -363,13 +366,15 @@ class OccupancyGrid:
         origin_enu_m: np.ndarray,
         direction_enu: np.ndarray,
         range_m: float | None,
+        ground_z_m: float = 0.0,
     ) -> CellChanges:
         """Integrate one laser sample and return the cells whose occupancy flipped.
 
         ``origin_enu_m``: beam origin (x, y, z) in ENU metres; ``direction_enu``: beam direction
         (x, y, z), normalized here; ``range_m``: measured range in metres, or ``None`` for no
-        return. The 3-D hit point decides ground vs obstacle; its horizontal projection decides
-        the cells (see the module docstring).
+        return; ``ground_z_m``: ground height (ENU z, m) under the hit point if known. The 3-D
+        hit point decides ground vs obstacle; its horizontal projection decides the cells (see
+        the module docstring).
         """
         p = self.params
         o = np.asarray(origin_enu_m, dtype=np.float64)
@@ -390,7 +395,7 @@ class OccupancyGrid:
                 raise ValueError(f"range_m must be finite and >= 0, got {range_m}")
             reach_m = min(float(range_m), p.max_range_m)
             end_z = o[2] + d[2] * reach_m
-            counted = range_m <= p.max_range_m and end_z >= p.min_hit_height_m
+            counted = range_m <= p.max_range_m and end_z - ground_z_m >= p.min_hit_height_m
             end_mode = 1 if counted else -1
         end = o + d * reach_m
         spec = self.spec

@@ -136,9 +136,14 @@ def test_ground_returns_mark_nothing_occupied_but_clear_the_way() -> None:
     assert changes.hit_cell is None and changes.occupied.size == 0
     assert not grid.occupied.any()
     assert (grid.log_odds < 0.0).sum() == traverse_cells(SPEC, origin, [20.0, 60.0]).shape[0] - 1
-    # the same beam ending on something 5 m tall counts
-    changes = grid.integrate_beam(origin, down, range_m - 5.0 / 0.5 * math.sqrt(1.25))
+    # the same beam ending on something 5 m tall counts ...
+    short_m = range_m - 5.0 / 0.5 * math.sqrt(1.25)
+    on_hill = OccupancyGrid(SPEC, OccupancyParams(min_hit_height_m=2.0))
+    changes = grid.integrate_beam(origin, down, short_m)
     assert changes.hit_cell is not None and grid.occupied[changes.hit_cell]
+    # ... unless the terrain there is 4 m high (only 1 m above the ground: a ground return)
+    changes = on_hill.integrate_beam(origin, down, short_m, ground_z_m=4.0)
+    assert changes.hit_cell is None and not on_hill.occupied.any()
 
 
 def test_no_return_clears_to_max_range_or_nothing() -> None:
