@@ -31,6 +31,7 @@ from sna.paths.bezier import BezierPath
 from sna.scenario import LoadedScenario, Scenario
 
 __all__ = [
+    "GROUND_CONTACT_HEIGHT_M",
     "TRACKING_SETTLE_S",
     "Outcome",
     "RunResult",
@@ -38,6 +39,11 @@ __all__ = [
     "run_scenario",
     "versions",
 ]
+
+GROUND_CONTACT_HEIGHT_M = 0.1
+"""Height of the P 200's centre of gravity above its lowest structural point (CG z 0.016 m,
+skid and nose contacts at z -0.08 m in aircraft/p200/p200.xml): the aircraft touches the ground
+when its CG is this low (JSBSim's contact points then hold it up)."""
 
 TRACKING_SETTLE_S = 10.0
 """Tracking errors are counted from this time on (the first seconds join the path)."""
@@ -261,7 +267,7 @@ def run_scenario(
     control_dt_s = 1.0 / gains.control_rate_hz
     goal_e, goal_n = scenario.path.waypoints_m[-1]
     goal_radius_m = scenario.path.goal_radius_m
-    ground_up_m = 0.0  # the ground plane is the ENU origin's height
+    ground_up_m = GROUND_CONTACT_HEIGHT_M  # the ground plane is the ENU origin's height
 
     path = BezierPath.from_points(scenario.path.waypoints_m, scenario.path.construction)
     follower = PathFollower(

@@ -3,8 +3,11 @@
 Loops (gains from :mod:`sna.autopilot.gains`, structure and signs as in
 :mod:`sna.autopilot.design`, which is what the margins were computed for):
 
-- course → bank: ``φc = φ_ff + PI(χc − χ)``, limited to ± ``bank_limit_rad`` (default 35°);
-  χ is the course over ground, χc and the curvature feed-forward φ_ff come from guidance;
+- course → bank: ``φc = φ_ff + kp (χc − χ) + b``, limited to ± ``bank_limit_rad`` (default
+  35°); χ is the course over ground, χc and the curvature feed-forward φ_ff come from guidance.
+  The loop is proportional (see :mod:`sna.autopilot.design`); ``b`` is the engagement bias that
+  makes the take-over bumpless and then decays with ``course_bias_decay_s`` (a proportional
+  loop cannot hold a bias forever: in a crosswind it would become a steady cross-track error);
 - bank → aileron: ``δa = PI(φc − φ) − kd p``;
 - altitude → pitch: ``θc = PI(hc − h)``, limited to [``pitch_min_rad``, ``pitch_max_rad``];
 - pitch → elevator: ``δe = −[PI(θc − θ) − kd q]`` (positive elevator pitches nose down);
@@ -40,6 +43,8 @@ class AutopilotLimits:
     surface_rate_per_s: float = 6.0
     """Normalized surface travel per second (full throw, -1 to 1, in 1/3 s)."""
     throttle_rate_per_s: float = 2.0
+    course_bias_decay_s: float = 3.0
+    """Time constant of the course loop's engagement bias."""
 
     def __post_init__(self) -> None:
         if not 0.0 < self.bank_limit_rad < math.radians(75.0):
@@ -48,6 +53,8 @@ class AutopilotLimits:
             raise InputError("pitch limits must bracket 0")
         if not (self.surface_rate_per_s > 0.0 and self.throttle_rate_per_s > 0.0):
             raise InputError("rate limits must be > 0")
+        if not (math.isfinite(self.course_bias_decay_s) and self.course_bias_decay_s > 0.0):
+            raise InputError("course_bias_decay_s must be > 0")
 
 
 def _pid(gains: LoopGains, dt_s: float, low: float, high: float, rate: float) -> Pid:
@@ -68,7 +75,9 @@ class Autopilot:
     __slots__ = (
         "_airspeed",
         "_altitude",
-        "_course",
+        "_bias_keep",
+        "_course_bias",
+        "_course_kp",
         "_k_r",
         "_pitch",
         "_roll",
@@ -91,8 +100,11 @@ class Autopilot:
         self.limits = AutopilotLimits() if limits is None else limits
         self.dt_s = dt_s
         lim = self.limits
-        bank = lim.bank_limit_rad
-        self._course = _pid(gains.course, dt_s, -bank, bank, math.inf)
+        if gains.course.ki != 0.0 or gains.course.kd != 0.0:
+            raise InputError("the course loop is proportional: ki and kd must be 0")
+        self._course_kp = gains.course.kp
+        self._course_bias = 0.0
+        self._bias_keep = math.exp(-dt_s / lim.course_bias_decay_s)
         self._roll = _pid(gains.roll, dt_s, -1.0, 1.0, lim.surface_rate_per_s)
         self._altitude = _pid(gains.altitude, dt_s, lim.pitch_min_rad, lim.pitch_max_rad, math.inf)
         # the pitch PID's output is minus the elevator
@@ -120,7 +132,7 @@ class Autopilot:
         a = aircraft
         course_error = wrap_angle(course_cmd_rad - a.course_rad)
         self.bank_cmd_rad = a.roll_rad
-        self._course.engage(course_error, a.roll_rad - bank_ff_rad)
+        self._course_bias = a.roll_rad - bank_ff_rad - self._course_kp * course_error
         self._roll.engage(self.bank_cmd_rad - a.roll_rad, trim.aileron_norm)
         self.pitch_cmd_rad = a.pitch_rad
         self._altitude.engage(alt_cmd_msl_m - a.alt_msl_m, a.pitch_rad)
@@ -141,7 +153,9 @@ class Autopilot:
         """One control period: guidance commands and the measured state in, surfaces out."""
         a = aircraft
         bank_limit = self.limits.bank_limit_rad
-        bank = bank_ff_rad + self._course.step(wrap_angle(course_cmd_rad - a.course_rad))
+        self._course_bias *= self._bias_keep
+        course_error = wrap_angle(course_cmd_rad - a.course_rad)
+        bank = bank_ff_rad + self._course_kp * course_error + self._course_bias
         bank = -bank_limit if bank < -bank_limit else (bank_limit if bank > bank_limit else bank)
         self.bank_cmd_rad = bank
         aileron = self._roll.step(bank - a.roll_rad, -a.p_radps)

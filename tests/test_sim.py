@@ -1,0 +1,156 @@
+"""The run loop end to end with the real JSBSim model (and the kinematic twin)."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sna.scenario import LoadedScenario, load_scenario, parse_scenario
+from sna.sim import GROUND_CONTACT_HEIGHT_M, Outcome, run_scenario
+
+REPO = Path(__file__).resolve().parents[1]
+SCENARIOS = sorted((REPO / "scenarios").glob("*.toml"))
+FIG4 = REPO / "scenarios" / "paper_fig4.toml"
+
+
+def loaded_from(text: str, name: str = "test.toml") -> LoadedScenario:
+    return LoadedScenario(parse_scenario(text, source=name), Path(name), text)
+
+
+def fig4_with(**environment: object) -> LoadedScenario:
+    text = FIG4.read_text()
+    if environment:
+        lines = "\n".join(f"{k} = {json.dumps(v)}" for k, v in environment.items())
+        text += f"\n[environment]\n{lines}\n"
+    return loaded_from(text, "fig4.toml")
+
+
+@pytest.mark.parametrize("path", SCENARIOS, ids=lambda p: p.name)
+def test_every_shipped_scenario_flies_a_few_seconds(path: Path, tmp_path: Path) -> None:
+    result = run_scenario(load_scenario(path), duration_s=3.0, log_path=tmp_path / "run.mcap")
+    assert result.outcome in (Outcome.TIMEOUT, Outcome.REACHED_GOAL)
+    assert result.sim_time_s == pytest.approx(3.0, abs=0.01)
+    assert result.final_state is not None and result.final_state.is_finite()
+    assert (tmp_path / "run.mcap").stat().st_size > 0
+
+
+def test_fig4_calm_air_tracking() -> None:
+    result = run_scenario(load_scenario(FIG4))
+    assert result.outcome is Outcome.REACHED_GOAL
+    assert result.rms_cross_track_m <= 1.5
+    assert result.max_cross_track_m <= 5.0
+    assert result.max_altitude_error_m <= 3.0
+    # the flown track is about as long as the path and the energy plausible (120-200 W)
+    assert 1250.0 < result.path_length_m < 1350.0
+    power_w = result.energy_used_wh * 3600.0 / result.sim_time_s
+    assert 120.0 < power_w < 200.0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("wind_from_deg", [0.0, 45.0, 90.0, 135.0, 180.0, 225.0, 270.0, 315.0])
+def test_fig4_in_5_mps_wind_and_light_turbulence(wind_from_deg: float) -> None:
+    loaded = fig4_with(wind_speed_mps=5.0, wind_from_deg=wind_from_deg, turbulence="light")
+    result = run_scenario(loaded)
+    assert result.outcome is Outcome.REACHED_GOAL
+    assert result.rms_cross_track_m <= 4.0
+    assert result.max_cross_track_m <= 15.0
+
+
+def track(loaded: LoadedScenario, dynamics: str, tmp_path: Path) -> np.ndarray:
+    from sna.plots import read_run_track
+
+    log = tmp_path / f"{dynamics}.mcap"
+    run_scenario(loaded, dynamics=dynamics, log_path=log)
+    t = read_run_track(log)
+    return np.column_stack([t.east_m, t.north_m])
+
+
+def test_the_kinematic_twin_flies_fig4_within_10_m_of_jsbsim(tmp_path: Path) -> None:
+    loaded = load_scenario(FIG4)
+    six_dof = track(loaded, "jsbsim", tmp_path)
+    twin = track(loaded, "kinematic", tmp_path)
+    n = min(len(six_dof), len(twin))
+    assert n > 1000  # 25 Hz over about a minute
+    # same sim times (the log's state topic is at a fixed rate): compare point by point
+    gap = np.hypot(*(six_dof[:n] - twin[:n]).T)
+    assert gap.max() <= 10.0
+
+
+def test_descending_into_the_ground_ends_with_ground_impact() -> None:
+    text = FIG4.read_text().replace(
+        "alt_msl_m = 100.0\nairspeed_mps = 20.0\ngoal",
+        "alt_msl_m = -50.0\nairspeed_mps = 20.0\ngoal",
+    )
+    result = run_scenario(loaded_from(text))
+    assert result.outcome is Outcome.GROUND_IMPACT
+    assert result.final_state.up_m <= GROUND_CONTACT_HEIGHT_M
+    assert result.sim_time_s < 60.0
+
+
+def test_result_json_is_stable_and_finite() -> None:
+    result = run_scenario(load_scenario(FIG4), duration_s=5.0)
+    data = json.loads(result.to_json_text())
+    assert list(data)[:8] == [
+        "scenario",
+        "seed",
+        "outcome",
+        "sim_time_s",
+        "path_length_m",
+        "energy_used_wh",
+        "min_separation_m",
+        "rms_cross_track_m",
+    ]
+    assert data["min_separation_m"] is None
+    assert set(data["versions"]) >= {"sna", "jsbsim", "numpy", "scipy", "control", "python"}
+
+
+def _run_in_subprocess(out: Path, hash_seed: str, *extra: str) -> None:
+    env = dict(os.environ, PYTHONHASHSEED=hash_seed)
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "sna",
+            "run",
+            str(FIG4),
+            "--out",
+            str(out),
+            "--duration",
+            "20",
+            *extra,
+        ],
+        check=True,
+        capture_output=True,
+        env=env,
+        timeout=600,
+    )
+
+
+def _digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def test_same_scenario_and_seed_give_identical_bytes_across_processes(tmp_path: Path) -> None:
+    _run_in_subprocess(tmp_path / "a", "1")
+    _run_in_subprocess(tmp_path / "b", "999")
+    for name in ("result.json", "run.mcap"):
+        assert _digest(tmp_path / "a" / name) == _digest(tmp_path / "b" / name), name
+
+
+def test_turbulence_is_seeded_from_the_scenario_seed() -> None:
+    loaded = fig4_with(turbulence="moderate")
+    a = run_scenario(loaded, duration_s=15.0)
+    b = run_scenario(loaded, duration_s=15.0)
+    c = run_scenario(loaded, seed=loaded.scenario.seed + 1, duration_s=15.0)
+    assert a.to_json_text() == b.to_json_text()
+    assert a.final_state == b.final_state
+    assert c.final_state != a.final_state
+    assert math.isfinite(c.final_state.east_m)
