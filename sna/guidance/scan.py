@@ -1,0 +1,240 @@
+"""The steady-drift scan: a periodic heading weave that sweeps the laser across the corridor
+ahead (issue 4, section 4; our reading of section III's "steady drift manoeuvre").
+
+The RS 400 (Table 1) measures one point on the body x-axis. Flying straight, it looks along one
+line: an obstacle that does not sit on the path's centre line is never seen. The weave turns the
+aircraft's course periodically about the path tangent, so the beam sweeps sideways while the
+aircraft keeps its path. It enters the guidance as the course offset of
+:func:`sna.guidance.path_follower.follower_step` (``course_offset_rad``)::
+
+    offset(t) = A sin(2 pi (t - t_start) / T)        for t_start <= t < t_stop, else 0
+
+with ``A`` = :attr:`ScanParams.amplitude_rad` and ``T`` = :attr:`ScanParams.period_s`.
+
+Phase (fixed): the offset is zero at ``t_start`` and POSITIVE (course to the right, clockwise
+seen from above) during the first half-period; it is zero again at every ``t_start + k T / 2``.
+Starting at a zero keeps the course command, and with it the bank command of
+:func:`~sna.guidance.path_follower.bank_from_course`, continuous; :meth:`ScanWeave.stopped_at`
+ends the weave at the next zero for the same reason. The offset is smooth (C-infinity) between
+start and stop, so the bank command never jumps.
+
+Defaults and their geometry (P 200 at 20 m/s, the 60 m corridor at 150-360 m ahead of
+:mod:`sna.sensing.coverage`, the follower's bank limit 35 deg and course law of
+:class:`~sna.guidance.FollowerParams`, the kinematic twin's 0.35 s bank lag):
+
+- Period ``T = 10 s``. While the aircraft closes 210 m at 20 m/s (10.5 s) an obstacle crosses
+  the 150-360 m band; a sinusoidal sweep crosses every cross-track offset within its reach
+  twice per period, so with ``T <= 10.5 s`` every offset is swept at least once (near the
+  centre line twice) while an obstacle is in the useful band. 10 s is also close to the
+  resonance of the follower's course loop (below), so the offset is not attenuated.
+- Amplitude ``A = 9 deg`` (commanded), which the course loop turns into a heading weave of
+  ``1.10 x 9 = 9.9 deg`` (see "Realized heading amplitude"). (a) Reach: the corridor's
+  half-width 30 m is seen under ``atan(30 / 360) = 4.8 deg`` at the far end of the band and
+  ``atan(30 / 150) = 11.3 deg`` at its near end; 9.9 deg reaches the corridor edges from
+  ``30 / tan 9.9 deg = 172 m`` out to the laser's 360 m. (b) Sample spacing: the beam's peak
+  angular rate is ``a 2 pi / T`` (``a`` the realized amplitude); at the slowest laser rate
+  (10 Hz) consecutive samples are ``a 2 pi / (T f)`` apart, which at 360 m must not exceed the
+  4 m width of the thinnest obstacle we protect against (a 2 m-radius tree):
+  ``a 2 pi / T <= 2 r f / R = 0.111 rad/s``, i.e. ``a <= 10.1 deg`` at ``T = 10 s``. 9 deg
+  commanded (0.109 rad/s realized) is the largest round amplitude at this period that leaves
+  no 10 Hz gap wider than a 4 m trunk anywhere in the band. (c) Turn budget: the realized peak
+  course rate 6.2 deg/s needs a bank of ``atan(V a 2 pi / (T g)) = 12.5 deg``, about a third of
+  the 35 deg limit (whose turn rate at 20 m/s is ``g tan 35 deg / V = 19.7 deg/s``), so the
+  weave leaves most of the bank authority to path following and avoidance.
+- Cost (small-angle, open loop, realized amplitude): cross-track excursion
+  ``V a T / (2 pi) = 5.5 m`` peak, extra path length ``1 / J0(a) - 1 = 0.75 %``. The sensor
+  study (``scenarios/studies/sensor_study.md``) measures both with the kinematic twin, and the
+  detection probability the weave buys.
+- Off by default (``enabled = False``): the ``paper_fig*`` scenarios follow their original path
+  until they detect, as in the paper's Fig. 7.
+
+Realized heading amplitude: the offset is a command; the aircraft's heading follows it through
+the follower's course law and vector field. Linearized about a straight path (course gain
+``k_chi``, vector-field slope ``c = chi_inf (2/pi) k_e``, groundspeed ``V``, bank time constant
+``tau``) the heading deviation answers the offset with::
+
+    H(s) = k_chi s / (tau s^3 + s^2 + k_chi s + k_chi c V)
+
+a band-pass (the vector field removes slow offsets, the course loop cannot follow fast ones)
+with a mild resonance near ``sqrt(k_chi c V) = 0.46 rad/s`` (T = 14 s) for the defaults. Its gain
+(:func:`weave_heading_gain`) is 0.64 at T = 5 s, 1.10 at 10 s, 1.11 at 14 s, 0.93 at 20 s and
+0.67 at 30 s; flown with the kinematic twin the heading amplitude matches it within 1 %
+(tests/guidance/test_scan.py).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from sna.errors import InputError
+from sna.guidance.path_follower import GRAVITY_MPS2, FollowerParams
+
+__all__ = [
+    "AMPLITUDE_MAX_RAD",
+    "ScanConfigError",
+    "ScanParams",
+    "ScanWeave",
+    "extra_path_fraction",
+    "lateral_excursion_m",
+    "peak_bank_rad",
+    "peak_course_rate_radps",
+    "sample_spacing_rad",
+    "scan_course_offset_rad",
+    "weave_heading_gain",
+]
+
+AMPLITUDE_MAX_RAD = math.radians(30.0)
+"""Largest weave amplitude accepted (twice Table 2's largest drift, 15 deg)."""
+
+
+class ScanConfigError(InputError):
+    """A scan parameter out of range; the message starts with the field name."""
+
+
+@dataclass(frozen=True, slots=True)
+class ScanParams:
+    """The weave (radians, seconds; the scenario file says ``amplitude_deg``).
+
+    - ``amplitude_rad``: peak course offset, in [0, 30 deg]; default 9 deg (module docstring).
+    - ``period_s``: period of the weave, > 0; default 10 s (module docstring).
+    - ``enabled``: the weave is flown at all; default False (the paper's figures fly without).
+    """
+
+    amplitude_rad: float = math.radians(9.0)
+    period_s: float = 10.0
+    enabled: bool = False
+
+    def __post_init__(self) -> None:
+        a = self.amplitude_rad
+        if isinstance(a, bool) or not isinstance(a, int | float) or not math.isfinite(a):
+            raise ScanConfigError(f"amplitude_rad: must be a finite number, got {a!r}")
+        if not 0.0 <= a <= AMPLITUDE_MAX_RAD:
+            raise ScanConfigError(
+                f"amplitude_rad: must be within [0, {AMPLITUDE_MAX_RAD:.4f}] (0-30 deg), got {a:g}"
+            )
+        p = self.period_s
+        if isinstance(p, bool) or not isinstance(p, int | float) or not math.isfinite(p):
+            raise ScanConfigError(f"period_s: must be a finite number, got {p!r}")
+        if p <= 0.0:
+            raise ScanConfigError(f"period_s: must be > 0, got {p:g}")
+        if not isinstance(self.enabled, bool):
+            raise ScanConfigError(f"enabled: must be true or false, got {self.enabled!r}")
+        object.__setattr__(self, "amplitude_rad", float(a))
+        object.__setattr__(self, "period_s", float(p))
+
+    @property
+    def active(self) -> bool:
+        """True when the weave turns the aircraft at all (enabled, non-zero amplitude)."""
+        return self.enabled and self.amplitude_rad > 0.0
+
+    @property
+    def angular_frequency_radps(self) -> float:
+        """``2 pi / period_s``."""
+        return 2.0 * math.pi / self.period_s
+
+
+def scan_course_offset_rad(t_s: float, params: ScanParams, start_s: float = 0.0) -> float:
+    """The weave's course offset (rad, > 0 = to the right) at sim time ``t_s`` for a weave
+    started at ``start_s``: ``A sin(2 pi (t - start) / T)``, 0 before ``start_s`` or when the
+    weave is not :attr:`~ScanParams.active`. Pass it to ``PathFollower.step(...,
+    course_offset_rad=...)``."""
+    if not params.active or t_s < start_s:
+        return 0.0
+    return params.amplitude_rad * math.sin(params.angular_frequency_radps * (t_s - start_s))
+
+
+@dataclass(frozen=True, slots=True)
+class ScanWeave:
+    """One weave as a value: its parameters, the sim time it started and the time it stops
+    (``inf`` = runs on). :meth:`offset_rad` is the course offset; :meth:`stopped_at` asks it
+    to end at the next zero of the offset, so the offset stays continuous."""
+
+    params: ScanParams
+    start_s: float = 0.0
+    stop_s: float = math.inf
+
+    def __post_init__(self) -> None:
+        if not math.isfinite(self.start_s):
+            raise ScanConfigError(f"start_s: must be finite, got {self.start_s!r}")
+        if math.isnan(self.stop_s) or self.stop_s < self.start_s:
+            raise ScanConfigError(
+                f"stop_s: must be >= start_s ({self.start_s:g}), got {self.stop_s!r}"
+            )
+
+    def offset_rad(self, t_s: float) -> float:
+        """Course offset (rad, > 0 = right) at ``t_s``; 0 outside ``[start_s, stop_s)``."""
+        if t_s >= self.stop_s:
+            return 0.0
+        return scan_course_offset_rad(t_s, self.params, self.start_s)
+
+    def is_weaving(self, t_s: float) -> bool:
+        """True while the weave turns the aircraft at ``t_s``."""
+        return self.params.active and self.start_s <= t_s < self.stop_s
+
+    def stopped_at(self, t_s: float) -> ScanWeave:
+        """This weave ending at the first zero of its offset at or after ``t_s``
+        (``start_s + k T / 2``); an earlier stop already set is kept."""
+        half = 0.5 * self.params.period_s
+        k = max(0, math.ceil((t_s - self.start_s) / half - 1e-9))
+        stop = self.start_s + k * half
+        return ScanWeave(self.params, self.start_s, min(stop, self.stop_s))
+
+
+# ------------------------------------------------------------------------- geometry and cost
+
+
+def peak_course_rate_radps(params: ScanParams) -> float:
+    """Peak rate of the commanded course offset, ``A 2 pi / T`` (rad/s)."""
+    return params.amplitude_rad * params.angular_frequency_radps
+
+
+def peak_bank_rad(params: ScanParams, airspeed_mps: float) -> float:
+    """Coordinated bank that turns at :func:`peak_course_rate_radps` at ``airspeed_mps``:
+    ``atan(V A 2 pi / (T g))`` (the weave's steady bank demand, feed-forward free)."""
+    return math.atan(airspeed_mps * peak_course_rate_radps(params) / GRAVITY_MPS2)
+
+
+def sample_spacing_rad(params: ScanParams, rate_hz: float) -> float:
+    """Largest beam angle between two consecutive laser samples, ``A 2 pi / (T f)`` (rad);
+    times the range it is the widest gap the sweep leaves at that range."""
+    return peak_course_rate_radps(params) / rate_hz
+
+
+def lateral_excursion_m(params: ScanParams, groundspeed_mps: float) -> float:
+    """Open-loop peak cross-track excursion of the weave, ``V A T / (2 pi)`` (small angles; the
+    follower's vector field reduces it)."""
+    return groundspeed_mps * params.amplitude_rad / params.angular_frequency_radps
+
+
+def extra_path_fraction(params: ScanParams, heading_amplitude_rad: float | None = None) -> float:
+    """Extra distance flown per distance made good for a sinusoidal heading weave of amplitude
+    ``heading_amplitude_rad`` (default the commanded amplitude): ``1 / J0(A) - 1`` (J0 the
+    Bessel function: the mean of ``cos(A sin wt)``)."""
+    a = params.amplitude_rad if heading_amplitude_rad is None else heading_amplitude_rad
+    # J0 by its power series: |a| <= 30 deg needs a few terms for double precision
+    x2 = 0.25 * a * a
+    term, j0 = 1.0, 1.0
+    for k in range(1, 12):
+        term *= -x2 / (k * k)
+        j0 += term
+    return 1.0 / j0 - 1.0
+
+
+def weave_heading_gain(
+    params: ScanParams,
+    follower: FollowerParams | None = None,
+    groundspeed_mps: float = 20.0,
+    bank_tau_s: float = 0.35,
+) -> float:
+    """Linear gain |H(j 2 pi / T)| from the course offset to the heading deviation on a straight
+    path: ``H(s) = k_chi s / (tau s^3 + s^2 + k_chi s + k_chi c V)`` with ``c = chi_inf (2/pi)
+    k_e`` the slope of the follower's vector field (module docstring). ``bank_tau_s`` is the
+    bank response's time constant (the kinematic twin's 0.35 s by default)."""
+    f = FollowerParams() if follower is None else follower
+    k = f.course_gain_1ps
+    c = f.course_inf_rad * (2.0 / math.pi) * f.cross_track_gain_1pm
+    w = params.angular_frequency_radps
+    s = 1j * w
+    h = k * s / (bank_tau_s * s**3 + s**2 + k * s + k * c * groundspeed_mps)
+    return abs(h)
