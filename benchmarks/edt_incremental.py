@@ -87,7 +87,7 @@ def update_cases(seed: int, quick: bool) -> dict[str, dict[str, float | bool | i
                     stats = edt.remove(cells)
                     times.append(time.perf_counter() - t0)
                     edt.insert(cells)
-                methods[stats.method] = methods.get(stats.method, 0) + 1
+                methods[stats.method.value] = methods.get(stats.method.value, 0) + 1
             exact = bool(np.array_equal(edt.sq_cells, truncated_squared_edt(edt.occupied, D_MAX)))
             med = float(np.median(times))
             name = f"{kind}_{k}"

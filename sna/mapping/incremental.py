@@ -45,6 +45,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass
+from enum import StrEnum
 
 import numba
 import numpy as np
@@ -54,6 +55,7 @@ from sna.mapping.occupancy import GridSpec
 
 __all__ = [
     "IncrementalEDT",
+    "UpdateMethod",
     "UpdateStats",
     "compile_kernels",
     "truncated_squared_edt",
@@ -107,12 +109,22 @@ def truncated_squared_edt(occupied: np.ndarray, d_max_cells: int) -> np.ndarray:
     return sq
 
 
+class UpdateMethod(StrEnum):
+    """How an update was computed (all exact): nothing to do, insert stamps, brute-force
+    minimum of removals, windowed EDT of removals, or a full recompute."""
+
+    NONE = "none"
+    STAMP = "stamp"
+    BRUTE = "brute"
+    WINDOW = "window"
+    FULL = "full"
+
+
 @dataclass(frozen=True, slots=True)
 class UpdateStats:
-    """What one update did: ``method`` is ``"none"``, ``"stamp"``, ``"brute"``, ``"window"`` or
-    ``"full"``; ``changed_cells`` counts the cells whose occupancy flipped."""
+    """What one update did: the path it took and how many cells' occupancy flipped."""
 
-    method: str
+    method: UpdateMethod
     changed_cells: int
 
 
@@ -147,7 +159,7 @@ class IncrementalEDT:
         off = np.arange(-self._d, self._d + 1, dtype=np.int64)
         self._stamp = np.minimum(off[:, None] ** 2 + off[None, :] ** 2, self._cap)
         self._sq = truncated_squared_edt(self._occ, self._d)
-        self.last = UpdateStats("full", int(self._occ.sum()))
+        self.last = UpdateStats(UpdateMethod.FULL, int(self._occ.sum()))
 
     @classmethod
     def for_grid(
@@ -197,20 +209,20 @@ class IncrementalEDT:
         """
         new = self._select(cells, want_occupied=False)
         if new.shape[0] == 0:
-            self.last = UpdateStats("none", 0)
+            self.last = UpdateStats(UpdateMethod.NONE, 0)
             return self.last
         k = new.shape[0]
         window = (2 * self._d + 1) ** 2
         if k * (window * _STAMP_NS_PER_CELL + 2_000.0) > self._full_cost_ns():
             self._occ[new[:, 0], new[:, 1]] = True
             self._full_recompute()
-            self.last = UpdateStats("full", k)
+            self.last = UpdateStats(UpdateMethod.FULL, k)
             return self.last
         self._occ[new[:, 0], new[:, 1]] = True
         for iy, ix in new.tolist():
             ys, yd, xs, xd = self._window(iy, ix)
             np.minimum(self._sq[ys, xs], self._stamp[yd, xd], out=self._sq[ys, xs])
-        self.last = UpdateStats("stamp", k)
+        self.last = UpdateStats(UpdateMethod.STAMP, k)
         return self.last
 
     def remove(self, cells: np.ndarray) -> UpdateStats:
@@ -221,14 +233,14 @@ class IncrementalEDT:
         gone = self._select(cells, want_occupied=True)
         k = gone.shape[0]
         if k == 0:
-            self.last = UpdateStats("none", 0)
+            self.last = UpdateStats(UpdateMethod.NONE, 0)
             return self.last
         full_ns = self._full_cost_ns()
         window = (2 * self._d + 1) ** 2
         if k * window * _REMOVE_NS_PER_WINDOW_CELL > full_ns:
             self._occ[gone[:, 0], gone[:, 1]] = False
             self._full_recompute()
-            self.last = UpdateStats("full", k)
+            self.last = UpdateStats(UpdateMethod.FULL, k)
             return self.last
         self._occ[gone[:, 0], gone[:, 1]] = False
         # 1. The cells that may change: old value attained by a removed cell, below the cap.
@@ -244,22 +256,27 @@ class IncrementalEDT:
                 ays.append(hy + ys.start)
                 axs.append(hx + xs.start)
             todo.append((np.concatenate(ays), np.concatenate(axs), group.shape[0] > 1))
-        methods = set()
+        methods: set[UpdateMethod] = set()
         for py, px, overlap in todo:
             methods.add(self._recompute_cells(py, px, overlap, full_ns))
-            if "full" in methods:
+            if UpdateMethod.FULL in methods:
                 break
-        method = "full" if "full" in methods else "window" if "window" in methods else "brute"
+        if UpdateMethod.FULL in methods:
+            method = UpdateMethod.FULL
+        elif UpdateMethod.WINDOW in methods:
+            method = UpdateMethod.WINDOW
+        else:
+            method = UpdateMethod.BRUTE
         self.last = UpdateStats(method, k)
         return self.last
 
     def _recompute_cells(
         self, py: np.ndarray, px: np.ndarray, overlap: bool, full_ns: float
-    ) -> str:
+    ) -> UpdateMethod:
         """Set the listed cells to their exact value from the current obstacles."""
         ny, nx = self._occ.shape
         if py.shape[0] == 0:
-            return "brute"
+            return UpdateMethod.BRUTE
         if overlap:  # windows of a group overlap: keep each cell once
             flat = np.unique(py * nx + px)
             py, px = np.divmod(flat, nx)
@@ -272,21 +289,21 @@ class IncrementalEDT:
         box_cells = box.size
         if box_cells * _WINDOW_NS_PER_CELL > full_ns:
             self._full_recompute()
-            return "full"
+            return UpdateMethod.FULL
         oy, ox = np.nonzero(box)
         m = oy.shape[0]
         n_aff = py.shape[0]
         if m == 0:
             self._sq[py, px] = self._cap
-            return "brute"
+            return UpdateMethod.BRUTE
         if n_aff * m * _PAIR_NS <= box_cells * _WINDOW_NS_PER_CELL:
             # 3a. Brute force: exact integer minimum over the nearby obstacles.
             _brute_min(self._sq, py, px, oy + y0, ox + x0, self._cap)
-            return "brute"
+            return UpdateMethod.BRUTE
         # 3b. Exact EDT of the grown box; only the affected cells are written.
         sub = truncated_squared_edt(box, self._d)
         self._sq[py, px] = sub[py - y0, px - x0]
-        return "window"
+        return UpdateMethod.WINDOW
 
     def _groups(self, cells: np.ndarray) -> list[np.ndarray]:
         """Split removed cells into groups whose reach (d_max) may overlap.
@@ -322,7 +339,7 @@ class IncrementalEDT:
     def recompute(self) -> None:
         """Full recompute from the occupied cells (never needed for exactness)."""
         self._full_recompute()
-        self.last = UpdateStats("full", 0)
+        self.last = UpdateStats(UpdateMethod.FULL, 0)
 
     def _full_recompute(self) -> None:
         _log.debug("incremental EDT: full recompute of %s cells", self._occ.size)
