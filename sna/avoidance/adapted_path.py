@@ -1,0 +1,728 @@
+"""The adapted flight path of section IV.A: Table 2 drifts, TCAS-style advisories, a GPWS-style
+climb. Pure functions over an explicit :class:`AvoidanceState`.
+
+Lateral avoidance (Table 2, eq. (3), Fig. 5–7):
+
+- An obstacle return (see :mod:`sna.avoidance.detection` for the terrain rule) is associated to a
+  track. Its category comes from the horizontal distance ``D`` (Table 2); a moving track uses the
+  more severe of the distance and the time-to-go category. A moving track that is not closing
+  gives a TA but no manoeuvre.
+- Side: the sign of the PLANNED (original) path's curvature kappa (eq. (3)) at the aircraft's
+  closest point: kappa > 0 (left turn) → "right", kappa < 0 → "left" (the outside of the planned
+  turn); ``|kappa| < kappa_threshold_1pm`` → ``default_side`` (right by default, as the rules of
+  the air turn head-on traffic to the right).
+- The drift path (:func:`drift_path`) starts at the aircraft, tangent to its course (G1), turns
+  in one cubic segment onto a straight line whose course is ``chi_ref ± dθ`` (right = clockwise =
+  a larger heading) with ``chi_ref`` the original path's course at the closest point; the straight
+  runs ``D + drift_extra_m`` and the follower extends it along its end tangent beyond that.
+- Memory: the drift is held, whether or not the beam still sees the obstacle (after a 5° drift at
+  300 m the beam is ~26 m to the side and a narrow obstacle leaves it: a missing return is not
+  "clear"), until every track of the manoeuvre is PASSED: its remembered position (the mean of its
+  recent hit points; a moving track's latest hit extrapolated with its velocity; a wide track's
+  hit box) lies more than ``pass_behind_m`` behind the aircraft along its course.
+- Rejoin (:func:`rejoin_path`): once passed, one cubic from the aircraft (tangent to its course)
+  onto the original path at ``max(rejoin_ahead_m, |cross-track| / tan(rejoin_angle_rad))`` ahead of
+  the closest point along the original path, ending tangent to it, followed by the original
+  path's remainder (split exactly by de Casteljau). It is taken only if its curve never turns
+  tighter than ``min_turn_radius_m`` and every point up to ``rejoin_ahead_m`` past the junction
+  keeps ``clearance_m`` from every remembered obstacle track (the lateral clearance margin);
+  otherwise the rejoin point moves farther ahead (x1.5, x2.25, x3.375, x5), and if no candidate
+  passes, the drift continues and the rejoin is retried ``rejoin_retry_s`` later.
+- A closer return during the drift whose category is more severe escalates III → II → I: a new
+  drift path with the larger angle, the side kept. A return during the rejoin starts a new
+  manoeuvre.
+- Advisories: "TA" on the first return of a track, "RA" when a drift starts or escalates.
+
+Vertical avoidance (GPWS spirit): a terrain return (or a return of a track wider than
+``wide_obstacle_m``) with time to impact ``range / (aircraft velocity · beam direction)`` below
+``pull_up_time_s`` raises a "PULL_UP" advisory (once per warning episode) and the altitude-command
+offset target to at least ``offset + pull_up_step_m`` and the hit height plus
+``terrain_clearance_m``; the offset follows its target at ``climb_rate_mps`` up and
+``descent_rate_mps`` down, capped at ``max_altitude_offset_m``. ``pull_up_hold_s`` after the last
+warning the target returns to zero. The loop adds the offset to the mission's altitude command.
+Terrain returns never cause a lateral drift.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from enum import StrEnum
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from sna.avoidance.categories import AdvisoryLevel, Category, CategoryTable, Direction
+from sna.avoidance.detection import (
+    Detection,
+    DetectionConfig,
+    ObstacleReturn,
+    ReturnKind,
+    Track,
+    associate,
+    closing_speed_mps,
+    is_moving,
+    memory_position_en_m,
+    perceive_return,
+    time_to_go_s,
+    track_extent_m,
+)
+from sna.dynamics.interface import AircraftState
+from sna.errors import InputError
+from sna.paths.bezier import BezierPath, ClosestPoint
+from sna.sensing.laser import PerceivedSample
+
+__all__ = [
+    "AdaptedPathConfig",
+    "Advisory",
+    "AvoidanceOutput",
+    "AvoidanceState",
+    "Event",
+    "Manoeuvre",
+    "ManoeuvreKind",
+    "Phase",
+    "avoidance_finish",
+    "avoidance_on_sample",
+    "avoidance_start",
+    "avoidance_update",
+    "drift_course_rad",
+    "drift_path",
+    "rejoin_path",
+    "side_from_curvature",
+]
+
+Vec3 = tuple[float, float, float]
+
+
+class Phase(StrEnum):
+    """Where the lateral manoeuvre stands."""
+
+    NOMINAL = "nominal"
+    """On the original path (or on the original path's remainder after a rejoin)."""
+    DRIFT = "drift"
+    """Holding the Table 2 drift until every remembered obstacle is passed."""
+    REJOIN = "rejoin"
+    """On the curve back onto the original path."""
+
+
+class ManoeuvreKind(StrEnum):
+    """Kinds of manoeuvre records."""
+
+    DRIFT = "drift"
+    REJOIN = "rejoin"
+    CLIMB = "climb"
+
+
+@dataclass(frozen=True, slots=True)
+class Advisory:
+    """Event: an advisory at ``t_s`` (s) of ``level`` about a return at ``range_m`` (horizontal
+    distance for TA/RA, range along the beam for PULL_UP)."""
+
+    t_s: float
+    level: AdvisoryLevel
+    range_m: float
+
+
+@dataclass(frozen=True, slots=True)
+class Manoeuvre:
+    """Event: a manoeuvre from ``t_start_s`` to ``t_end_s`` (s). ``category`` is None for a
+    climb; ``drift_deg`` is the Table 2 angle of a drift (0 for a rejoin or a climb)."""
+
+    t_start_s: float
+    t_end_s: float
+    kind: ManoeuvreKind
+    category: Category | None
+    direction: Direction
+    drift_deg: float
+
+
+Event = Detection | Advisory | Manoeuvre
+
+
+@dataclass(frozen=True, slots=True)
+class AdaptedPathConfig:
+    """Parameters of the adapted-path manager (SI units, radians); see the module docstring."""
+
+    table: CategoryTable = field(default_factory=CategoryTable)
+    detection: DetectionConfig = field(default_factory=DetectionConfig)
+    kappa_threshold_1pm: float = 1e-5
+    """Below this |kappa| (1/m; a 100 km radius) the default side applies."""
+    default_side: Direction = Direction.RIGHT
+    entry_leg_m: float = 40.0
+    """Control-leg length of the cubic turning onto the drift line (per 15° of turn)."""
+    drift_extra_m: float = 300.0
+    """The drift line runs D + this (m) before the follower's end-tangent extension."""
+    pass_behind_m: float = 15.0
+    """A remembered obstacle is passed when it lies this far behind the aircraft (m)."""
+    clearance_m: float = 20.0
+    """Least distance (m) of the rejoin path from every remembered obstacle position."""
+    rejoin_ahead_m: float = 150.0
+    """Least distance along the original path from the closest point to the rejoin point."""
+    rejoin_angle_rad: float = math.radians(20.0)
+    """Rejoin point at least |cross-track| / tan(this) ahead."""
+    rejoin_retry_s: float = 1.0
+    min_turn_radius_m: float = 80.0
+    """The rejoin curve's radius never drops below this (m); the P 200 at 20 m/s and 35° bank
+    turns on about 58 m."""
+    forget_behind_m: float = 400.0
+    """Tracks passed and this far behind are forgotten."""
+    pull_up_time_s: float = 10.0
+    """Terrain time-to-impact threshold of the PULL_UP advisory."""
+    pull_up_step_m: float = 20.0
+    terrain_clearance_m: float = 30.0
+    climb_rate_mps: float = 3.0
+    descent_rate_mps: float = 1.0
+    pull_up_hold_s: float = 10.0
+    max_altitude_offset_m: float = 150.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "default_side", Direction(self.default_side))
+        if self.default_side is Direction.UP:
+            raise InputError("default_side: must be 'left' or 'right'")
+        for name in (
+            "kappa_threshold_1pm",
+            "entry_leg_m",
+            "drift_extra_m",
+            "pass_behind_m",
+            "clearance_m",
+            "rejoin_ahead_m",
+            "rejoin_retry_s",
+            "min_turn_radius_m",
+            "forget_behind_m",
+            "pull_up_time_s",
+            "pull_up_step_m",
+            "terrain_clearance_m",
+            "climb_rate_mps",
+            "descent_rate_mps",
+            "pull_up_hold_s",
+            "max_altitude_offset_m",
+        ):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise InputError(f"{name}: must be finite and >= 0, got {value!r}")
+        for name in ("entry_leg_m", "rejoin_ahead_m", "climb_rate_mps", "descent_rate_mps"):
+            if getattr(self, name) <= 0.0:
+                raise InputError(f"{name}: must be > 0, got {getattr(self, name)!r}")
+        if not 0.0 < self.rejoin_angle_rad < math.pi / 2.0:
+            raise InputError(f"rejoin_angle_rad: must be in (0, 90°), got {self.rejoin_angle_rad}")
+
+
+# ----------------------------------------------------------------------------------- geometry
+
+
+def side_from_curvature(kappa_1pm: float, config: AdaptedPathConfig) -> Direction:
+    """Section IV.A: kappa > 0 → right, kappa < 0 → left; ``|kappa|`` below the threshold →
+    the configured default side."""
+    if abs(kappa_1pm) < config.kappa_threshold_1pm:
+        return config.default_side
+    return Direction.RIGHT if kappa_1pm > 0.0 else Direction.LEFT
+
+
+def drift_course_rad(reference_course_rad: float, side: Direction, drift_rad: float) -> float:
+    """The drift line's course: ``reference ± dθ`` (clockwise from north; right adds), wrapped
+    to (-pi, pi]."""
+    if side is Direction.UP:
+        raise ValueError("a lateral drift needs side left or right")
+    c = reference_course_rad + (drift_rad if side is Direction.RIGHT else -drift_rad)
+    c = math.remainder(c, 2.0 * math.pi)
+    return math.pi if c == -math.pi else c
+
+
+def _unit(course_rad: float) -> NDArray[np.float64]:
+    return np.array((math.sin(course_rad), math.cos(course_rad)))
+
+
+def drift_path(
+    position_en_m: tuple[float, float],
+    course_rad: float,
+    target_course_rad: float,
+    length_m: float,
+    config: AdaptedPathConfig,
+) -> BezierPath:
+    """The drift path: from ``position_en_m`` tangent to ``course_rad``, one cubic turning onto
+    a straight line of course ``target_course_rad`` (ENU m, radians clockwise from north), then
+    that straight line for ``length_m``.
+
+    Entry cubic ``b0 = p``, ``b1 = p + a t0``, ``b2 = b1 + a td``, ``b3 = b2 + a td`` with
+    ``a = entry_leg_m * max(1, turn / 15°)``: ``b1, b2, b3`` are collinear, so the entry ends
+    tangent to the line with zero curvature and meets the straight G2; its curvature at the start
+    is ``2 sin(turn) / (3 a)``.
+    """
+    p = np.asarray(position_en_m, dtype=np.float64).reshape(2)
+    t0 = _unit(course_rad)
+    td = _unit(target_course_rad)
+    turn = abs(math.remainder(target_course_rad - course_rad, 2.0 * math.pi))
+    if turn >= math.radians(90.0):
+        raise ValueError(f"drift turn of {math.degrees(turn):.1f}° is not a drift")
+    a = config.entry_leg_m * max(1.0, turn / math.radians(15.0))
+    b1 = p + a * t0
+    b2 = b1 + a * td
+    b3 = b2 + a * td
+    length = max(float(length_m), 3.0 * a)
+    rows = [
+        p,
+        b1,
+        b2,
+        b3,
+        b3 + (length / 3.0) * td,
+        b3 + (2.0 * length / 3.0) * td,
+        b3 + length * td,
+    ]
+    return BezierPath(np.array(rows))
+
+
+def _tail_control_points(path: BezierPath, s_m: float) -> NDArray[np.float64]:
+    """Control points of ``path`` from arc length ``s_m`` to its end (exact de Casteljau split)."""
+    cp = path.control_points
+    m = path.segment_count
+    u = float(path.parameter_at_s(s_m))
+    k = min(math.floor(u), m - 1)
+    v = u - k
+    if v > 1.0 - 1e-6:
+        k, v = k + 1, 0.0
+    if k >= m:
+        return cp[-1:].copy()
+    if v < 1e-9:
+        return cp[3 * k :].copy()
+    q0, q1, q2, q3 = cp[3 * k : 3 * k + 4]
+    a1 = (1 - v) * q0 + v * q1
+    a2 = (1 - v) * q1 + v * q2
+    a3 = (1 - v) * q2 + v * q3
+    c1 = (1 - v) * a1 + v * a2
+    c2 = (1 - v) * a2 + v * a3
+    d = (1 - v) * c1 + v * c2
+    return np.vstack(([d, c2, a3, q3], cp[3 * k + 4 :]))
+
+
+def rejoin_path(
+    position_en_m: tuple[float, float],
+    course_rad: float,
+    original: BezierPath,
+    rejoin_s_m: float,
+) -> tuple[BezierPath, float]:
+    """A path from ``position_en_m`` (tangent to ``course_rad``) back onto ``original`` at arc
+    length ``rejoin_s_m``, ending tangent to it, continued by the original path's remainder.
+
+    One cubic ``b0 = p``, ``b1 = p + L/3 t0``, ``b2 = R - L/3 tR``, ``b3 = R`` with ``L = |R - p|``,
+    then the remainder's control points (G1 at ``R``: both legs lie along the original tangent).
+    Returns ``(path, junction_s_m)``: the arc length on the new path where it meets the original.
+    Raises :class:`~sna.errors.InputError` when the cubic would double back (a cusp).
+    """
+    p = np.asarray(position_en_m, dtype=np.float64).reshape(2)
+    s_r = min(max(float(rejoin_s_m), 0.0), original.length_m)
+    tail = _tail_control_points(original, s_r)
+    r = tail[0]
+    tr = original.tangent(s_r)
+    if tail.shape[0] == 1:
+        tr = original.tangent(original.length_m)
+    gap = float(np.hypot(*(r - p)))
+    if gap < 1.0:
+        raise InputError("rejoin point coincides with the aircraft")
+    leg = gap / 3.0
+    head = np.array([p, p + leg * _unit(course_rad), r - leg * tr])
+    path = BezierPath(np.vstack((head, tail)))
+    junction = float(path.s_at_parameter(1.0))
+    return path, junction
+
+
+# ------------------------------------------------------------------------------------- state
+
+
+class AvoidanceOutput(NamedTuple):
+    """What one :func:`avoidance_update` hands to the loop."""
+
+    path: BezierPath | None
+    """A new path to swap into the follower, or None."""
+    altitude_offset_m: float
+    """Add to the mission's altitude command (m, >= 0)."""
+    events: tuple[Event, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class AvoidanceState:
+    """Explicit state of the adapted-path manager (all SI, ENU)."""
+
+    original: BezierPath
+    path: BezierPath
+    """The path the follower flies (the original until the first manoeuvre)."""
+    phase: Phase = Phase.NOMINAL
+    tracks: tuple[Track, ...] = ()
+    next_track_id: int = 0
+    manoeuvre_tracks: frozenset[int] = frozenset()
+    """Ids of the tracks the current drift must pass."""
+    category: Category | None = None
+    side: Direction | None = None
+    drift_course_rad: float = 0.0
+    drift_rad: float = 0.0
+    record_start_s: float = math.nan
+    """Start of the open drift/rejoin record (nan: none open)."""
+    junction_s_m: float = math.nan
+    """Arc length on ``path`` where the rejoin curve meets the original."""
+    next_rejoin_try_s: float = -math.inf
+    original_hint: ClosestPoint | None = None
+    path_hint: ClosestPoint | None = None
+    altitude_offset_m: float = 0.0
+    altitude_target_m: float = 0.0
+    last_warning_s: float = -math.inf
+    climb_start_s: float = math.nan
+    """Start of the open climb record (nan: none open)."""
+    last_update_s: float = math.nan
+    pending_path: BezierPath | None = None
+    pending_events: tuple[Event, ...] = ()
+
+
+def avoidance_start(original: BezierPath) -> AvoidanceState:
+    """Initial state: flying ``original``, nothing remembered."""
+    return AvoidanceState(original=original, path=original)
+
+
+def _project_original(
+    state: AvoidanceState, aircraft: AircraftState
+) -> tuple[AvoidanceState, ClosestPoint]:
+    cp = state.original.closest_point((aircraft.east_m, aircraft.north_m), state.original_hint)
+    return replace(state, original_hint=cp), cp
+
+
+def _course(aircraft: AircraftState) -> float:
+    if math.hypot(aircraft.v_east_mps, aircraft.v_north_mps) > 0.5:
+        return aircraft.course_rad
+    return aircraft.heading_rad
+
+
+def _close_record(state: AvoidanceState, t_s: float) -> tuple[Event, ...]:
+    """The record of the open drift or rejoin, ended at ``t_s`` (empty when none is open)."""
+    if math.isnan(state.record_start_s) or state.category is None or state.side is None:
+        return ()
+    if state.phase is Phase.DRIFT:
+        kind, drift_deg = ManoeuvreKind.DRIFT, math.degrees(state.drift_rad)
+    elif state.phase is Phase.REJOIN:
+        kind, drift_deg = ManoeuvreKind.REJOIN, 0.0
+    else:
+        return ()
+    return (Manoeuvre(state.record_start_s, t_s, kind, state.category, state.side, drift_deg),)
+
+
+def _start_drift(
+    state: AvoidanceState,
+    aircraft: AircraftState,
+    cp: ClosestPoint,
+    category: Category,
+    side: Direction,
+    distance_m: float,
+    t_s: float,
+    config: AdaptedPathConfig,
+) -> AvoidanceState:
+    """A new drift path with ``category``'s angle to ``side`` of the original course at ``cp``."""
+    reference = math.atan2(cp.tangent_east, cp.tangent_north)
+    dtheta = config.table.drift_rad(category)
+    target = drift_course_rad(reference, side, dtheta)
+    course = _course(aircraft)
+    # A drift is a gentle turn: never ask for more than 75° from the current course.
+    limit = math.radians(75.0)
+    turn = math.remainder(target - course, 2.0 * math.pi)
+    if abs(turn) > limit:
+        target = course + math.copysign(limit, turn)
+    path = drift_path(
+        (aircraft.east_m, aircraft.north_m),
+        course,
+        target,
+        distance_m + config.drift_extra_m,
+        config,
+    )
+    return replace(
+        state,
+        phase=Phase.DRIFT,
+        path=path,
+        pending_path=path,
+        path_hint=None,
+        category=category,
+        side=side,
+        drift_course_rad=target,
+        drift_rad=dtheta,
+        record_start_s=t_s,
+        junction_s_m=math.nan,
+        next_rejoin_try_s=-math.inf,
+    )
+
+
+def _terrain_return(
+    state: AvoidanceState,
+    ret: ObstacleReturn,
+    aircraft: AircraftState,
+    config: AdaptedPathConfig,
+    events: list[Event],
+) -> AvoidanceState:
+    """Vertical avoidance for a terrain return (GPWS-like PULL_UP and climb target)."""
+    de, dn, du = ret.direction_enu
+    closing = aircraft.v_east_mps * de + aircraft.v_north_mps * dn + aircraft.v_up_mps * du
+    time_to_impact = ret.range_m / closing if closing > 0.0 else math.inf
+    if time_to_impact >= config.pull_up_time_s:
+        return state
+    base_up_m = aircraft.up_m - state.altitude_offset_m
+    target = max(
+        state.altitude_target_m,
+        state.altitude_offset_m + config.pull_up_step_m,
+        ret.hit_enu_m[2] + config.terrain_clearance_m - base_up_m,
+    )
+    target = min(target, config.max_altitude_offset_m)
+    climb_start = state.climb_start_s
+    if ret.t_s - state.last_warning_s > config.pull_up_hold_s:
+        events.append(Advisory(ret.t_s, AdvisoryLevel.PULL_UP, ret.range_m))
+    if math.isnan(climb_start):
+        climb_start = ret.t_s
+    return replace(
+        state, altitude_target_m=target, last_warning_s=ret.t_s, climb_start_s=climb_start
+    )
+
+
+def avoidance_on_sample(
+    state: AvoidanceState,
+    sample: PerceivedSample,
+    aircraft: AircraftState,
+    config: AdaptedPathConfig,
+) -> AvoidanceState:
+    """Take one perceived laser sample (with the aircraft's state at its time) into the state.
+
+    Decisions (TA, RA, a new drift path, a climb target) are queued in the state and handed out
+    by the next :func:`avoidance_update`.
+    """
+    dcfg = config.detection
+    ret = perceive_return(sample, dcfg)
+    if ret is None:
+        return state
+    events: list[Event] = []
+    if ret.kind is ReturnKind.TERRAIN:
+        state = _terrain_return(state, ret, aircraft, config, events)
+        return replace(state, pending_events=state.pending_events + tuple(events))
+    tracks, index, new = associate(state.tracks, ret, dcfg, state.next_track_id)
+    state = replace(state, tracks=tracks, next_track_id=state.next_track_id + int(new))
+    track = tracks[index]
+    if track_extent_m(track) > dcfg.wide_obstacle_m:
+        # Rule 3: a wide object (ridge, wall) is terrain-like: vertical avoidance.
+        state = _terrain_return(state, ret, aircraft, config, events)
+        return replace(state, pending_events=state.pending_events + tuple(events))
+    if new:
+        events.append(Advisory(ret.t_s, AdvisoryLevel.TA, ret.distance_m))
+    moving = is_moving(track, dcfg)
+    tau = math.inf
+    if moving:
+        closing = closing_speed_mps(
+            track,
+            (aircraft.east_m, aircraft.north_m),
+            (aircraft.v_east_mps, aircraft.v_north_mps),
+            ret.t_s,
+            dcfg,
+        )
+        tau = time_to_go_s(ret.distance_m, closing)
+        category = config.table.classify_moving(ret.distance_m, tau)
+    else:
+        category = config.table.classify(ret.distance_m)
+    state, cp = _project_original(state, aircraft)
+    kappa = cp.curvature_1pm
+    position = (aircraft.east_m, aircraft.north_m, aircraft.up_m)
+
+    def detection(direction: Direction) -> Detection:
+        return Detection(
+            ret.t_s,
+            ret.distance_m,
+            category,
+            direction,
+            kappa,
+            position,
+            ret.hit_enu_m,
+            track.id,
+            tau,
+            moving,
+        )
+
+    if moving and math.isinf(tau):
+        # Traffic that is not closing: remembered (TA above), no manoeuvre.
+        return replace(state, pending_events=state.pending_events + tuple(events))
+    if state.phase is Phase.DRIFT and state.category is not None and state.side is not None:
+        members = state.manoeuvre_tracks | {track.id}
+        if category.severity > state.category.severity:
+            events.extend(_close_record(state, ret.t_s))
+            side = state.side
+            state = _start_drift(
+                state, aircraft, cp, category, side, ret.distance_m, ret.t_s, config
+            )
+            events.append(detection(side))
+            events.append(Advisory(ret.t_s, AdvisoryLevel.RA, ret.distance_m))
+        elif new:
+            events.append(detection(state.side))
+        state = replace(state, manoeuvre_tracks=members)
+    else:
+        events.extend(_close_record(state, ret.t_s))  # an open rejoin ends here
+        side = side_from_curvature(kappa, config)
+        state = _start_drift(state, aircraft, cp, category, side, ret.distance_m, ret.t_s, config)
+        state = replace(state, manoeuvre_tracks=frozenset({track.id}))
+        events.append(detection(side))
+        events.append(Advisory(ret.t_s, AdvisoryLevel.RA, ret.distance_m))
+    return replace(state, pending_events=state.pending_events + tuple(events))
+
+
+def _track_points(track: Track, t_s: float, config: DetectionConfig) -> list[tuple[float, float]]:
+    """Remembered positions of a track for the passed test: its memory point and, for a static
+    track, the corners of its hit box."""
+    points = [memory_position_en_m(track, t_s, config)]
+    if not is_moving(track, config):
+        e0, n0, e1, n1 = track.box_en_m
+        points.extend(((e0, n0), (e0, n1), (e1, n0), (e1, n1)))
+    return points
+
+
+def _along_max_m(
+    track: Track, aircraft: AircraftState, course_rad: float, config: DetectionConfig
+) -> float:
+    """Largest along-course distance (m) of the track's remembered points ahead of the aircraft
+    (negative: all behind)."""
+    ce, cn = math.sin(course_rad), math.cos(course_rad)
+    return max(
+        (e - aircraft.east_m) * ce + (n - aircraft.north_m) * cn
+        for e, n in _track_points(track, aircraft.t_s, config)
+    )
+
+
+def _clear_of_tracks(
+    path: BezierPath, upto_s_m: float, state: AvoidanceState, t_s: float, config: AdaptedPathConfig
+) -> bool:
+    """True when the path up to ``upto_s_m`` keeps ``clearance_m`` from every remembered
+    (narrow) obstacle's memory point."""
+    dcfg = config.detection
+    points = [
+        memory_position_en_m(tr, t_s, dcfg)
+        for tr in state.tracks
+        if track_extent_m(tr) <= dcfg.wide_obstacle_m
+    ]
+    if not points:
+        return True
+    upto = min(upto_s_m, path.length_m)
+    s = np.linspace(0.0, upto, max(math.ceil(upto / 5.0), 1) + 1)
+    xy = path.position(s)
+    obstacles = np.array(points)
+    d = np.hypot(xy[:, None, 0] - obstacles[None, :, 0], xy[:, None, 1] - obstacles[None, :, 1])
+    return bool(d.min() >= config.clearance_m)
+
+
+_REJOIN_FACTORS = (1.0, 1.5, 2.25, 3.375, 5.0)
+
+
+def _try_rejoin(
+    state: AvoidanceState, aircraft: AircraftState, config: AdaptedPathConfig
+) -> tuple[BezierPath, float] | None:
+    """The first rejoin candidate that clears every remembered obstacle, or None."""
+    state, cp = _project_original(state, aircraft)
+    base = max(config.rejoin_ahead_m, abs(cp.cross_track_m) / math.tan(config.rejoin_angle_rad))
+    course = _course(aircraft)
+    for factor in _REJOIN_FACTORS:
+        try:
+            path, junction = rejoin_path(
+                (aircraft.east_m, aircraft.north_m), course, state.original, cp.s_m + factor * base
+            )
+        except InputError:
+            continue
+        head_kappa = np.abs(path.curvature_at_parameter(np.linspace(0.0, 1.0, 129)))
+        if float(head_kappa.max()) * config.min_turn_radius_m > 1.0:
+            continue
+        if _clear_of_tracks(path, junction + config.rejoin_ahead_m, state, aircraft.t_s, config):
+            return path, junction
+    return None
+
+
+def avoidance_update(
+    state: AvoidanceState, aircraft: AircraftState, config: AdaptedPathConfig
+) -> tuple[AvoidanceState, AvoidanceOutput]:
+    """Advance the manager to the aircraft's state: hand out queued decisions, ramp the altitude
+    offset, rejoin once every remembered obstacle of the drift is passed, finish a rejoin once
+    the aircraft is back on the original path, forget tracks far behind."""
+    t = aircraft.t_s
+    events: list[Event] = list(state.pending_events)
+    dt = 0.0 if math.isnan(state.last_update_s) else max(t - state.last_update_s, 0.0)
+
+    # vertical: target back to zero after the hold, offset rate-limited towards the target
+    target = state.altitude_target_m
+    if t - state.last_warning_s > config.pull_up_hold_s:
+        target = 0.0
+    offset = state.altitude_offset_m
+    if offset < target:
+        offset = min(target, offset + config.climb_rate_mps * dt)
+    elif offset > target:
+        offset = max(target, offset - config.descent_rate_mps * dt)
+    climb_start = state.climb_start_s
+    if not math.isnan(climb_start) and offset == 0.0 and target == 0.0:
+        events.append(Manoeuvre(climb_start, t, ManoeuvreKind.CLIMB, None, Direction.UP, 0.0))
+        climb_start = math.nan
+    state = replace(
+        state,
+        altitude_target_m=target,
+        altitude_offset_m=offset,
+        climb_start_s=climb_start,
+        last_update_s=t,
+    )
+    pending_path = state.pending_path
+
+    # lateral
+    dcfg = config.detection
+    course = _course(aircraft)
+    if state.phase is Phase.DRIFT and t >= state.next_rejoin_try_s:
+        by_id = {tr.id: tr for tr in state.tracks}
+        passed = all(
+            _along_max_m(by_id[i], aircraft, course, dcfg) < -config.pass_behind_m
+            for i in state.manoeuvre_tracks
+            if i in by_id
+        )
+        found = _try_rejoin(state, aircraft, config) if passed else None
+        if found is not None:
+            path, junction = found
+            events.extend(_close_record(state, t))
+            state = replace(
+                state,
+                phase=Phase.REJOIN,
+                path=path,
+                path_hint=None,
+                junction_s_m=junction,
+                record_start_s=t,
+                manoeuvre_tracks=frozenset(),
+            )
+            pending_path = path
+        elif passed:
+            state = replace(state, next_rejoin_try_s=t + config.rejoin_retry_s)
+    if state.phase is Phase.REJOIN:
+        cp = state.path.closest_point((aircraft.east_m, aircraft.north_m), state.path_hint)
+        state = replace(state, path_hint=cp)
+        if cp.s_m >= state.junction_s_m:
+            events.extend(_close_record(state, t))
+            state = replace(
+                state,
+                phase=Phase.NOMINAL,
+                category=None,
+                side=None,
+                record_start_s=math.nan,
+                junction_s_m=math.nan,
+            )
+
+    # forget tracks far behind (never the ones the drift must still pass)
+    keep = tuple(
+        tr
+        for tr in state.tracks
+        if tr.id in state.manoeuvre_tracks
+        or _along_max_m(tr, aircraft, course, dcfg) >= -config.forget_behind_m
+    )
+    state = replace(state, tracks=keep, pending_path=None, pending_events=())
+    return state, AvoidanceOutput(pending_path, offset, tuple(events))
+
+
+def avoidance_finish(state: AvoidanceState, t_s: float) -> tuple[AvoidanceState, tuple[Event, ...]]:
+    """End of the run: close the open drift/rejoin and climb records at ``t_s``, and hand out
+    any queued events."""
+    events: list[Event] = list(state.pending_events)
+    events.extend(_close_record(state, t_s))
+    if not math.isnan(state.climb_start_s):
+        events.append(
+            Manoeuvre(state.climb_start_s, t_s, ManoeuvreKind.CLIMB, None, Direction.UP, 0.0)
+        )
+    state = replace(
+        state, record_start_s=math.nan, climb_start_s=math.nan, pending_events=(), pending_path=None
+    )
+    return state, tuple(events)

@@ -1,0 +1,313 @@
+"""From perceived laser returns to obstacle-ahead detections and tracked objects (section IV.A).
+
+Only :class:`~sna.sensing.laser.PerceivedSample` goes in: time, beam origin and unit direction
+(ENU) and the measured range. No obstacle id, no world geometry.
+
+One return (:func:`perceive_return`):
+
+- hit point ``origin + range * direction`` (ENU m);
+- the distance ``D`` of Table 2 is the HORIZONTAL distance from the beam origin to the hit point,
+  ``range * hypot(d_e, d_n)`` (the beam lies along the aircraft's longitudinal axis, so the hit is
+  ahead by construction);
+- the beam's depression angle ``asin(-d_u)`` (> 0 when the beam points down).
+
+Terrain rule (stated): a return is a TERRAIN return, fed to vertical avoidance and never to a
+lateral drift, when
+
+1. its hit point is at most ``terrain_height_m`` above the mission's ground reference
+   ``ground_ref_up_m`` (the ground and low terrain), or
+2. the beam points down by at least ``terrain_depression_rad`` (whatever a clearly
+   down-pointing beam hits lies below the aircraft: GPWS's "terrain ahead"; level flight pitches
+   the P 200's nose up a few degrees, so this takes a dive or a pitched-down attitude), or
+3. it belongs to a track wider than ``wide_obstacle_m`` across (the bounding box of its hit points):
+   a ridge or a wall keeps returning as the beam moves sideways, a tree or a pole does not.
+
+Everything else is an OBSTACLE return. Terrain returns are never discarded.
+
+Tracks (:func:`associate`): returns of the same object are associated by the proximity of their hit
+points (horizontal distance to the track's predicted position within ``association_gate_m``). A
+static object gives hit points that stay put (up to the ±1 m range noise and the footprint moving
+over its surface); a moving one shows a drifting hit point. The object's horizontal velocity is the
+least-squares slope of its hit points over the last ``motion_window_s`` (two returns: their
+difference); it counts as moving when that fit spans at least ``motion_min_span_s`` and its speed
+is at least ``moving_speed_mps`` (the noise of a 0.1 s difference of ±1 m ranges is up to 20 m/s,
+hence the span). Closing speed is the aircraft's velocity minus the object's, along the horizontal
+line of sight; the time to go is ``tau = D / closing`` (``inf`` when not closing).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from enum import StrEnum
+from typing import NamedTuple
+
+from sna.avoidance.categories import Category, Direction
+from sna.errors import InputError
+from sna.sensing.laser import PerceivedSample
+
+__all__ = [
+    "Detection",
+    "DetectionConfig",
+    "ObstacleReturn",
+    "ReturnKind",
+    "Track",
+    "associate",
+    "closing_speed_mps",
+    "is_moving",
+    "memory_position_en_m",
+    "perceive_return",
+    "time_to_go_s",
+    "track_extent_m",
+    "track_velocity_en_mps",
+]
+
+Vec3 = tuple[float, float, float]
+
+
+class ReturnKind(StrEnum):
+    """What a return is taken for."""
+
+    OBSTACLE = "obstacle"
+    TERRAIN = "terrain"
+
+
+@dataclass(frozen=True, slots=True)
+class DetectionConfig:
+    """How returns are classified and tracked (SI units, radians). See the module docstring."""
+
+    ground_ref_up_m: float = 0.0
+    """The mission's ground reference height (ENU up, m)."""
+    terrain_height_m: float = 10.0
+    """Hit points at most this far above the ground reference are terrain returns."""
+    terrain_depression_rad: float = math.radians(5.0)
+    """A beam pointing down by at least this angle gives a terrain return."""
+    association_gate_m: float = 12.0
+    """A return joins a track when its hit point is this close (horizontally) to the track."""
+    motion_window_s: float = 2.0
+    """Velocity fit over the hits of the last this many seconds."""
+    motion_min_span_s: float = 0.3
+    """A velocity fit needs hits spanning at least this long."""
+    moving_speed_mps: float = 4.0
+    """A track whose fitted speed reaches this is a moving obstacle."""
+    wide_obstacle_m: float = 60.0
+    """A track whose hit points spread wider than this is terrain-like (rule 3); inf disables."""
+    max_hits_per_track: int = 64
+    """Hits kept per track for the velocity fit (the bounding box keeps all of them)."""
+
+    def __post_init__(self) -> None:
+        for name in ("ground_ref_up_m", "terrain_height_m", "terrain_depression_rad"):
+            if not math.isfinite(getattr(self, name)):
+                raise InputError(f"{name}: must be finite, got {getattr(self, name)!r}")
+        for name in (
+            "association_gate_m",
+            "motion_window_s",
+            "motion_min_span_s",
+            "moving_speed_mps",
+            "wide_obstacle_m",
+        ):
+            value = getattr(self, name)
+            if math.isnan(value) or value <= 0.0:
+                raise InputError(f"{name}: must be > 0, got {value!r}")
+        if self.max_hits_per_track < 2:
+            raise InputError(f"max_hits_per_track: must be >= 2, got {self.max_hits_per_track}")
+
+
+class ObstacleReturn(NamedTuple):
+    """One perceived return, classified (ENU metres, radians)."""
+
+    t_s: float
+    origin_enu_m: Vec3
+    direction_enu: Vec3
+    range_m: float
+    hit_enu_m: Vec3
+    distance_m: float
+    """Horizontal distance origin → hit point: the ``D`` of Table 2."""
+    depression_rad: float
+    """Beam angle below the horizon (> 0 pointing down)."""
+    kind: ReturnKind
+
+
+def perceive_return(sample: PerceivedSample, config: DetectionConfig) -> ObstacleReturn | None:
+    """Classify one perceived sample (rules 1 and 2 of the module docstring); ``None`` when the
+    sample has no return. Rule 3 needs the track: see :func:`associate`."""
+    r = sample.range_m
+    if r is None:
+        return None
+    ox, oy, oz = sample.origin_enu_m
+    dx, dy, dz = sample.direction_enu
+    hit = (ox + r * dx, oy + r * dy, oz + r * dz)
+    distance = r * math.hypot(dx, dy)
+    depression = math.asin(max(-1.0, min(1.0, -dz)))
+    terrain = (
+        hit[2] <= config.ground_ref_up_m + config.terrain_height_m
+        or depression >= config.terrain_depression_rad
+    )
+    kind = ReturnKind.TERRAIN if terrain else ReturnKind.OBSTACLE
+    return ObstacleReturn(
+        sample.t_s,
+        tuple(sample.origin_enu_m),
+        tuple(sample.direction_enu),
+        float(r),
+        hit,
+        distance,
+        depression,
+        kind,
+    )
+
+
+@dataclass(frozen=True, slots=True)
+class Track:
+    """The memory of one sensed object: its recent hit points and the box around all of them.
+
+    ``hits`` holds ``(t_s, east_m, north_m, up_m)`` tuples, oldest first, at most
+    ``max_hits_per_track``; the box ``(min_e, min_n, max_e, max_n)`` (ENU m) covers every hit.
+    """
+
+    id: int
+    hits: tuple[tuple[float, float, float, float], ...]
+    box_en_m: tuple[float, float, float, float]
+    n_returns: int
+    first_t_s: float
+
+    @property
+    def last_t_s(self) -> float:
+        """Time of the latest return."""
+        return self.hits[-1][0]
+
+    @property
+    def last_hit_enu_m(self) -> Vec3:
+        """The latest hit point."""
+        _, e, n, u = self.hits[-1]
+        return (e, n, u)
+
+
+def track_extent_m(track: Track) -> float:
+    """Diagonal of the bounding box of all the track's hit points (m)."""
+    e0, n0, e1, n1 = track.box_en_m
+    return math.hypot(e1 - e0, n1 - n0)
+
+
+def track_velocity_en_mps(track: Track, config: DetectionConfig) -> tuple[float, float] | None:
+    """Least-squares horizontal velocity (east, north; m/s) of the hit points of the last
+    ``motion_window_s``; ``None`` when fewer than two hits or they span less than
+    ``motion_min_span_s``."""
+    t_last = track.hits[-1][0]
+    recent = [h for h in track.hits if h[0] >= t_last - config.motion_window_s]
+    if len(recent) < 2 or recent[-1][0] - recent[0][0] < config.motion_min_span_s:
+        return None
+    n = len(recent)
+    t_mean = sum(h[0] for h in recent) / n
+    e_mean = sum(h[1] for h in recent) / n
+    n_mean = sum(h[2] for h in recent) / n
+    stt = sum((h[0] - t_mean) ** 2 for h in recent)
+    ve = sum((h[0] - t_mean) * (h[1] - e_mean) for h in recent) / stt
+    vn = sum((h[0] - t_mean) * (h[2] - n_mean) for h in recent) / stt
+    return ve, vn
+
+
+def is_moving(track: Track, config: DetectionConfig) -> bool:
+    """True when the fitted speed of the track reaches ``moving_speed_mps``."""
+    v = track_velocity_en_mps(track, config)
+    return v is not None and math.hypot(*v) >= config.moving_speed_mps
+
+
+def memory_position_en_m(track: Track, t_s: float, config: DetectionConfig) -> tuple[float, float]:
+    """Where the object is believed to be at ``t_s`` (east, north; m): a moving track's latest
+    hit extrapolated with its velocity; a static track's mean of its recent hits (less noise)."""
+    v = track_velocity_en_mps(track, config)
+    _, e, n, _ = track.hits[-1]
+    if v is not None and math.hypot(*v) >= config.moving_speed_mps:
+        dt = t_s - track.hits[-1][0]
+        return (e + v[0] * dt, n + v[1] * dt)
+    t_last = track.hits[-1][0]
+    recent = [h for h in track.hits if h[0] >= t_last - config.motion_window_s]
+    return (sum(h[1] for h in recent) / len(recent), sum(h[2] for h in recent) / len(recent))
+
+
+def associate(
+    tracks: tuple[Track, ...], ret: ObstacleReturn, config: DetectionConfig, next_id: int
+) -> tuple[tuple[Track, ...], int, bool]:
+    """Add ``ret`` to the nearest track within the gate, or start a new track with id
+    ``next_id``. Returns ``(tracks, index of the track that got the return, is_new)``.
+
+    Pure: the input tuple is not changed; the updated track replaces the old one in place.
+    """
+    e, n, u = ret.hit_enu_m
+    best_i = -1
+    best_d = config.association_gate_m
+    for i, track in enumerate(tracks):
+        _, le, ln, _ = track.hits[-1]
+        d = math.hypot(e - le, n - ln)
+        pe, pn = memory_position_en_m(track, ret.t_s, config)
+        d = min(d, math.hypot(e - pe, n - pn))
+        if d <= best_d:
+            best_i, best_d = i, d
+    hit = (ret.t_s, e, n, u)
+    if best_i < 0:
+        new = Track(next_id, (hit,), (e, n, e, n), 1, ret.t_s)
+        return (*tracks, new), len(tracks), True
+    old = tracks[best_i]
+    e0, n0, e1, n1 = old.box_en_m
+    hits = (*old.hits, hit)[-config.max_hits_per_track :]
+    updated = replace(
+        old,
+        hits=hits,
+        box_en_m=(min(e0, e), min(n0, n), max(e1, e), max(n1, n)),
+        n_returns=old.n_returns + 1,
+    )
+    out = list(tracks)
+    out[best_i] = updated
+    return tuple(out), best_i, False
+
+
+def closing_speed_mps(
+    track: Track,
+    position_en_m: tuple[float, float],
+    velocity_en_mps: tuple[float, float],
+    t_s: float,
+    config: DetectionConfig,
+) -> float:
+    """Rate (m/s) at which the horizontal distance aircraft → object shrinks: the relative
+    velocity (aircraft minus object; the object's only when it counts as moving) along the
+    line of sight. Negative when opening."""
+    pe, pn = memory_position_en_m(track, t_s, config)
+    le, ln = pe - position_en_m[0], pn - position_en_m[1]
+    dist = math.hypot(le, ln)
+    if dist < 1e-9:
+        return math.inf
+    ve, vn = velocity_en_mps
+    v = track_velocity_en_mps(track, config)
+    if v is not None and math.hypot(*v) >= config.moving_speed_mps:
+        ve, vn = ve - v[0], vn - v[1]
+    return (ve * le + vn * ln) / dist
+
+
+def time_to_go_s(distance_m: float, closing_mps: float) -> float:
+    """``tau = D / closing speed`` (s); ``inf`` when the distance does not shrink."""
+    if closing_mps <= 0.0:
+        return math.inf
+    return max(distance_m, 0.0) / closing_mps
+
+
+@dataclass(frozen=True, slots=True)
+class Detection:
+    """Event: an obstacle detected ahead that started or changed a manoeuvre decision.
+
+    ``range_m`` is the horizontal distance D of Table 2; ``kappa_per_m`` the planned path's
+    curvature (eq. (3)) at the aircraft's closest point; ``position_enu_m`` the aircraft's (beam
+    origin's) position; ``hit_enu_m`` the return's hit point. ``time_to_go_s`` is ``inf`` for a
+    static obstacle (Table 2 by distance only). ``track_id`` names the perceived track (not the
+    world's obstacle id: the loop matches that from the truth side of the sample at ``t_s``).
+    """
+
+    t_s: float
+    range_m: float
+    category: Category
+    direction: Direction
+    kappa_per_m: float
+    position_enu_m: Vec3
+    hit_enu_m: Vec3
+    track_id: int
+    time_to_go_s: float = math.inf
+    moving: bool = False

@@ -1,0 +1,185 @@
+"""The avoidance strategy interface the simulation loop talks to (issue 6, section 6).
+
+Contract with the loop (the only place that knows time):
+
+1. for every laser sample, in time order: ``strategy.on_sample(sample.perceived, pose)`` with the
+   aircraft's state at the sample's time (never the truth fields of the sample);
+2. at each guidance step: ``decision = strategy.update(state)``; when ``decision.path`` is not
+   None, swap it into the path follower (``sna.guidance.path_follower.swap_path``); add
+   ``decision.altitude_offset_m`` to the mission's altitude command; append
+   ``decision.events`` to the run's record;
+3. at the end of the run: ``strategy.finish(t_s)`` returns the records still open (a drift, a
+   rejoin or a climb in progress), ended at ``t_s``.
+
+:func:`events_to_json` groups events into the result's ``detections``, ``advisories`` and
+``manoeuvres`` lists (the loop adds ``obstacle_id`` to detections from the truth side).
+
+Strategies: ``none`` (:class:`NoAvoidance`) and ``adapted_path`` (:class:`AdaptedPathStrategy`,
+section IV.A). ``distance_transform`` and ``combined`` (IV.B, the map and replanning) implement the
+same :class:`Strategy` protocol in their own modules; :class:`StrategyKind` names all four.
+"""
+
+from __future__ import annotations
+
+import math
+from enum import StrEnum
+from typing import Any, NamedTuple, Protocol
+
+from sna.avoidance.adapted_path import (
+    AdaptedPathConfig,
+    Advisory,
+    AvoidanceState,
+    Event,
+    Manoeuvre,
+    avoidance_finish,
+    avoidance_on_sample,
+    avoidance_start,
+    avoidance_update,
+)
+from sna.avoidance.detection import Detection
+from sna.dynamics.interface import AircraftState
+from sna.paths.bezier import BezierPath
+from sna.sensing.laser import PerceivedSample
+
+__all__ = [
+    "AdaptedPathStrategy",
+    "Decision",
+    "Event",
+    "NoAvoidance",
+    "Strategy",
+    "StrategyKind",
+    "event_to_json",
+    "events_to_json",
+]
+
+
+class StrategyKind(StrEnum):
+    """The scenario's ``avoidance.strategy`` values."""
+
+    NONE = "none"
+    ADAPTED_PATH = "adapted_path"
+    DISTANCE_TRANSFORM = "distance_transform"
+    COMBINED = "combined"
+
+
+class Decision(NamedTuple):
+    """What a strategy tells the loop at one update."""
+
+    path: BezierPath | None
+    """A new path to swap into the follower, or None to keep the current one."""
+    altitude_offset_m: float
+    """Metres to add to the mission's altitude command (>= 0; vertical avoidance)."""
+    events: tuple[Event, ...]
+    """Detections, advisories and finished manoeuvre records since the last update, in order."""
+
+
+_NO_DECISION = Decision(None, 0.0, ())
+
+
+class Strategy(Protocol):
+    """A pluggable avoidance strategy: explicit state inside, perceived samples in."""
+
+    def on_sample(self, sample: PerceivedSample, aircraft: AircraftState) -> None:
+        """Take one laser sample (perceived fields only) with the aircraft's state at its time."""
+        ...
+
+    def update(self, aircraft: AircraftState) -> Decision:
+        """Decide at the aircraft's current state."""
+        ...
+
+    def finish(self, t_s: float) -> tuple[Event, ...]:
+        """End of the run: the manoeuvre records still open, ended at ``t_s``."""
+        ...
+
+
+class NoAvoidance:
+    """Strategy ``none``: never deviates, never warns (the baseline of campaigns)."""
+
+    def on_sample(self, sample: PerceivedSample, aircraft: AircraftState) -> None:
+        """Ignore the sample."""
+
+    def update(self, aircraft: AircraftState) -> Decision:
+        """No path, no offset, no events."""
+        return _NO_DECISION
+
+    def finish(self, t_s: float) -> tuple[Event, ...]:
+        """Nothing is ever open."""
+        return ()
+
+
+class AdaptedPathStrategy:
+    """Strategy ``adapted_path``: section IV.A (:mod:`sna.avoidance.adapted_path`), a thin
+    holder of the pure manager's :class:`~sna.avoidance.adapted_path.AvoidanceState`."""
+
+    __slots__ = ("config", "state")
+
+    def __init__(self, original: BezierPath, config: AdaptedPathConfig | None = None) -> None:
+        self.config = AdaptedPathConfig() if config is None else config
+        self.state: AvoidanceState = avoidance_start(original)
+
+    def on_sample(self, sample: PerceivedSample, aircraft: AircraftState) -> None:
+        """Classify, track and decide on one perceived return."""
+        self.state = avoidance_on_sample(self.state, sample, aircraft, self.config)
+
+    def update(self, aircraft: AircraftState) -> Decision:
+        """Hand out the queued decisions; rejoin / climb bookkeeping."""
+        self.state, out = avoidance_update(self.state, aircraft, self.config)
+        return Decision(out.path, out.altitude_offset_m, out.events)
+
+    def finish(self, t_s: float) -> tuple[Event, ...]:
+        """Close the open records at ``t_s``."""
+        self.state, events = avoidance_finish(self.state, t_s)
+        return events
+
+
+def _num(value: float) -> float | None:
+    return round(float(value), 6) if math.isfinite(value) else None
+
+
+def _vec(value: tuple[float, ...]) -> list[float]:
+    return [round(float(c), 6) for c in value]
+
+
+def event_to_json(event: Event) -> dict[str, Any]:
+    """One event as the JSON-ready dict of result.json (keys of issue 6, section 7; infinite
+    values become null)."""
+    if isinstance(event, Detection):
+        return {
+            "t_s": _num(event.t_s),
+            "range_m": _num(event.range_m),
+            "category": event.category.value,
+            "direction": event.direction.value,
+            "kappa_per_m": _num(event.kappa_per_m),
+            "position_enu_m": _vec(event.position_enu_m),
+            "hit_enu_m": _vec(event.hit_enu_m),
+            "track_id": event.track_id,
+            "time_to_go_s": _num(event.time_to_go_s),
+            "moving": event.moving,
+        }
+    if isinstance(event, Advisory):
+        return {"t_s": _num(event.t_s), "level": event.level.value, "range_m": _num(event.range_m)}
+    if isinstance(event, Manoeuvre):
+        return {
+            "t_start_s": _num(event.t_start_s),
+            "t_end_s": _num(event.t_end_s),
+            "kind": event.kind.value,
+            "category": None if event.category is None else event.category.value,
+            "direction": event.direction.value,
+            "drift_deg": _num(event.drift_deg),
+        }
+    raise TypeError(f"not an avoidance event: {event!r}")
+
+
+def events_to_json(events: tuple[Event, ...] | list[Event]) -> dict[str, list[dict[str, Any]]]:
+    """Events grouped into ``detections``, ``advisories`` and ``manoeuvres`` (each in order)."""
+    out: dict[str, list[dict[str, Any]]] = {"detections": [], "advisories": [], "manoeuvres": []}
+    for event in events:
+        key = (
+            "detections"
+            if isinstance(event, Detection)
+            else "advisories"
+            if isinstance(event, Advisory)
+            else "manoeuvres"
+        )
+        out[key].append(event_to_json(event))
+    return out
