@@ -125,6 +125,7 @@ def forest_samples(seed: int, quick: bool) -> dict[str, float | int]:
     pos = np.array([20.0, 500.0, 50.0])
     heading_rad = math.pi / 2.0  # east (clockwise from north)
     costs = []
+    cpu = []  # this thread's CPU time: the cost without the waits of a shared machine
     hits = 0
     for i in range(int(duration_s * rate_hz)):
         t_s = i * dt_s
@@ -142,30 +143,39 @@ def forest_samples(seed: int, quick: bool) -> dict[str, float | int]:
             if r.size and r.min() <= 360.0:
                 rng_m = float(r.min())
         t0 = time.perf_counter()
+        c0 = time.thread_time()
         changes = grid.integrate_beam(pos, d, rng_m)
         if not changes.empty:
             edt.update(insert=changes.occupied, remove=changes.freed)
+        cpu.append(time.thread_time() - c0)
         costs.append(time.perf_counter() - t0)
         hits += rng_m is not None
         pos = pos + speed_mps * dt_s * np.array([math.sin(heading_rad), math.cos(heading_rad), 0])
     exact = bool(np.array_equal(edt.sq_cells, truncated_squared_edt(grid.occupied, D_MAX)))
     c = np.array(costs)
+    k = np.array(cpu)
     out = {
         "samples": int(c.size),
         "returns": hits,
         "mean_us": round(float(c.mean()) * 1e6, 1),
         "p99_us": round(float(np.percentile(c, 99)) * 1e6, 1),
         "max_us": round(float(c.max()) * 1e6, 1),
+        "cpu_mean_us": round(float(k.mean()) * 1e6, 1),
+        "cpu_max_us": round(float(k.max()) * 1e6, 1),
         "mean_fraction_of_period": round(float(c.mean()) / dt_s, 5),
+        "p99_fraction_of_period": round(float(np.percentile(c, 99)) / dt_s, 5),
         "max_fraction_of_period": round(float(c.max()) / dt_s, 4),
+        "cpu_max_fraction_of_period": round(float(k.max()) / dt_s, 4),
         "occupied_cells": int(grid.occupied.sum()),
         "exact": exact,
     }
     print(
-        f"forest flight, {out['samples']} laser samples at 200 Hz ({hits} returns): "
-        f"map update mean {out['mean_us']} us, p99 {out['p99_us']} us, max {out['max_us']} us "
-        f"= {out['mean_fraction_of_period']:.2%} / {out['max_fraction_of_period']:.1%} of the "
-        f"5 ms period; exact={exact}"
+        f"forest flight, {out['samples']} laser samples at 200 Hz ({hits} returns): map update "
+        f"wall mean {out['mean_us']} us, p99 {out['p99_us']} us, max {out['max_us']} us; "
+        f"CPU mean {out['cpu_mean_us']} us, max {out['cpu_max_us']} us; of the 5 ms period: "
+        f"mean {out['mean_fraction_of_period']:.2%}, p99 {out['p99_fraction_of_period']:.2%}, "
+        f"wall max {out['max_fraction_of_period']:.1%}, CPU max "
+        f"{out['cpu_max_fraction_of_period']:.1%}; exact={exact}"
     )
     return out
 

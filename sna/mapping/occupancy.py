@@ -313,8 +313,10 @@ class OccupancyGrid:
     def __init__(self, spec: GridSpec, params: OccupancyParams | None = None) -> None:
         self.spec = spec
         self.params = params if params is not None else OccupancyParams()
-        self._lo = np.zeros(spec.shape, dtype=np.float64)
-        self._occ = np.zeros(spec.shape, dtype=bool)
+        # np.full, not np.zeros: write every page now, so that the first laser samples in a
+        # fresh part of the grid do not pay the kernel's page zeroing (up to ~1 ms per 2 MiB).
+        self._lo = np.full(spec.shape, 0.0, dtype=np.float64)
+        self._occ = np.full(spec.shape, False, dtype=bool)
         cells = math.ceil(self.params.max_range_m / spec.cell_m) * 2 + 4
         self._buf = np.empty((cells, 2), dtype=np.int64)
         self._flips = np.empty((cells, 3), dtype=np.int64)
