@@ -94,10 +94,11 @@ def _write_atomic(path: Path, text: str) -> None:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from sna.scenario import load_scenario
-    from sna.sim import run_scenario
+    from sna.sim import prepare, run_scenario
     from sna.summary import format_run_summary
 
     loaded = load_scenario(args.scenario)
+    prepare(loaded, args.seed)  # every check before anything is written
     out_dir = args.out if args.out is not None else Path("logs") / loaded.stem
     if out_dir.exists() and not out_dir.is_dir():
         raise InputError(f"{out_dir}: --out must be a folder, and this is a file")
@@ -117,11 +118,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def _cmd_validate(args: argparse.Namespace) -> int:
     from sna.errors import ScenarioError
     from sna.scenario import load_scenario
+    from sna.sim import prepare
 
     failed = False
     for path in args.files:
         try:
-            load_scenario(path)
+            prepare(load_scenario(path))
         except ScenarioError as error:
             failed = True
             for line in error.problems:
@@ -170,7 +172,13 @@ def _cmd_plot(args: argparse.Namespace) -> int:
         scenario = loaded.scenario
         path = BezierPath.from_points(scenario.path.waypoints_m, scenario.path.construction)
         out = args.out if args.out is not None else Path("logs") / loaded.stem / "scenario.png"
-        written = plots.plot_path(path, scenario.path.waypoints_m, out, title=scenario.name)
+        written = plots.plot_path(
+            path,
+            scenario.path.waypoints_m,
+            out,
+            obstacles=scenario.obstacles,
+            title=scenario.name,
+        )
     print(f"wrote {written}")
     return EXIT_OK
 
@@ -199,6 +207,9 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_INPUT
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:  # the reader of our output went away (e.g. `| head`)
+        sys.stderr.close()
+        return EXIT_OK
     except Exception as error:  # an internal error: one line unless --debug
         if args.debug:
             raise

@@ -56,6 +56,19 @@ def obstacle_outline(obstacle: Any) -> tuple[str, np.ndarray | tuple[float, floa
     raise TypeError(f"cannot draw obstacle {obstacle!r}")
 
 
+def _draw_obstacles(ax: Any, obstacles: Iterable[Any]) -> None:
+    """Obstacles as grey shapes (their position at t = 0)."""
+    for obstacle in obstacles:
+        kind, shape = obstacle_outline(obstacle)
+        if kind == "circle":
+            east, north, radius = shape  # type: ignore[misc]
+            patch = Circle((east, north), radius, facecolor="0.6", edgecolor="0.3", zorder=1)
+        else:
+            patch = Polygon(np.asarray(shape), closed=True, facecolor="0.6", edgecolor="0.3")
+            patch.set_zorder(1)
+        ax.add_patch(patch)
+
+
 def plot_path(
     path: BezierPath,
     waypoints: Iterable[Sequence[float]],
@@ -79,15 +92,7 @@ def plot_path(
     fig = Figure(figsize=size_in, dpi=dpi)
     FigureCanvasAgg(fig)
     ax = fig.add_subplot(1, 1, 1)
-    for obstacle in obstacles:
-        kind, shape = obstacle_outline(obstacle)
-        if kind == "circle":
-            east, north, radius = shape  # type: ignore[misc]
-            patch = Circle((east, north), radius, facecolor="0.6", edgecolor="0.3", zorder=1)
-        else:
-            patch = Polygon(np.asarray(shape), closed=True, facecolor="0.6", edgecolor="0.3")
-            patch.set_zorder(1)
-        ax.add_patch(patch)
+    _draw_obstacles(ax, obstacles)
     b = path.control_points
     ax.plot(b[:, 0], b[:, 1], color="0.55", linewidth=0.6, zorder=2)
     ax.plot(b[:, 0], b[:, 1], "s", color="black", markersize=4, label="control points b", zorder=4)
@@ -184,6 +189,7 @@ def plot_run(log_path: str | Path, out_png: str | Path, *, dpi: int = 110) -> Pa
     FigureCanvasAgg(fig)
     grid = fig.add_gridspec(5, 2, width_ratios=(1.25, 1.0))
     top = fig.add_subplot(grid[:, 0])
+    _draw_obstacles(top, scenario.obstacles)
     planned = path.polyline(step_m=max(path.length_m / 2000.0, 0.05))
     top.plot(planned[:, 0], planned[:, 1], "--", color="0.35", linewidth=1.2, label="planned")
     top.plot(track.east_m, track.north_m, "-", color="tab:blue", linewidth=1.6, label="flown")

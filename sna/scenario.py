@@ -17,12 +17,13 @@ Frames: positions are in the scenario's local ENU frame (x east, y north, metres
 
 from __future__ import annotations
 
+import itertools
 import math
 import tomllib
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, Union
 
 import pydantic
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field
@@ -33,13 +34,20 @@ __all__ = [
     "SCHEMA_VERSION",
     "AircraftSection",
     "AutopilotSection",
+    "BoxObstacle",
+    "CoverageSection",
+    "CylinderObstacle",
     "EnvironmentSection",
     "InitialSection",
     "LoadedScenario",
     "OriginSection",
     "PathSection",
+    "ScanSection",
     "Scenario",
+    "SensorSection",
     "SimSection",
+    "SphereObstacle",
+    "TerrainSection",
     "json_schema",
     "load_scenario",
     "parse_scenario",
@@ -54,6 +62,7 @@ def _as_tuple(value: Any) -> Any:
 
 
 Vec2 = Annotated[tuple[float, float], BeforeValidator(_as_tuple)]
+Vec3 = Annotated[tuple[float, float, float], BeforeValidator(_as_tuple)]
 
 
 class _Section(BaseModel):
@@ -165,6 +174,162 @@ class EnvironmentSection(_Section):
         return math.radians(self.wind_from_deg)
 
 
+class _Motion(_Section):
+    """How an obstacle moves (the paper's dynamic obstacles; another aircraft is one of them).
+    Give at most one of: a constant ENU velocity, or a timed track of positions."""
+
+    velocity_enu_mps: Vec3 | None = Field(
+        None, description="constant velocity of the reference point (the position is at t = 0)"
+    )
+    track_times_s: list[float] | None = Field(
+        None, min_length=2, description="times of the track points, strictly increasing"
+    )
+    track_positions_enu_m: list[Vec3] | None = Field(
+        None, description="reference point at each track time (held before and after)"
+    )
+
+    @pydantic.model_validator(mode="after")
+    def _one_motion(self) -> _Motion:
+        track = (self.track_times_s is None, self.track_positions_enu_m is None)
+        if track[0] != track[1]:
+            raise ValueError("track_times_s and track_positions_enu_m go together")
+        if self.velocity_enu_mps is not None and not track[0]:
+            raise ValueError("give velocity_enu_mps or a track, not both")
+        if self.track_times_s is not None:
+            times = self.track_times_s
+            if any(b <= a for a, b in itertools.pairwise(times)):
+                raise ValueError("track_times_s must be strictly increasing")
+            if len(times) != len(self.track_positions_enu_m or ()):
+                raise ValueError("track_times_s and track_positions_enu_m differ in length")
+        return self
+
+
+class CylinderObstacle(_Motion):
+    """A vertical cylinder: a tower, a tree."""
+
+    kind: Literal["cylinder"]
+    id: int = Field(ge=0, description="ground truth for evaluation only")
+    known: bool = Field(False, description="known before take-off (offline planning)")
+    centre_en_m: Vec2 = Field(description="ENU (east, north) of the axis")
+    radius_m: float = Field(gt=0.0, le=1000.0)
+    height_m: float = Field(gt=0.0, le=2000.0)
+    base_up_m: float = Field(0.0, ge=-500.0, le=2000.0, description="base height above the datum")
+
+
+class BoxObstacle(_Motion):
+    """A box (a building), rotated about the vertical."""
+
+    kind: Literal["box"]
+    id: int = Field(ge=0)
+    known: bool = False
+    centre_enu_m: Vec3 = Field(description="ENU centre of the box")
+    size_m: Vec3 = Field(description="lengths along its own x (east at yaw 0), y, z")
+    yaw_deg: float = Field(0.0, ge=-360.0, le=360.0, description="counter-clockwise from east")
+
+    @pydantic.field_validator("size_m")
+    @classmethod
+    def _positive_size(cls, size: tuple[float, float, float]) -> tuple[float, float, float]:
+        if min(size) <= 0.0:
+            raise ValueError(f"every size must be > 0, got {list(size)}")
+        return size
+
+    @property
+    def yaw_rad(self) -> float:
+        return math.radians(self.yaw_deg)
+
+
+class SphereObstacle(_Motion):
+    """A sphere (a balloon; a small aircraft as a moving obstacle)."""
+
+    kind: Literal["sphere"]
+    id: int = Field(ge=0)
+    known: bool = False
+    centre_enu_m: Vec3 = Field(description="ENU centre")
+    radius_m: float = Field(gt=0.0, le=1000.0)
+
+
+Obstacle = Annotated[
+    Union[CylinderObstacle, BoxObstacle, SphereObstacle],  # noqa: UP007
+    Field(discriminator="kind"),
+]
+
+
+class TerrainSection(_Section):
+    """A terrain heightfield over the mission area (node heights in metres above the datum)."""
+
+    source: Literal["flat", "ridge", "hills", "file"]
+    cell_m: float = Field(gt=0.0, le=1000.0, description="node spacing")
+    origin_en_m: Vec2 = Field((0.0, 0.0), description="ENU position of node [0, 0]")
+    nodes: tuple[int, int] | None = Field(
+        None, description="(rows north, columns east); not with source = 'file'"
+    )
+    height_m: float = Field(0.0, ge=-500.0, le=5000.0, description="flat: level; others: base")
+    file: str | None = Field(None, description="source = 'file': a .npy of node heights")
+    crest_point_en_m: Vec2 | None = Field(None, description="ridge: a point on the crest")
+    crest_heading_deg: float = Field(0.0, ge=-360.0, le=360.0, description="ridge: crest line")
+    crest_height_m: float = Field(50.0, gt=0.0, le=5000.0, description="ridge: crest height")
+    half_width_m: float = Field(100.0, gt=0.0, le=10000.0, description="ridge: half width")
+    n_hills: int = Field(8, ge=0, le=1000, description="hills: how many (seeded)")
+    max_height_m: float = Field(60.0, gt=0.0, le=5000.0, description="hills: tallest")
+    min_radius_m: float = Field(30.0, gt=0.0, le=10000.0)
+    max_radius_m: float = Field(150.0, gt=0.0, le=10000.0)
+
+    @pydantic.field_validator("nodes", mode="before")
+    @classmethod
+    def _nodes_tuple(cls, value: Any) -> Any:
+        return _as_tuple(value)
+
+    @pydantic.model_validator(mode="after")
+    def _fields_for_source(self) -> TerrainSection:
+        if self.source == "file":
+            if self.file is None:
+                raise ValueError("source = 'file' needs file")
+        elif self.nodes is None:
+            raise ValueError(f"source = '{self.source}' needs nodes = [rows, columns]")
+        elif min(self.nodes) < 2 or max(self.nodes) > 8192:
+            raise ValueError(f"nodes must be between 2 and 8192 each, got {list(self.nodes)}")
+        if self.source == "ridge" and self.crest_point_en_m is None:
+            raise ValueError("source = 'ridge' needs crest_point_en_m")
+        if self.max_radius_m < self.min_radius_m:
+            raise ValueError("max_radius_m must be >= min_radius_m")
+        return self
+
+
+class SensorSection(_Section):
+    """The laser range finder along the body x-axis (Table 1: Opti-Logic RS 400)."""
+
+    rate_hz: float = Field(10.0, ge=10.0, le=200.0, description="measuring frequency")
+    max_range_m: float = Field(360.0, gt=0.0, le=360.0, description="measuring range")
+    noise_sigma_m: float = Field(0.5, ge=0.0, le=10.0, description="Gaussian range noise")
+    noise_clip_m: float = Field(1.0, ge=0.0, le=10.0, description="noise clipped at ±this")
+    dropout_probability: float = Field(0.0, ge=0.0, le=1.0, description="a return is lost")
+    divergence_deg: float = Field(
+        0.0, ge=0.0, le=1.0, description="full cone angle; Table 1's 5 cm at 100 m is 0.02865"
+    )
+    mount_offset_m: Vec3 = Field((0.0, 0.0, 0.0), description="body FRD offset from the CG")
+    boresight_azimuth_deg: float = Field(0.0, ge=-90.0, le=90.0, description="right positive")
+    boresight_elevation_deg: float = Field(0.0, ge=-90.0, le=90.0, description="up positive")
+
+    @property
+    def divergence_rad(self) -> float:
+        return math.radians(self.divergence_deg)
+
+
+class ScanSection(_Section):
+    """The steady-drift scan: a periodic heading weave about the path that sweeps the beam."""
+
+    enabled: bool = Field(False, description="off in the paper_fig scenarios")
+    amplitude_deg: float = Field(10.0, gt=0.0, le=45.0, description="course offset amplitude")
+    period_s: float = Field(8.0, gt=0.0, le=120.0, description="weave period")
+
+
+class CoverageSection(_Section):
+    """The corridor whose scan coverage is reported (150 m to the laser's range ahead)."""
+
+    width_m: float = Field(60.0, gt=0.0, le=1000.0)
+    window_s: float = Field(10.0, gt=0.0, le=600.0)
+
+
 class Scenario(_Section):
     """One scenario file: the whole description of a run (the seed included)."""
 
@@ -181,6 +346,24 @@ class Scenario(_Section):
     initial: InitialSection
     path: PathSection
     environment: EnvironmentSection = EnvironmentSection()
+    obstacles: list[Obstacle] = Field(default_factory=list, max_length=100000)
+    terrain: TerrainSection | None = None
+    ground: bool = Field(True, description="a ground plane at the origin's height")
+    sensor: SensorSection | None = Field(None, description="without it the laser is off")
+    scan: ScanSection = ScanSection()
+    coverage: CoverageSection = CoverageSection()
+
+    @pydantic.field_validator("obstacles")
+    @classmethod
+    def _unique_ids(cls, obstacles: list[Any]) -> list[Any]:
+        seen: dict[int, int] = {}
+        for k, obstacle in enumerate(obstacles):
+            if obstacle.id in seen:
+                raise ValueError(
+                    f"obstacles[{k}].id {obstacle.id} is already obstacles[{seen[obstacle.id]}]"
+                )
+            seen[obstacle.id] = k
+        return obstacles
 
 
 @dataclass(frozen=True, slots=True)
@@ -259,10 +442,19 @@ def _split_dotted(dotted: str) -> list[str | int]:
     return parts
 
 
+_UNION_TAGS = ("cylinder", "box", "sphere")
+
+
 def dotted_path(loc: Sequence[str | int]) -> str:
-    """``("obstacles", 2, "radius_m")`` -> ``"obstacles[2].radius_m"``."""
+    """``("obstacles", 2, "radius_m")`` -> ``"obstacles[2].radius_m"`` (pydantic's union tags,
+    as in ``("obstacles", 2, "cylinder", "radius_m")``, are dropped)."""
     text = ""
+    previous: str | int | None = None
     for part in loc:
+        if isinstance(previous, int) and part in _UNION_TAGS:
+            previous = part
+            continue
+        previous = part
         if isinstance(part, int):
             text += f"[{part}]"
         else:
@@ -276,6 +468,11 @@ def _field_bounds(loc: Sequence[str | int]) -> tuple[float | None, float | None,
     info = None
     for part in loc:
         if isinstance(part, int):
+            continue
+        if part in _UNION_TAGS:
+            model = {"cylinder": CylinderObstacle, "box": BoxObstacle, "sphere": SphereObstacle}[
+                str(part)
+            ]
             continue
         fields = getattr(model, "model_fields", None)
         if not fields or part not in fields:
@@ -354,6 +551,11 @@ def _describe(item: dict[str, Any]) -> str:
         return f"{where}: must have {limit} {size} items, got {ctx.get('actual_length')}"
     if kind == "string_too_short":
         return f"{where}: must not be empty"
+    if kind in ("union_tag_invalid", "union_tag_not_found"):
+        ctx = item.get("ctx", {})
+        expected = str(ctx.get("expected_tags", "")).replace("'sphere'", "or 'sphere'")
+        got = ctx.get("tag", "nothing")
+        return f"{where}.kind: must be one of {expected}, got {got!r}"
     if kind == "value_error":
         message = str(item.get("ctx", {}).get("error", item["msg"]))
         return f"{where}: {message}"

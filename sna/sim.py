@@ -28,14 +28,22 @@ from sna.dynamics.interface import AircraftState, SurfaceCommand
 from sna.errors import ScenarioError, SimulationDiverged
 from sna.guidance.path_follower import FollowerParams, PathFollower
 from sna.paths.bezier import BezierPath
+from sna.randomness import stream
 from sna.scenario import LoadedScenario, Scenario
+from sna.telemetry import EventLevel, GeoOrigin, PathKind, RunLogger, scene_obstacles
+from sna.telemetry.frames import laser_mount_flu
+from sna.world.build import build_world
+from sna.world.separation import Separation
+from sna.world.shapes import STATIC, World
 
 __all__ = [
+    "AIRCRAFT_RADIUS_M",
     "GROUND_CONTACT_HEIGHT_M",
     "TRACKING_SETTLE_S",
     "Outcome",
     "RunResult",
     "build_backend",
+    "prepare",
     "run_scenario",
     "versions",
 ]
@@ -44,6 +52,13 @@ GROUND_CONTACT_HEIGHT_M = 0.1
 """Height of the P 200's centre of gravity above its lowest structural point (CG z 0.016 m,
 skid and nose contacts at z -0.08 m in aircraft/p200/p200.xml): the aircraft touches the ground
 when its CG is this low (JSBSim's contact points then hold it up)."""
+
+AIRCRAFT_RADIUS_M = 1.0
+"""Half the P 200's 2 m wing span: an obstacle surface this close to the centre of gravity is
+touched (outcome ``collision``)."""
+
+COVERAGE_SAMPLE_HZ = 1.0
+"""How often the scan coverage of the corridor ahead is evaluated for ``mean_scan_coverage``."""
 
 TRACKING_SETTLE_S = 10.0
 """Tracking errors are counted from this time on (the first seconds join the path)."""
@@ -85,6 +100,8 @@ class RunResult:
     path_length_m: float
     energy_used_wh: float
     min_separation_m: float | None
+    min_terrain_clearance_m: float | None = None
+    mean_scan_coverage: float | None = None
     rms_cross_track_m: float | None = None
     max_cross_track_m: float | None = None
     max_altitude_error_m: float | None = None
@@ -103,6 +120,9 @@ class RunResult:
             "path_length_m": _finite_or_none(self.path_length_m),
             "energy_used_wh": _finite_or_none(self.energy_used_wh),
             "min_separation_m": _finite_or_none(self.min_separation_m),
+            "min_terrain_clearance_m": _finite_or_none(self.min_terrain_clearance_m),
+            "collision": self.outcome is Outcome.COLLISION,
+            "mean_scan_coverage": _finite_or_none(self.mean_scan_coverage),
             "rms_cross_track_m": _finite_or_none(self.rms_cross_track_m),
             "max_cross_track_m": _finite_or_none(self.max_cross_track_m),
             "max_altitude_error_m": _finite_or_none(self.max_altitude_error_m),
@@ -188,24 +208,50 @@ def build_backend(
     return fdm, AutopilotPilot(gains, command, limits)
 
 
-class _Tracking:
-    """Cross-track and altitude errors after ``TRACKING_SETTLE_S`` (control-rate samples)."""
+class _Metrics:
+    """What the run measures as it goes (observers only): tracking errors after
+    ``TRACKING_SETTLE_S`` at the control rate, truth separations every step, coverage."""
 
-    __slots__ = ("max_alt_m", "max_xt_m", "n", "sum_sq_m2")
+    __slots__ = (
+        "coverage_n",
+        "coverage_sum",
+        "max_alt_m",
+        "max_xt_m",
+        "min_clearance_m",
+        "min_separation_m",
+        "n",
+        "path_length_m",
+        "sum_sq_m2",
+    )
 
     def __init__(self) -> None:
         self.n = 0
         self.sum_sq_m2 = 0.0
         self.max_xt_m = 0.0
         self.max_alt_m = 0.0
+        self.min_separation_m = math.inf
+        self.min_clearance_m = math.inf
+        self.coverage_n = 0
+        self.coverage_sum = 0.0
+        self.path_length_m = 0.0
 
-    def add(self, cross_track_m: float, alt_error_m: float) -> None:
+    def track(self, cross_track_m: float, alt_error_m: float) -> None:
         self.n += 1
         self.sum_sq_m2 += cross_track_m * cross_track_m
         self.max_xt_m = max(self.max_xt_m, abs(cross_track_m))
         self.max_alt_m = max(self.max_alt_m, abs(alt_error_m))
 
-    def figures(self) -> tuple[float | None, float | None, float | None]:
+    def truth(self, separation_m: float, clearance_m: float) -> None:
+        if separation_m < self.min_separation_m:
+            self.min_separation_m = separation_m
+        if clearance_m < self.min_clearance_m:
+            self.min_clearance_m = clearance_m
+
+    def coverage(self, fraction: float) -> None:
+        self.coverage_n += 1
+        self.coverage_sum += fraction
+
+    def tracking(self) -> tuple[float | None, float | None, float | None]:
         if self.n == 0:
             return None, None, None
         return math.sqrt(self.sum_sq_m2 / self.n), self.max_xt_m, self.max_alt_m
@@ -221,11 +267,26 @@ def _control_divider(loaded: LoadedScenario, gains: AutopilotGains) -> int:
     return round(ratio)
 
 
-def _open_log(loaded: LoadedScenario, seed: int, log_path: Path, path: BezierPath) -> Any:
-    from sna.telemetry import GeoOrigin, PathKind, RunLogger
-
+def _open_log(
+    loaded: LoadedScenario, seed: int, log_path: Path, path: BezierPath, world: World
+) -> Any:
     origin = loaded.scenario.origin
-    logger = RunLogger(log_path, origin=GeoOrigin(origin.lat_deg, origin.lon_deg, origin.alt_msl_m))
+    sensor = loaded.scenario.sensor
+    mount: dict[str, Any] = {}
+    if sensor is not None:
+        offset, quat = laser_mount_flu(
+            sensor.mount_offset_m,
+            math.radians(sensor.boresight_azimuth_deg),
+            math.radians(sensor.boresight_elevation_deg),
+        )
+        mount = {
+            "laser_offset_flu_m": offset,
+            "laser_quat_flu": quat,
+            "laser_max_range_m": sensor.max_range_m,
+        }
+    logger = RunLogger(
+        log_path, origin=GeoOrigin(origin.lat_deg, origin.lon_deg, origin.alt_msl_m), **mount
+    )
     logger.open(
         seed=seed,
         scenario_name=loaded.scenario.name,
@@ -233,6 +294,8 @@ def _open_log(loaded: LoadedScenario, seed: int, log_path: Path, path: BezierPat
         scenario_file_name=loaded.path.name,
     )
     logger.log_path(0.0, "planned", PathKind.PLANNED, _path_points(path, loaded.scenario))
+    if world.obstacles:
+        logger.log_obstacles(0.0, scene_obstacles(world.obstacles, 0.0))
     return logger
 
 
@@ -241,6 +304,43 @@ def _path_points(path: BezierPath, scenario: Scenario) -> np.ndarray:
     points = path.polyline(10.0)
     up = np.full((len(points), 1), scenario.path.alt_msl_m - scenario.origin.alt_msl_m)
     return np.hstack([points, up])
+
+
+def _laser(scenario: Scenario, seed: int, world: World) -> tuple[Any, Any] | None:
+    """The laser range finder and the coverage tracker, or None without a ``[sensor]``."""
+    spec = scenario.sensor
+    if spec is None:
+        return None
+    from sna.sensing.coverage import CoverageTracker
+    from sna.sensing.laser import LaserConfig, LaserRangeFinder
+    from sna.world.raycast import Raycaster
+
+    config = LaserConfig(
+        rate_hz=spec.rate_hz,
+        max_range_m=spec.max_range_m,
+        noise_sigma_m=spec.noise_sigma_m,
+        noise_clip_m=spec.noise_clip_m,
+        dropout_probability=spec.dropout_probability,
+        divergence_rad=spec.divergence_rad,
+        mount_offset_body_m=spec.mount_offset_m,
+        boresight_azimuth_rad=math.radians(spec.boresight_azimuth_deg),
+        boresight_elevation_rad=math.radians(spec.boresight_elevation_deg),
+    )
+    laser = LaserRangeFinder(config, Raycaster(world), stream(seed, "laser"))
+    coverage = CoverageTracker(
+        window_s=scenario.coverage.window_s,
+        width_m=scenario.coverage.width_m,
+        far_m=spec.max_range_m,
+        max_range_m=spec.max_range_m,
+    )
+    return laser, coverage
+
+
+def prepare(loaded: LoadedScenario, seed: int | None = None) -> World:
+    """Every check a run makes before it flies (rates, the world's geometry and files), so the
+    command line can refuse bad input before it writes anything. Returns the world."""
+    _control_divider(loaded, load_gains())
+    return build_world(loaded, loaded.scenario.seed if seed is None else seed)
 
 
 def run_scenario(
@@ -257,6 +357,11 @@ def run_scenario(
     the run is logged to that MCAP file (written as ``.part`` and renamed when finished); the
     log only observes, the flight is the same without it. A diverging model ends the run with
     outcome ``diverged``; what happens in flight never raises.
+
+    Per dynamics step: step the backend; every ``divider``-th step run guidance and the pilot;
+    take the laser samples due since the last step (exact sensor times, interpolated poses);
+    check contact with the truth world (obstacles within ``AIRCRAFT_RADIUS_M``: collision;
+    ground or terrain within ``GROUND_CONTACT_HEIGHT_M``: ground impact) and the goal.
     """
     scenario = loaded.scenario
     seed = scenario.seed if seed is None else seed
@@ -264,10 +369,10 @@ def run_scenario(
     dynamics = scenario.dynamics if dynamics is None else dynamics
     gains = load_gains()
     divider = _control_divider(loaded, gains)
+    world = build_world(loaded, seed)
     control_dt_s = 1.0 / gains.control_rate_hz
     goal_e, goal_n = scenario.path.waypoints_m[-1]
     goal_radius_m = scenario.path.goal_radius_m
-    ground_up_m = GROUND_CONTACT_HEIGHT_M  # the ground plane is the ENU origin's height
 
     path = BezierPath.from_points(scenario.path.waypoints_m, scenario.path.construction)
     follower = PathFollower(
@@ -276,48 +381,70 @@ def run_scenario(
         alt_cmd_msl_m=scenario.path.alt_msl_m,
         airspeed_cmd_mps=scenario.path.airspeed_mps,
     )
+    metrics = _Metrics()
     try:
         backend, pilot = build_backend(scenario, seed, dynamics, gains)
     except SimulationDiverged as error:
-        return _result(loaded, seed, dynamics, Outcome.DIVERGED, None, 0.0, _Tracking(), str(error))
+        return _result(loaded, seed, dynamics, Outcome.DIVERGED, None, metrics, str(error))
 
-    logger = _open_log(loaded, seed, log_path, path) if log_path is not None else None
-    tracking = _Tracking()
+    separation = Separation(world)
+    min_separation = separation.min_separation if world.obstacles else None
+    clearance = separation.height_above_ground_m
+    sensing = _laser(scenario, seed, world)
+    laser, coverage = sensing if sensing is not None else (None, None)
+    next_coverage_s = scenario.coverage.window_s if coverage is not None else math.inf
+
+    logger = _open_log(loaded, seed, log_path, path, world) if log_path is not None else None
+    moving = any(o.motion is not STATIC for o in world.obstacles)
     state = backend.state()
     guidance = follower.step(state, control_dt_s)
     pilot.engage(state, guidance)
     command = pilot.command(state, guidance)
     n_steps = round(duration_s / backend.dt_s)
-    path_length_m = 0.0
     outcome = Outcome.TIMEOUT
     message = ""
     try:
         for k in range(1, n_steps + 1):
             previous = state
             state = backend.step(command)
-            path_length_m += math.dist(
-                (previous.east_m, previous.north_m, previous.up_m),
-                (state.east_m, state.north_m, state.up_m),
+            t_s = state.t_s
+            position = (state.east_m, state.north_m, state.up_m)
+            metrics.path_length_m += math.dist(
+                (previous.east_m, previous.north_m, previous.up_m), position
             )
             if k % divider == 0:
                 guidance = follower.step(state, control_dt_s)
                 command = pilot.command(state, guidance)
-                if state.t_s >= TRACKING_SETTLE_S - 1e-9:
-                    tracking.add(guidance.cross_track_m, guidance.alt_cmd_msl_m - state.alt_msl_m)
+                if t_s >= TRACKING_SETTLE_S - 1e-9:
+                    metrics.track(guidance.cross_track_m, guidance.alt_cmd_msl_m - state.alt_msl_m)
+            if laser is not None:
+                for sample in laser.samples_between(previous, state):
+                    coverage.add(sample)
+                    if logger is not None:
+                        logger.log_laser(
+                            sample.t_s,
+                            sample.range_m if sample.range_m is not None else math.nan,
+                            sample.range_m is not None,
+                            sample.point_enu_m,
+                        )
+                if t_s >= next_coverage_s:
+                    next_coverage_s += 1.0 / COVERAGE_SAMPLE_HZ
+                    metrics.coverage(
+                        coverage.coverage(
+                            t_s, (state.east_m, state.north_m), guidance.path_course_rad
+                        )
+                    )
             if logger is not None:
-                logger.log_state(
-                    state,
-                    cmd_roll_rad=pilot.bank_cmd_rad,
-                    cmd_pitch_rad=pilot.pitch_cmd_rad,
-                    cmd_course_rad=guidance.course_cmd_rad,
-                    cmd_alt_msl_m=guidance.alt_cmd_msl_m,
-                    cmd_airspeed_mps=guidance.airspeed_cmd_mps,
-                    cross_track_m=guidance.cross_track_m,
-                    alt_error_m=state.alt_msl_m - guidance.alt_cmd_msl_m,
-                    airspeed_error_mps=state.airspeed_mps - guidance.airspeed_cmd_mps,
-                    along_track_m=guidance.along_track_m,
-                )
-            if state.up_m <= ground_up_m:
+                _log_step(logger, state, guidance, pilot)
+                if moving and logger.due("moving", t_s):
+                    logger.log_obstacles(t_s, scene_obstacles(world.obstacles, t_s))
+            separation_m = min_separation(position, t_s)[0] if min_separation else math.inf
+            clearance_m = clearance(position)
+            metrics.truth(separation_m, clearance_m)
+            if separation_m <= AIRCRAFT_RADIUS_M:
+                outcome = Outcome.COLLISION
+                break
+            if clearance_m <= GROUND_CONTACT_HEIGHT_M:
                 outcome = Outcome.GROUND_IMPACT
                 break
             if math.hypot(state.east_m - goal_e, state.north_m - goal_n) <= goal_radius_m:
@@ -329,10 +456,8 @@ def run_scenario(
     except SimulationDiverged as error:
         outcome = Outcome.DIVERGED
         message = str(error)
-    result = _result(loaded, seed, dynamics, outcome, state, path_length_m, tracking, message)
+    result = _result(loaded, seed, dynamics, outcome, state, metrics, message)
     if logger is not None:
-        from sna.telemetry import EventLevel
-
         logger.log_outcome(
             result.sim_time_s,
             outcome.value,
@@ -343,26 +468,44 @@ def run_scenario(
     return result
 
 
+def _log_step(logger: Any, state: AircraftState, guidance: Any, pilot: Pilot) -> None:
+    logger.log_state(
+        state,
+        cmd_roll_rad=pilot.bank_cmd_rad,
+        cmd_pitch_rad=pilot.pitch_cmd_rad,
+        cmd_course_rad=guidance.course_cmd_rad,
+        cmd_alt_msl_m=guidance.alt_cmd_msl_m,
+        cmd_airspeed_mps=guidance.airspeed_cmd_mps,
+        cross_track_m=guidance.cross_track_m,
+        alt_error_m=state.alt_msl_m - guidance.alt_cmd_msl_m,
+        airspeed_error_mps=state.airspeed_mps - guidance.airspeed_cmd_mps,
+        along_track_m=guidance.along_track_m,
+    )
+
+
 def _result(
     loaded: LoadedScenario,
     seed: int,
     dynamics: str,
     outcome: Outcome,
     state: AircraftState | None,
-    path_length_m: float,
-    tracking: _Tracking,
+    metrics: _Metrics,
     message: str,
 ) -> RunResult:
-    rms, max_xt, max_alt = tracking.figures()
+    rms, max_xt, max_alt = metrics.tracking()
     finite = state is not None and state.is_finite()
     return RunResult(
         scenario=loaded.scenario.name,
         seed=seed,
         outcome=outcome,
         sim_time_s=state.t_s if state is not None else 0.0,
-        path_length_m=path_length_m,
+        path_length_m=metrics.path_length_m,
         energy_used_wh=state.energy_used_wh if finite else math.nan,
-        min_separation_m=None,
+        min_separation_m=metrics.min_separation_m if loaded.scenario.obstacles else None,
+        min_terrain_clearance_m=metrics.min_clearance_m,
+        mean_scan_coverage=(
+            metrics.coverage_sum / metrics.coverage_n if metrics.coverage_n else None
+        ),
         rms_cross_track_m=rms,
         max_cross_track_m=max_xt,
         max_altitude_error_m=max_alt,

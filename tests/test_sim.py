@@ -98,7 +98,7 @@ def test_descending_into_the_ground_ends_with_ground_impact() -> None:
 def test_result_json_is_stable_and_finite() -> None:
     result = run_scenario(load_scenario(FIG4), duration_s=5.0)
     data = json.loads(result.to_json_text())
-    assert list(data)[:8] == [
+    assert list(data)[:7] == [
         "scenario",
         "seed",
         "outcome",
@@ -106,8 +106,9 @@ def test_result_json_is_stable_and_finite() -> None:
         "path_length_m",
         "energy_used_wh",
         "min_separation_m",
-        "rms_cross_track_m",
     ]
+    assert {"rms_cross_track_m", "min_terrain_clearance_m", "collision"} <= set(data)
+    assert data["collision"] is False
     assert data["min_separation_m"] is None
     assert set(data["versions"]) >= {"sna", "jsbsim", "numpy", "scipy", "control", "python"}
 
@@ -154,3 +155,28 @@ def test_turbulence_is_seeded_from_the_scenario_seed() -> None:
     assert a.final_state == b.final_state
     assert c.final_state != a.final_state
     assert math.isfinite(c.final_state.east_m)
+
+
+FOREST = REPO / "scenarios" / "forest_ridge.toml"
+
+
+def test_the_forest_and_ridge_scenario_flies_with_the_sensor_on(tmp_path: Path) -> None:
+    from sna.telemetry.mcap_log import scan_log
+
+    log = tmp_path / "run.mcap"
+    result = run_scenario(load_scenario(FOREST), log_path=log)
+    assert result.outcome is Outcome.REACHED_GOAL
+    assert 2.0 < result.min_separation_m < 40.0  # passes the masts, never touches one
+    assert 10.0 < result.min_terrain_clearance_m < 30.0  # over the 45 m ridge at 65 m
+    assert 0.0 < result.mean_scan_coverage < 1.0
+    counts = {c.topic: c.count for c in scan_log(log).channels}
+    assert counts["/laser/range"] > 0 and counts["/scene/obstacles"] >= 1
+
+
+def test_flying_into_a_mast_is_a_collision() -> None:
+    text = FOREST.read_text().replace("centre_en_m = [28.0, 800.0]", "centre_en_m = [8.0, 800.0]")
+    result = run_scenario(loaded_from(text, "forest.toml"))
+    assert result.outcome is Outcome.COLLISION
+    assert result.to_json()["collision"] is True
+    assert result.min_separation_m <= 1.0
+    assert 780.0 < result.final_state.north_m < 800.0
