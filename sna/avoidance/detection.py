@@ -90,7 +90,7 @@ class DetectionConfig:
     """A velocity fit needs hits spanning at least this long."""
     moving_speed_mps: float = 4.0
     """A track whose fitted speed reaches this is a moving obstacle."""
-    wide_obstacle_m: float = 60.0
+    wide_obstacle_m: float = 30.0
     """A track whose hit points spread wider than this is terrain-like (rule 3); inf disables."""
     max_hits_per_track: int = 64
     """Hits kept per track for the velocity fit (the bounding box keeps all of them)."""
