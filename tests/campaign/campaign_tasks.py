@@ -70,12 +70,16 @@ def traced_task(
     ``segfault`` dereferences NULL; anything else returns normally.
     """
     base = Path(trace_dir) / f"{task.index}-{task.strategy}"
-    starts = base.with_suffix(".starts")
-    first = not starts.exists()
-    _append(starts, str(os.getpid()))
+    _append(base.with_suffix(".starts"), str(os.getpid()))
     _append(Path(trace_dir) / "pids", str(os.getpid()))
     time.sleep(sleep_s)
     action = plan.get(task.index, "ok")
+    # "once" means the first time the run gets HERE (an earlier start may have been cut short
+    # by another task's crash)
+    acted = base.with_suffix(".acted")
+    first = not acted.exists()
+    if action != "ok":
+        _append(acted, str(os.getpid()))
     if action == "raise" or (action == "raise_once" and first):
         raise ValueError(f"boom in run {task.index}")
     if action == "sigkill" or (action == "sigkill_once" and first):

@@ -26,7 +26,9 @@ from campaign_tasks import (
 from sna.campaign.executor import (
     CampaignTask,
     ProcessBackend,
+    _attempt,
     _death_message,
+    _salvaged,
     normalize_result,
     run_tasks,
 )
@@ -103,9 +105,14 @@ def test_worker_deaths_are_charged_to_the_task_that_died_only(tmp_path: Path) ->
         if task.index in plan:
             continue
         outcome = outcomes[task.key]
-        # innocent neighbours of a crash are re-run but never charged an attempt
+        # innocent neighbours of a crash are never charged an attempt and yield once. One that
+        # the pool terminated mid-run (after a neighbour died) is run again, uncharged, once per
+        # such crash; when it had finished, its attempt is salvaged instead (see the salvage
+        # test): only a termination in the microseconds between its return and the salvage
+        # write re-runs a finished run.
         assert outcome.ok and outcome.attempts == 1, task.key
-        assert completions(tmp_path, *task.key) == 1, task.key
+        assert 1 <= completions(tmp_path, *task.key) <= starts(tmp_path, *task.key)
+        assert starts(tmp_path, *task.key) <= 1 + len(plan)
         assert outcome.result == normalize_result(seeded_result(task))
     for pid in pids(tmp_path):
         assert wait_until(lambda pid=pid: not alive(pid), 5.0), f"worker {pid} still alive"
@@ -124,7 +131,17 @@ def test_an_ambiguous_death_is_attributed_by_running_the_suspects_alone(tmp_path
     for index in (0, 2, 3, 5):
         outcome = outcomes[(index, "none")]
         assert outcome.ok and outcome.attempts == 1
-        assert completions(tmp_path, index, "none") == 1
+        assert completions(tmp_path, index, "none") >= 1  # re-run if cut short, uncharged
+
+
+def test_a_finished_attempt_is_salvaged_once_from_the_marker_folder(tmp_path: Path) -> None:
+    task = make_tasks(1)[0]
+    attempt = _attempt(seeded_task, task, str(tmp_path))
+    assert (tmp_path / str(os.getpid())).read_text() == "0\tnone"  # the pid marker
+    salvaged = _salvaged(str(tmp_path), task)
+    assert salvaged == attempt and salvaged.result == normalize_result(seeded_result(task))
+    assert _salvaged(str(tmp_path), task) is None  # consumed
+    assert sorted(p.name for p in tmp_path.iterdir()) == [str(os.getpid())]
 
 
 def test_a_single_worker_pool_charges_its_only_task(tmp_path: Path) -> None:
