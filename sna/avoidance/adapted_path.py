@@ -18,8 +18,9 @@ Lateral avoidance (Table 2, eq. (3), Fig. 5–7):
 - Memory: the drift is held, whether or not the beam still sees the obstacle (after a 5° drift at
   300 m the beam is ~26 m to the side and a narrow obstacle leaves it: a missing return is not
   "clear"), until every track of the manoeuvre is PASSED: its remembered position (the mean of its
-  recent hit points; a moving track's latest hit extrapolated with its velocity; a wide track's
-  hit box) lies more than ``pass_behind_m`` behind the aircraft along its course.
+  recent hit points; a moving track's latest hit extrapolated with its velocity for at most
+  ``memory_extrapolation_s``; a static track's hit box too) lies more than ``pass_behind_m``
+  behind the aircraft along its course.
 - Rejoin (:func:`rejoin_path`): once passed, one cubic from the aircraft (tangent to its course)
   onto the original path at ``max(rejoin_ahead_m, |cross-track| / tan(rejoin_angle_rad))`` ahead of
   the closest point along the original path, ending tangent to it, followed by the original
@@ -584,6 +585,20 @@ def _along_max_m(
     )
 
 
+def _is_passed(
+    track: Track,
+    aircraft: AircraftState,
+    course_rad: float,
+    dcfg: DetectionConfig,
+    config: AdaptedPathConfig,
+) -> bool:
+    """Passed: every remembered point of the track is ``pass_behind_m`` behind the aircraft;
+    a moving track unseen for longer than its extrapolation horizon no longer holds the drift."""
+    if is_moving(track, dcfg) and aircraft.t_s - track.last_t_s > dcfg.memory_extrapolation_s:
+        return True
+    return _along_max_m(track, aircraft, course_rad, dcfg) < -config.pass_behind_m
+
+
 def _clear_of_tracks(
     path: BezierPath, upto_s_m: float, state: AvoidanceState, t_s: float, config: AdaptedPathConfig
 ) -> bool:
@@ -668,9 +683,8 @@ def avoidance_update(
     if state.phase is Phase.DRIFT and t >= state.next_rejoin_try_s:
         by_id = {tr.id: tr for tr in state.tracks}
         passed = all(
-            _along_max_m(by_id[i], aircraft, course, dcfg) < -config.pass_behind_m
-            for i in state.manoeuvre_tracks
-            if i in by_id
+            _is_passed(by_id[i], aircraft, course, dcfg, config)
+            for i in by_id.keys() & state.manoeuvre_tracks
         )
         found = _try_rejoin(state, aircraft, config) if passed else None
         if found is not None:

@@ -29,10 +29,12 @@ points (horizontal distance to the track's predicted position within ``associati
 static object gives hit points that stay put (up to the ±1 m range noise and the footprint moving
 over its surface); a moving one shows a drifting hit point. The object's horizontal velocity is the
 least-squares slope of its hit points over the last ``motion_window_s`` (two returns: their
-difference); it counts as moving when that fit spans at least ``motion_min_span_s`` and its speed
-is at least ``moving_speed_mps`` (the noise of a 0.1 s difference of ±1 m ranges is up to 20 m/s,
-hence the span). Closing speed is the aircraft's velocity minus the object's, along the horizontal
-line of sight; the time to go is ``tau = D / closing`` (``inf`` when not closing).
+difference); it counts as moving when that fit spans at least ``motion_min_span_s`` and its
+component along the line of sight is at least ``moving_speed_mps`` (the noise of a 0.1 s
+difference of ±1 m ranges is up to 20 m/s, hence the span; the across component is left out
+because a beam sweeping over a wide static surface moves the hit point across, see
+:func:`is_moving`). Closing speed is the aircraft's velocity minus the object's, along the
+horizontal line of sight; the time to go is ``tau = D / closing`` (``inf`` when not closing).
 """
 
 from __future__ import annotations
@@ -57,6 +59,7 @@ __all__ = [
     "is_moving",
     "memory_position_en_m",
     "perceive_return",
+    "radial_velocity_mps",
     "time_to_go_s",
     "track_extent_m",
     "track_velocity_en_mps",
@@ -92,6 +95,9 @@ class DetectionConfig:
     """A track whose fitted speed reaches this is a moving obstacle."""
     wide_obstacle_m: float = 30.0
     """A track whose hit points spread wider than this is terrain-like (rule 3); inf disables."""
+    memory_extrapolation_s: float = 10.0
+    """A moving track's remembered position is extrapolated this long at most after its last
+    return; beyond that its position is unknown and it no longer holds a manoeuvre."""
     max_hits_per_track: int = 64
     """Hits kept per track for the velocity fit (the bounding box keeps all of them)."""
 
@@ -105,6 +111,7 @@ class DetectionConfig:
             "motion_min_span_s",
             "moving_speed_mps",
             "wide_obstacle_m",
+            "memory_extrapolation_s",
         ):
             value = getattr(self, name)
             if math.isnan(value) or value <= 0.0:
@@ -134,8 +141,9 @@ def perceive_return(sample: PerceivedSample, config: DetectionConfig) -> Obstacl
     r = sample.range_m
     if r is None:
         return None
-    ox, oy, oz = sample.origin_enu_m
-    dx, dy, dz = sample.direction_enu
+    r = float(r)
+    ox, oy, oz = (float(c) for c in sample.origin_enu_m)
+    dx, dy, dz = (float(c) for c in sample.direction_enu)
     hit = (ox + r * dx, oy + r * dy, oz + r * dz)
     distance = r * math.hypot(dx, dy)
     depression = math.asin(max(-1.0, min(1.0, -dz)))
@@ -145,10 +153,10 @@ def perceive_return(sample: PerceivedSample, config: DetectionConfig) -> Obstacl
     )
     kind = ReturnKind.TERRAIN if terrain else ReturnKind.OBSTACLE
     return ObstacleReturn(
-        sample.t_s,
-        tuple(sample.origin_enu_m),
-        tuple(sample.direction_enu),
-        float(r),
+        float(sample.t_s),
+        (ox, oy, oz),
+        (dx, dy, dz),
+        r,
         hit,
         distance,
         depression,
@@ -160,12 +168,13 @@ def perceive_return(sample: PerceivedSample, config: DetectionConfig) -> Obstacl
 class Track:
     """The memory of one sensed object: its recent hit points and the box around all of them.
 
-    ``hits`` holds ``(t_s, east_m, north_m, up_m)`` tuples, oldest first, at most
+    ``hits`` holds ``(t_s, east_m, north_m, up_m, origin_east_m, origin_north_m)`` tuples (the
+    hit point and the beam origin it was seen from), oldest first, at most
     ``max_hits_per_track``; the box ``(min_e, min_n, max_e, max_n)`` (ENU m) covers every hit.
     """
 
     id: int
-    hits: tuple[tuple[float, float, float, float], ...]
+    hits: tuple[tuple[float, float, float, float, float, float], ...]
     box_en_m: tuple[float, float, float, float]
     n_returns: int
     first_t_s: float
@@ -178,7 +187,7 @@ class Track:
     @property
     def last_hit_enu_m(self) -> Vec3:
         """The latest hit point."""
-        _, e, n, u = self.hits[-1]
+        _, e, n, u, _, _ = self.hits[-1]
         return (e, n, u)
 
 
@@ -206,19 +215,42 @@ def track_velocity_en_mps(track: Track, config: DetectionConfig) -> tuple[float,
     return ve, vn
 
 
-def is_moving(track: Track, config: DetectionConfig) -> bool:
-    """True when the fitted speed of the track reaches ``moving_speed_mps``."""
+def radial_velocity_mps(track: Track, config: DetectionConfig) -> float | None:
+    """The fitted hit-point velocity along the latest line of sight (beam origin → hit,
+    horizontal; m/s, > 0 moving away); ``None`` without a fit."""
     v = track_velocity_en_mps(track, config)
-    return v is not None and math.hypot(*v) >= config.moving_speed_mps
+    if v is None:
+        return None
+    _, e, n, _, oe, on = track.hits[-1]
+    d = math.hypot(e - oe, n - on)
+    if d < 1e-9:
+        return None
+    return (v[0] * (e - oe) + v[1] * (n - on)) / d
+
+
+def is_moving(track: Track, config: DetectionConfig) -> bool:
+    """True when the hit point moves along the line of sight at ``moving_speed_mps`` or more.
+
+    Only the radial component counts: a beam sweeping over a wide static surface (a ridge, a
+    wall) during a turn moves the hit point ACROSS the line of sight at ``D`` times the turn
+    rate, which says nothing about the object's motion; the range rate, which decides the time
+    to go, is the radial component. A wide (terrain-like) track never counts as moving.
+    """
+    if track_extent_m(track) > config.wide_obstacle_m:
+        return False
+    radial = radial_velocity_mps(track, config)
+    return radial is not None and abs(radial) >= config.moving_speed_mps
 
 
 def memory_position_en_m(track: Track, t_s: float, config: DetectionConfig) -> tuple[float, float]:
     """Where the object is believed to be at ``t_s`` (east, north; m): a moving track's latest
-    hit extrapolated with its velocity; a static track's mean of its recent hits (less noise)."""
-    v = track_velocity_en_mps(track, config)
-    _, e, n, _ = track.hits[-1]
-    if v is not None and math.hypot(*v) >= config.moving_speed_mps:
-        dt = t_s - track.hits[-1][0]
+    hit extrapolated with its velocity (for at most ``memory_extrapolation_s``); a static
+    track's mean of its recent hits (less noise)."""
+    _, e, n, _, _, _ = track.hits[-1]
+    if is_moving(track, config):
+        v = track_velocity_en_mps(track, config)
+        assert v is not None
+        dt = min(t_s - track.hits[-1][0], config.memory_extrapolation_s)
         return (e + v[0] * dt, n + v[1] * dt)
     t_last = track.hits[-1][0]
     recent = [h for h in track.hits if h[0] >= t_last - config.motion_window_s]
@@ -237,13 +269,13 @@ def associate(
     best_i = -1
     best_d = config.association_gate_m
     for i, track in enumerate(tracks):
-        _, le, ln, _ = track.hits[-1]
+        _, le, ln, _, _, _ = track.hits[-1]
         d = math.hypot(e - le, n - ln)
         pe, pn = memory_position_en_m(track, ret.t_s, config)
         d = min(d, math.hypot(e - pe, n - pn))
         if d <= best_d:
             best_i, best_d = i, d
-    hit = (ret.t_s, e, n, u)
+    hit = (ret.t_s, e, n, u, ret.origin_enu_m[0], ret.origin_enu_m[1])
     if best_i < 0:
         new = Track(next_id, (hit,), (e, n, e, n), 1, ret.t_s)
         return (*tracks, new), len(tracks), True
@@ -277,8 +309,9 @@ def closing_speed_mps(
     if dist < 1e-9:
         return math.inf
     ve, vn = velocity_en_mps
-    v = track_velocity_en_mps(track, config)
-    if v is not None and math.hypot(*v) >= config.moving_speed_mps:
+    if is_moving(track, config):
+        v = track_velocity_en_mps(track, config)
+        assert v is not None
         ve, vn = ve - v[0], vn - v[1]
     return (ve * le + vn * ln) / dist
 

@@ -152,9 +152,9 @@ def event_to_json(event: Event) -> dict[str, Any]:
             "kappa_per_m": _num(event.kappa_per_m),
             "position_enu_m": _vec(event.position_enu_m),
             "hit_enu_m": _vec(event.hit_enu_m),
-            "track_id": event.track_id,
+            "track_id": int(event.track_id),
             "time_to_go_s": _num(event.time_to_go_s),
-            "moving": event.moving,
+            "moving": bool(event.moving),
         }
     if isinstance(event, Advisory):
         return {"t_s": _num(event.t_s), "level": event.level.value, "range_m": _num(event.range_m)}
