@@ -369,6 +369,7 @@ class AvoidanceState:
     climb_start_s: float = math.nan
     """Start of the open climb record (nan: none open)."""
     last_update_s: float = math.nan
+    next_forget_s: float = -math.inf
     pending_path: BezierPath | None = None
     pending_events: tuple[Event, ...] = ()
 
@@ -621,6 +622,7 @@ def _clear_of_tracks(
 
 
 _REJOIN_FACTORS = (1.0, 1.5, 2.25, 3.375, 5.0)
+_FORGET_INTERVAL_S = 1.0
 
 
 def _try_rejoin(
@@ -668,13 +670,16 @@ def avoidance_update(
     if not math.isnan(climb_start) and offset == 0.0 and target == 0.0:
         events.append(Manoeuvre(climb_start, t, ManoeuvreKind.CLIMB, None, Direction.UP, 0.0))
         climb_start = math.nan
-    state = replace(
-        state,
-        altitude_target_m=target,
-        altitude_offset_m=offset,
-        climb_start_s=climb_start,
-        last_update_s=t,
-    )
+    # one replace for the common case (nothing but the clock moves): ~10 µs per update
+    changes: dict[str, object] = {"last_update_s": t}
+    if (target, offset) != (state.altitude_target_m, state.altitude_offset_m):
+        changes["altitude_target_m"] = target
+        changes["altitude_offset_m"] = offset
+    if climb_start is not state.climb_start_s:
+        changes["climb_start_s"] = climb_start
+    if state.pending_path is not None or state.pending_events:
+        changes["pending_path"] = None
+        changes["pending_events"] = ()
     pending_path = state.pending_path
 
     # lateral
@@ -716,14 +721,16 @@ def avoidance_update(
                 junction_s_m=math.nan,
             )
 
-    # forget tracks far behind (never the ones the drift must still pass)
-    keep = tuple(
-        tr
-        for tr in state.tracks
-        if tr.id in state.manoeuvre_tracks
-        or _along_max_m(tr, aircraft, course, dcfg) >= -config.forget_behind_m
-    )
-    state = replace(state, tracks=keep, pending_path=None, pending_events=())
+    # forget tracks far behind (never the ones the drift must still pass), once a second
+    if state.tracks and t >= state.next_forget_s:
+        changes["tracks"] = tuple(
+            tr
+            for tr in state.tracks
+            if tr.id in state.manoeuvre_tracks
+            or _along_max_m(tr, aircraft, course, dcfg) >= -config.forget_behind_m
+        )
+        changes["next_forget_s"] = t + _FORGET_INTERVAL_S
+    state = replace(state, **changes)  # type: ignore[arg-type]
     return state, AvoidanceOutput(pending_path, offset, tuple(events))
 
 
