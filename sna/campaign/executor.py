@@ -28,8 +28,9 @@ Fault tolerance, per task (one ``(run index, strategy)`` pair):
   times, default 3) before failing it with ``KilledWorker``; that failure then counts as one
   attempt here like any exception.
 
-To make the attribution exact, at most ``backend.slots`` tasks are in flight at once (the
-number of worker processes for a local pool), so every submitted task is running.
+At most ``backend.slots`` tasks are in flight at once: for a local pool one more than the
+workers, so a worker finds its next task queued while this process stores a row (a queued task
+caught in a break is an innocent suspect: resubmitted, uncharged).
 
 Results are yielded as they finish (in completion order, not submission order).
 """
@@ -321,7 +322,7 @@ class ProcessBackend:
 
     @property
     def slots(self) -> int:
-        return self.workers
+        return self.workers + 1
 
     def new_executor(self, workers: int | None = None) -> Executor:
         # forkserver workers are children of the fork server (which exits with us), not ours
