@@ -9,6 +9,7 @@ import os
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -34,12 +35,12 @@ def fig4_with(**environment: object) -> LoadedScenario:
 
 
 @pytest.mark.parametrize("path", SCENARIOS, ids=lambda p: p.name)
-def test_every_shipped_scenario_flies_a_few_seconds(path: Path, tmp_path: Path) -> None:
-    result = run_scenario(load_scenario(path), duration_s=3.0, log_path=tmp_path / "run.mcap")
+def test_every_shipped_scenario_flies_a_few_seconds(path: Path) -> None:
+    # (their logs are checked by both readers in tests/telemetry/test_run_logs.py)
+    result = run_scenario(load_scenario(path), duration_s=3.0)
     assert result.outcome in (Outcome.TIMEOUT, Outcome.REACHED_GOAL)
     assert result.sim_time_s == pytest.approx(3.0, abs=0.01)
     assert result.final_state is not None and result.final_state.is_finite()
-    assert (tmp_path / "run.mcap").stat().st_size > 0
 
 
 def test_fig4_calm_air_tracking() -> None:
@@ -64,19 +65,23 @@ def test_fig4_in_5_mps_wind_and_light_turbulence(wind_from_deg: float) -> None:
     assert result.max_cross_track_m <= 15.0
 
 
-def track(loaded: LoadedScenario, dynamics: str, tmp_path: Path) -> np.ndarray:
+def track(loaded: LoadedScenario, dynamics: str, tmp_path: Path, node_check: Any) -> np.ndarray:
     from sna.plots import read_run_track
 
     log = tmp_path / f"{dynamics}.mcap"
     run_scenario(loaded, dynamics=dynamics, log_path=log)
+    report = node_check(log)
+    assert report["returncode"] == 0 and report["decode_errors"] == 0, report
     t = read_run_track(log)
     return np.column_stack([t.east_m, t.north_m])
 
 
-def test_the_kinematic_twin_flies_fig4_within_10_m_of_jsbsim(tmp_path: Path) -> None:
+def test_the_kinematic_twin_flies_fig4_within_10_m_of_jsbsim(
+    tmp_path: Path, node_check: Any
+) -> None:
     loaded = load_scenario(FIG4)
-    six_dof = track(loaded, "jsbsim", tmp_path)
-    twin = track(loaded, "kinematic", tmp_path)
+    six_dof = track(loaded, "jsbsim", tmp_path, node_check)
+    twin = track(loaded, "kinematic", tmp_path, node_check)
     n = min(len(six_dof), len(twin))
     assert n > 1000  # 25 Hz over about a minute
     # same sim times (the log's state topic is at a fixed rate): compare point by point
@@ -139,11 +144,15 @@ def _digest(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def test_same_scenario_and_seed_give_identical_bytes_across_processes(tmp_path: Path) -> None:
+def test_same_scenario_and_seed_give_identical_bytes_across_processes(
+    tmp_path: Path, node_check: Any
+) -> None:
     _run_in_subprocess(tmp_path / "a", "1")
     _run_in_subprocess(tmp_path / "b", "999")
     for name in ("result.json", "run.mcap"):
         assert _digest(tmp_path / "a" / name) == _digest(tmp_path / "b" / name), name
+    report = node_check(tmp_path / "a" / "run.mcap")
+    assert report["returncode"] == 0 and report["decode_errors"] == 0, report
 
 
 def test_turbulence_is_seeded_from_the_scenario_seed() -> None:
@@ -160,11 +169,15 @@ def test_turbulence_is_seeded_from_the_scenario_seed() -> None:
 FOREST = REPO / "scenarios" / "forest_ridge.toml"
 
 
-def test_the_forest_and_ridge_scenario_flies_with_the_sensor_on(tmp_path: Path) -> None:
+def test_the_forest_and_ridge_scenario_flies_with_the_sensor_on(
+    tmp_path: Path, node_check: Any
+) -> None:
     from sna.telemetry.mcap_log import scan_log
 
     log = tmp_path / "run.mcap"
     result = run_scenario(load_scenario(FOREST), log_path=log)
+    report = node_check(log)
+    assert report["returncode"] == 0 and report["decode_errors"] == 0, report
     assert result.outcome is Outcome.REACHED_GOAL
     assert 2.0 < result.min_separation_m < 40.0  # passes the masts, never touches one
     assert 10.0 < result.min_terrain_clearance_m < 30.0  # over the 45 m ridge at 65 m
