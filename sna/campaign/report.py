@@ -97,6 +97,7 @@ def _plot_field(
 ) -> bool:
     """Histogram of one field per strategy; False (no file) when no strategy has a value."""
     from matplotlib.figure import Figure
+    from matplotlib.ticker import MaxNLocator
 
     data = {s: numeric_values([r for r in rows if r["strategy"] == s], name)[0] for s in strategies}
     everything = [v for values in data.values() for v in values]
@@ -112,6 +113,7 @@ def _plot_field(
             axes.hist(values, bins=20, range=(low, high), histtype="step", label=strategy)
     axes.set_xlabel(label)
     axes.set_ylabel("runs")
+    axes.yaxis.set_major_locator(MaxNLocator(integer=True))
     axes.set_title(f"Distribution of {name}")
     axes.legend()
     figure.tight_layout()
