@@ -32,6 +32,13 @@ from sna.guidance.path_follower import wrap_angle
 
 __all__ = ["Autopilot", "AutopilotLimits"]
 
+_PI = math.pi
+_TWO_PI = 2.0 * math.pi
+_atan2 = math.atan2
+_fmod = math.fmod
+_new_tuple = tuple.__new__
+"""Positional NamedTuple construction without the generated ``__new__``'s keyword handling."""
+
 
 @dataclass(frozen=True, slots=True)
 class AutopilotLimits:
@@ -69,21 +76,34 @@ def _pid(gains: LoopGains, dt_s: float, low: float, high: float, rate: float) ->
     )
 
 
+def _loop_constants(pid: Pid, *, rate_form: bool) -> tuple[float, ...]:
+    """The coefficients :meth:`Pid.step` uses, for the inline cascade: ``rate_form`` (the
+    derivative is ``kd · error_rate``) gives (kp, ki·T/2, kd, out_min, out_max, rate step),
+    otherwise (kp, ki·T/2, a, c, out_min, out_max, rate step)."""
+    head = (pid._kp, pid._ki_half_t)
+    tail = (pid._out_min, pid._out_max, pid._rate_step)
+    return head + ((pid._kd,) if rate_form else (pid._a, pid._c)) + tail
+
+
 class Autopilot:
-    """The cascade with explicit float state. ``step`` is called at the control rate."""
+    """The cascade with explicit float state. ``step`` is called at the control rate.
+
+    Each loop is defined by a :class:`~sna.autopilot.pid.Pid` (gains, limits, engagement), but
+    at run time the cascade steps the four loops inline on a flat list of floats: the
+    arithmetic of :meth:`Pid.step` with clamping anti-windup, in the same order, so the outputs
+    are bit-identical (a test checks it against the cascade of ``Pid.step`` calls) at a
+    fraction of the cost of four method calls. The ``Pid`` objects keep the state of the last
+    engagement only.
+    """
 
     __slots__ = (
         "_airspeed",
         "_altitude",
-        "_bias_keep",
-        "_course_bias",
-        "_course_kp",
-        "_k_r",
+        "_k",
         "_pitch",
         "_roll",
         "_rudder_trim",
-        "_washout_a",
-        "_washout_x",
+        "_x",
         "bank_cmd_rad",
         "dt_s",
         "gains",
@@ -102,21 +122,31 @@ class Autopilot:
         lim = self.limits
         if gains.course.ki != 0.0 or gains.course.kd != 0.0:
             raise InputError("the course loop is proportional: ki and kd must be 0")
-        self._course_kp = gains.course.kp
-        self._course_bias = 0.0
-        self._bias_keep = math.exp(-dt_s / lim.course_bias_decay_s)
         self._roll = _pid(gains.roll, dt_s, -1.0, 1.0, lim.surface_rate_per_s)
+        # no rate limit on the pitch command: the altitude loop's rate step is not used
         self._altitude = _pid(gains.altitude, dt_s, lim.pitch_min_rad, lim.pitch_max_rad, math.inf)
         # the pitch PID's output is minus the elevator
         self._pitch = _pid(gains.pitch, dt_s, -1.0, 1.0, lim.surface_rate_per_s)
         self._airspeed = _pid(gains.airspeed, dt_s, 0.0, 1.0, lim.throttle_rate_per_s)
         tau = gains.yaw_damper.washout_s
-        self._washout_a = dt_s / (tau + dt_s)  # backward-Euler low-pass inside the washout
-        self._k_r = gains.yaw_damper.k_r
-        self._washout_x = 0.0
+        washout_a = dt_s / (tau + dt_s)  # backward-Euler low-pass inside the washout
+        self._k = (
+            gains.course.kp,
+            math.exp(-dt_s / lim.course_bias_decay_s),  # the bias's decay per step
+            lim.bank_limit_rad,
+            washout_a,
+            gains.yaw_damper.k_r,
+            *_loop_constants(self._roll, rate_form=True),
+            *_loop_constants(self._altitude, rate_form=False)[:6],
+            *_loop_constants(self._pitch, rate_form=True),
+            *_loop_constants(self._airspeed, rate_form=False),
+        )
         self._rudder_trim = 0.0
         self.bank_cmd_rad = 0.0
         self.pitch_cmd_rad = 0.0
+        # roll: integral, previous error, output; altitude: integral, derivative, previous
+        # error, output; pitch as roll; airspeed as altitude; course bias; washout state
+        self._x = [0.0] * 16
 
     def engage(
         self,
@@ -132,14 +162,32 @@ class Autopilot:
         a = aircraft
         course_error = wrap_angle(course_cmd_rad - a.course_rad)
         self.bank_cmd_rad = a.roll_rad
-        self._course_bias = a.roll_rad - bank_ff_rad - self._course_kp * course_error
+        course_bias = a.roll_rad - bank_ff_rad - self._k[0] * course_error
         self._roll.engage(self.bank_cmd_rad - a.roll_rad, trim.aileron_norm)
         self.pitch_cmd_rad = a.pitch_rad
         self._altitude.engage(alt_cmd_msl_m - a.alt_msl_m, a.pitch_rad)
         self._pitch.engage(self.pitch_cmd_rad - a.pitch_rad, -trim.elevator_norm)
         self._airspeed.engage(airspeed_cmd_mps - a.airspeed_mps, trim.throttle_norm)
         self._rudder_trim = trim.rudder_norm
-        self._washout_x = a.r_radps
+        r, h, p, v = self._roll, self._altitude, self._pitch, self._airspeed
+        self._x = [
+            r.integral,
+            r.prev_error,
+            r.output,
+            h.integral,
+            h.derivative,
+            h.prev_error,
+            h.output,
+            p.integral,
+            p.prev_error,
+            p.output,
+            v.integral,
+            v.derivative,
+            v.prev_error,
+            v.output,
+            course_bias,
+            a.r_radps,
+        ]
 
     def step(
         self,
@@ -151,23 +199,162 @@ class Autopilot:
         bank_ff_rad: float = 0.0,
     ) -> SurfaceCommand:
         """One control period: guidance commands and the measured state in, surfaces out."""
-        a = aircraft
-        bank_limit = self.limits.bank_limit_rad
-        self._course_bias *= self._bias_keep
-        course_error = wrap_angle(course_cmd_rad - a.course_rad)
-        bank = bank_ff_rad + self._course_kp * course_error + self._course_bias
+        return self._step(aircraft, course_cmd_rad, alt_cmd_msl_m, airspeed_cmd_mps, bank_ff_rad)
+
+    def _step(
+        self,
+        a: AircraftState,
+        course_cmd_rad: float,
+        alt_cmd_msl_m: float,
+        airspeed_cmd_mps: float,
+        bank_ff_rad: float,
+    ) -> SurfaceCommand:
+        """:meth:`step` with positional arguments (the pilot's hot path)."""
+        (
+            course_kp,
+            bias_keep,
+            bank_limit,
+            washout_a,
+            k_r,
+            r_kp,
+            r_ki,
+            r_kd,
+            r_lo,
+            r_hi,
+            r_rate,
+            h_kp,
+            h_ki,
+            h_a,
+            h_c,
+            h_lo,
+            h_hi,
+            p_kp,
+            p_ki,
+            p_kd,
+            p_lo,
+            p_hi,
+            p_rate,
+            v_kp,
+            v_ki,
+            v_a,
+            v_c,
+            v_lo,
+            v_hi,
+            v_rate,
+        ) = self._k
+        (r_i, r_e, r_o, h_i, h_d, h_e, h_o, p_i, p_e, p_o, v_i, v_d, v_e, v_o, bias, wash) = self._x
+        # fields of AircraftState by index: 4, 5 velocity east/north, 7 roll, 8 pitch,
+        # 10-12 p, q, r, 13 airspeed, 16 alt_msl
+        bias *= bias_keep
+        error = course_cmd_rad - _atan2(a[4], a[5])  # a.course_rad
+        # wrap_angle, inlined
+        error = _fmod(error + _PI, _TWO_PI)
+        if error <= 0.0:
+            error += _TWO_PI
+        error -= _PI
+        bank = bank_ff_rad + course_kp * error + bias
         bank = -bank_limit if bank < -bank_limit else (bank_limit if bank > bank_limit else bank)
         self.bank_cmd_rad = bank
-        aileron = self._roll.step(bank - a.roll_rad, -a.p_radps)
 
-        pitch_cmd = self._altitude.step(alt_cmd_msl_m - a.alt_msl_m)
+        # roll: Pid.step(bank - roll, -p), clamping anti-windup
+        error = bank - a[7]
+        integral = r_i + r_ki * (error + r_e)
+        unlimited = r_kp * error + integral + r_kd * -a[10]
+        out = unlimited
+        if out > r_hi:
+            out = r_hi
+        elif out < r_lo:
+            out = r_lo
+        if out > r_o + r_rate:
+            out = r_o + r_rate
+        elif out < r_o - r_rate:
+            out = r_o - r_rate
+        if out != unlimited and (
+            (unlimited > out and integral > r_i) or (unlimited < out and integral < r_i)
+        ):
+            integral = r_i
+        r_i, r_e, r_o = integral, error, out
+        aileron = out
+
+        # altitude: Pid.step(alt_cmd - alt), no rate limit
+        error = alt_cmd_msl_m - a[16]
+        integral = h_i + h_ki * (error + h_e)
+        h_d = h_a * h_d + h_c * (error - h_e)
+        unlimited = h_kp * error + integral + h_d
+        out = unlimited
+        if out > h_hi:
+            out = h_hi
+        elif out < h_lo:
+            out = h_lo
+        if out != unlimited and (
+            (unlimited > out and integral > h_i) or (unlimited < out and integral < h_i)
+        ):
+            integral = h_i
+        h_i, h_e, h_o = integral, error, out
+        pitch_cmd = out
         self.pitch_cmd_rad = pitch_cmd
-        elevator = -self._pitch.step(pitch_cmd - a.pitch_rad, -a.q_radps)
 
-        throttle = self._airspeed.step(airspeed_cmd_mps - a.airspeed_mps)
+        # pitch: -Pid.step(pitch_cmd - pitch, -q)
+        error = pitch_cmd - a[8]
+        integral = p_i + p_ki * (error + p_e)
+        unlimited = p_kp * error + integral + p_kd * -a[11]
+        out = unlimited
+        if out > p_hi:
+            out = p_hi
+        elif out < p_lo:
+            out = p_lo
+        if out > p_o + p_rate:
+            out = p_o + p_rate
+        elif out < p_o - p_rate:
+            out = p_o - p_rate
+        if out != unlimited and (
+            (unlimited > out and integral > p_i) or (unlimited < out and integral < p_i)
+        ):
+            integral = p_i
+        p_i, p_e, p_o = integral, error, out
+        elevator = -out
 
-        r = a.r_radps
-        self._washout_x += self._washout_a * (r - self._washout_x)
-        rudder = self._rudder_trim + self._k_r * (r - self._washout_x)
+        # airspeed: Pid.step(airspeed_cmd - airspeed)
+        error = airspeed_cmd_mps - a[13]
+        integral = v_i + v_ki * (error + v_e)
+        v_d = v_a * v_d + v_c * (error - v_e)
+        unlimited = v_kp * error + integral + v_d
+        out = unlimited
+        if out > v_hi:
+            out = v_hi
+        elif out < v_lo:
+            out = v_lo
+        if out > v_o + v_rate:
+            out = v_o + v_rate
+        elif out < v_o - v_rate:
+            out = v_o - v_rate
+        if out != unlimited and (
+            (unlimited > out and integral > v_i) or (unlimited < out and integral < v_i)
+        ):
+            integral = v_i
+        throttle = out
+
+        # yaw damper: rudder trim + k_r · washout(r)
+        r = a[12]
+        wash += washout_a * (r - wash)
+        rudder = self._rudder_trim + k_r * (r - wash)
         rudder = -1.0 if rudder < -1.0 else (1.0 if rudder > 1.0 else rudder)
-        return SurfaceCommand(aileron, elevator, rudder, throttle)
+        self._x = [
+            r_i,
+            r_e,
+            r_o,
+            h_i,
+            h_d,
+            h_e,
+            h_o,
+            p_i,
+            p_e,
+            p_o,
+            integral,
+            v_d,
+            error,
+            out,
+            bias,
+            wash,
+        ]
+        return _new_tuple(SurfaceCommand, (aileron, elevator, rudder, throttle))

@@ -15,9 +15,15 @@ from sna.autopilot.gains import AutopilotGains
 from sna.autopilot.laws import Autopilot, AutopilotLimits
 from sna.dynamics.interface import AircraftState, SurfaceCommand
 from sna.dynamics.kinematic import KinematicCommand
-from sna.guidance.path_follower import GuidanceCommand, wrap_angle
+from sna.guidance.path_follower import GuidanceCommand
 
 __all__ = ["AutopilotPilot", "KinematicPilot", "Pilot"]
+
+_PI = math.pi
+_TWO_PI = 2.0 * math.pi
+_atan2 = math.atan2
+_fmod = math.fmod
+_new_tuple = tuple.__new__
 
 
 class Pilot(Protocol):
@@ -68,12 +74,10 @@ class AutopilotPilot:
     def command(
         self, aircraft: AircraftState, guidance: GuidanceCommand, alt_offset_m: float = 0.0
     ) -> SurfaceCommand:
-        return self.autopilot.step(
-            aircraft,
-            course_cmd_rad=guidance.course_cmd_rad,
-            alt_cmd_msl_m=guidance.alt_cmd_msl_m + alt_offset_m,
-            airspeed_cmd_mps=guidance.airspeed_cmd_mps,
-            bank_ff_rad=guidance.bank_ff_rad,
+        # Autopilot.step with positional arguments; guidance fields by index: 0 course_cmd,
+        # 1 bank_ff, 3 alt_cmd, 4 airspeed_cmd (GuidanceCommand's field order).
+        return self.autopilot._step(
+            aircraft, guidance[0], guidance[3] + alt_offset_m, guidance[4], guidance[1]
         )
 
 
@@ -96,12 +100,13 @@ class KinematicPilot:
     def command(
         self, aircraft: AircraftState, guidance: GuidanceCommand, alt_offset_m: float = 0.0
     ) -> KinematicCommand:
-        bank = guidance.bank_ff_rad + self.course_kp * wrap_angle(
-            guidance.course_cmd_rad - aircraft.course_rad
-        )
+        # guidance fields by index: 0 course_cmd, 1 bank_ff, 3 alt_cmd, 4 airspeed_cmd;
+        # aircraft.course_rad and wrap_angle inlined (same arithmetic)
+        error = _fmod(guidance[0] - _atan2(aircraft[4], aircraft[5]) + _PI, _TWO_PI)
+        if error <= 0.0:
+            error += _TWO_PI
+        bank = guidance[1] + self.course_kp * (error - _PI)
         limit = self.bank_limit_rad
         bank = -limit if bank < -limit else (limit if bank > limit else bank)
         self.bank_cmd_rad = bank
-        return KinematicCommand(
-            bank, guidance.airspeed_cmd_mps, guidance.alt_cmd_msl_m + alt_offset_m, 0.0
-        )
+        return _new_tuple(KinematicCommand, (bank, guidance[4], guidance[3] + alt_offset_m, 0.0))

@@ -50,7 +50,14 @@ __all__ = [
 ]
 
 GRAVITY_MPS2 = 9.80665
+_PI = math.pi
 _TWO_PI = 2.0 * math.pi
+_atan = math.atan
+_atan2 = math.atan2
+_cos = math.cos
+_fmod = math.fmod
+_sqrt = math.sqrt
+_new_tuple = tuple.__new__
 
 
 def wrap_angle(angle_rad: float) -> float:
@@ -167,6 +174,23 @@ def bank_from_course(
     return -limit if bank < -limit else (limit if bank > limit else bank)
 
 
+def _constants(params: FollowerParams) -> tuple[float, float, float, float, float, float]:
+    """The tuning as the step uses it: chi_inf·2/pi, k, the groundspeed floor, the bank limit,
+    the course gain, the swap blend time."""
+    return (
+        params.course_inf_rad * (2.0 / math.pi),
+        params.cross_track_gain_1pm,
+        params.min_groundspeed_mps,
+        params.bank_limit_rad,
+        params.course_gain_1ps,
+        params.swap_blend_s,
+    )
+
+
+_last_constants: list[tuple[FollowerParams, tuple[float, float, float, float, float, float]]] = []
+"""One-entry cache of :func:`_constants` for :func:`follower_step` called with the same params."""
+
+
 def follower_step(
     state: FollowerState,
     aircraft: AircraftState,
@@ -181,16 +205,48 @@ def follower_step(
     ``dt_s`` is the time since the previous step (it paces the swap blend). Plain floats
     throughout (it runs at the control rate); the bank command is :func:`bank_from_course`.
     """
-    path = state.path
-    east = aircraft.east_m
-    north = aircraft.north_m
-    v_east = aircraft.v_east_mps
-    v_north = aircraft.v_north_mps
-    cp = path.closest_point((east, north), state.hint)
-    _, u, cp_east, cp_north, tx, ty, kappa, _, cross = cp
-    along = cp[0]
+    if _last_constants and _last_constants[0][0] is params:
+        constants = _last_constants[0][1]
+    else:
+        constants = _constants(params)
+        _last_constants[:] = [(params, constants)]
+    return _step(state, aircraft, constants, dt_s, course_offset_rad)
+
+
+def _step(
+    state: FollowerState,
+    aircraft: AircraftState,
+    constants: tuple[float, float, float, float, float, float],
+    dt_s: float,
+    course_offset_rad: float,
+) -> tuple[FollowerState, GuidanceCommand]:
+    """:func:`follower_step` with the tuning as :func:`_constants` (the hot path: tuples read
+    by index and unpacking instead of attribute lookups, helpers inlined; same arithmetic)."""
+    (
+        path,
+        alt_cmd,
+        airspeed_cmd,
+        hint,
+        last,
+        swap_pending,
+        blend_course,
+        blend_ff,
+        blend_bank,
+        blend_left,
+    ) = state
+    course_gain, cross_gain, vg_floor, limit, chi_gain, swap_blend_s = constants
+    # AircraftState fields 1, 2: east, north; 4, 5: velocity east, north
+    east = aircraft[1]
+    north = aircraft[2]
+    v_east = aircraft[4]
+    v_north = aircraft[5]
+    if hint is None:
+        cp = path.closest_point((east, north))
+    else:
+        cp = path._track(east, north, hint[1], 100.0)  # closest_point((east, north), hint)
+    along, u, cp_east, cp_north, tx, ty, kappa, _, cross = cp
     length = path.length_m
-    if u <= 0.0 or u >= path.segment_count:
+    if u <= 0.0 or u >= path._segments:
         # On an end extension: measure along the end tangent line.
         de = east - cp_east
         dn = north - cp_north
@@ -200,47 +256,44 @@ def follower_step(
             cross = -ty * de + tx * dn
             kappa = 0.0
 
-    # vector field (course) and curvature feed-forward (bank)
-    chi_path = math.atan2(tx, ty)
-    course_cmd = wrap_angle(
-        chi_path
-        + params.course_inf_rad * (2.0 / math.pi) * math.atan(params.cross_track_gain_1pm * cross)
-        + course_offset_rad
+    # vector field (course) and curvature feed-forward (bank); wrap_angle inlined
+    chi_path = _atan2(tx, ty)
+    course_cmd = _fmod(
+        chi_path + course_gain * _atan(cross_gain * cross) + course_offset_rad + _PI, _TWO_PI
     )
-    vg = math.sqrt(v_east * v_east + v_north * v_north)
-    vg_floor = params.min_groundspeed_mps
+    if course_cmd <= 0.0:
+        course_cmd += _TWO_PI
+    course_cmd -= _PI
+    vg = _sqrt(v_east * v_east + v_north * v_north)
     if vg < vg_floor:
         vg = vg_floor
-    course = math.atan2(v_east, v_north)
+    course = _atan2(v_east, v_north)
     ke = kappa * cross
     ke = -0.5 if ke < -0.5 else (0.5 if ke > 0.5 else ke)
-    alignment = math.cos(course - chi_path)
+    alignment = _cos(course - chi_path)
     if alignment > 0.0:
-        bank_ff = -math.atan(vg * vg * kappa / ((1.0 - ke) * GRAVITY_MPS2)) * alignment
+        bank_ff = -_atan(vg * vg * kappa / ((1.0 - ke) * GRAVITY_MPS2)) * alignment
     else:
         bank_ff = 0.0
 
     # bank_from_course, inlined
-    limit = params.bank_limit_rad
-    error = wrap_angle(course_cmd - course)
-    bank_cmd = bank_ff + math.atan(vg * params.course_gain_1ps * error / GRAVITY_MPS2)
+    error = _fmod(course_cmd - course + _PI, _TWO_PI)
+    if error <= 0.0:
+        error += _TWO_PI
+    error -= _PI
+    bank_cmd = bank_ff + _atan(vg * chi_gain * error / GRAVITY_MPS2)
     bank_cmd = -limit if bank_cmd < -limit else (limit if bank_cmd > limit else bank_cmd)
 
     # swap blend
-    blend_left = state.blend_left_s - dt_s
-    last = state.last
-    if state.swap_pending and last is not None and params.swap_blend_s > 0.0:
+    blend_left -= dt_s
+    if swap_pending and last is not None and swap_blend_s > 0.0:
         # Capture the jump against the previous output (itself possibly still blending).
-        blend_course = wrap_angle(last.course_cmd_rad - course_cmd)
-        blend_ff = last.bank_ff_rad - bank_ff
-        blend_bank = last.bank_cmd_rad - bank_cmd
-        blend_left = params.swap_blend_s
-    else:
-        blend_course = state.blend_course_rad
-        blend_ff = state.blend_ff_rad
-        blend_bank = state.blend_bank_rad
+        blend_course = wrap_angle(last[0] - course_cmd)  # course_cmd_rad
+        blend_ff = last[1] - bank_ff  # bank_ff_rad
+        blend_bank = last[2] - bank_cmd  # bank_cmd_rad
+        blend_left = swap_blend_s
     if blend_left > 0.0:
-        w = blend_left / params.swap_blend_s
+        w = blend_left / swap_blend_s
         course_cmd = wrap_angle(course_cmd + w * blend_course)
         bank_ff += w * blend_ff
         bank_cmd += w * blend_bank
@@ -251,14 +304,14 @@ def follower_step(
     progress = along / length
     progress = 0.0 if progress < 0.0 else (1.0 if progress > 1.0 else progress)
     # tuple.__new__: positional NamedTuple construction without the keyword handling.
-    command = tuple.__new__(
+    command = _new_tuple(
         GuidanceCommand,
         (
             course_cmd,
             bank_ff,
             bank_cmd,
-            state.alt_cmd_msl_m,
-            state.airspeed_cmd_mps,
+            alt_cmd,
+            airspeed_cmd,
             cross,
             along,
             progress,
@@ -268,12 +321,12 @@ def follower_step(
             along >= length,
         ),
     )
-    new_state = tuple.__new__(
+    new_state = _new_tuple(
         FollowerState,
         (
             path,
-            state.alt_cmd_msl_m,
-            state.airspeed_cmd_mps,
+            alt_cmd,
+            airspeed_cmd,
             cp,
             command,
             False,
@@ -289,7 +342,7 @@ def follower_step(
 class PathFollower:
     """A thin mutable shell around :func:`follower_step` for the simulation loop."""
 
-    __slots__ = ("params", "state")
+    __slots__ = ("_constants", "_params", "state")
 
     def __init__(
         self,
@@ -305,6 +358,16 @@ class PathFollower:
         )
 
     @property
+    def params(self) -> FollowerParams:
+        """The tuning (assignable)."""
+        return self._params
+
+    @params.setter
+    def params(self, params: FollowerParams) -> None:
+        self._params = params
+        self._constants = _constants(params)
+
+    @property
     def path(self) -> BezierPath:
         """The path being followed."""
         return self.state.path
@@ -317,7 +380,5 @@ class PathFollower:
         self, aircraft: AircraftState, dt_s: float, *, course_offset_rad: float = 0.0
     ) -> GuidanceCommand:
         """One guidance step (see :func:`follower_step`)."""
-        self.state, command = follower_step(
-            self.state, aircraft, self.params, dt_s, course_offset_rad=course_offset_rad
-        )
+        self.state, command = _step(self.state, aircraft, self._constants, dt_s, course_offset_rad)
         return command

@@ -47,6 +47,10 @@ _GL_X01 = 0.5 * (_GL_X + 1.0)  # nodes on [0, 1]
 _GL_W01 = 0.5 * _GL_W
 _GL3_X, _GL3_W = np.polynomial.legendre.leggauss(3)
 _GL3 = tuple(zip((0.5 * (_GL3_X + 1.0)).tolist(), (0.5 * _GL3_W).tolist(), strict=True))
+(_GL3_X0, _GL3_W0), (_GL3_X1, _GL3_W1), (_GL3_X2, _GL3_W2) = _GL3
+_sqrt = math.sqrt
+_new_tuple = tuple.__new__
+"""Positional NamedTuple construction without the generated ``__new__``'s keyword handling."""
 
 
 class PathConstruction(StrEnum):
@@ -199,6 +203,7 @@ class BezierPath:
     _speed_nodes: NDArray[np.float64] = field(init=False, repr=False)
     _pos_nodes: NDArray[np.float64] = field(init=False, repr=False)
     _max_node_gap_m: float = field(init=False, repr=False)
+    _segments: int = field(init=False, repr=False)
     length_m: float = field(init=False)
     """Total arc length of the path."""
 
@@ -215,6 +220,7 @@ class BezierPath:
         object.__setattr__(self, "_coef", coef)
         rows = tuple(tuple(c[:, 0].tolist() + c[:, 1].tolist()) for c in coef)
         object.__setattr__(self, "_coef_rows", rows)
+        object.__setattr__(self, "_segments", len(rows))
 
         m = coef.shape[0]
         n = _NODES_PER_SEGMENT
@@ -310,7 +316,7 @@ class BezierPath:
     @property
     def segment_count(self) -> int:
         """Number of cubic segments m."""
-        return int(self._coef.shape[0])
+        return self._segments
 
     @property
     def start_m(self) -> NDArray[np.float64]:
@@ -605,14 +611,121 @@ class BezierPath:
         north = float(pos_m[1])
         if hint is None:
             u, _ = self._global_u(east, north)
+            return self._closest_at(east, north, u)
+        u0 = hint[1] if type(hint) is ClosestPoint else self._u_of_s_scalar(float(hint))
+        return self._track(east, north, u0, far_m)
+
+    def _track(self, east: float, north: float, u: float, far_m: float) -> ClosestPoint:
+        """The hinted branch of :meth:`closest_point`: :meth:`_newton` from ``u``, the global
+        fallback beyond ``far_m``, then :meth:`_closest_at`, fused into one function with the
+        same arithmetic in the same order (bit-identical results) because it runs at the
+        control rate: each call and tuple saved is a tenth of a microsecond."""
+        rows = self._coef_rows
+        m = len(rows)
+        u_max = float(m)
+        # --- _newton, inlined
+        best_u = -1.0
+        best_d2 = math.inf
+        for _ in range(40):
+            k = int(u)
+            if k >= m:
+                k = m - 1
+            v = u - k
+            x0, x1, x2, x3, y0, y1, y2, y3 = rows[k]
+            ex = x0 + v * (x1 + v * (x2 + v * x3)) - east
+            ey = y0 + v * (y1 + v * (y2 + v * y3)) - north
+            d2 = ex * ex + ey * ey
+            if d2 > best_d2 * (1.0 + 1e-14):
+                u = best_u + 0.5 * (u - best_u)
+                if abs(u - best_u) < 1e-10:
+                    u, d2 = best_u, best_d2
+                    break
+                continue
+            best_u, best_d2 = u, d2
+            dx = x1 + v * (2.0 * x2 + 3.0 * v * x3)
+            dy = y1 + v * (2.0 * y2 + 3.0 * v * y3)
+            grad = ex * dx + ey * dy
+            speed2 = dx * dx + dy * dy
+            hess = speed2 + ex * (2.0 * x2 + 6.0 * v * x3) + ey * (2.0 * y2 + 6.0 * v * y3)
+            newton = hess > 0.1 * speed2
+            step = -grad / hess if newton else -grad / speed2
+            if step > 0.25:
+                step = 0.25
+            elif step < -0.25:
+                step = -0.25
+            new_u = u + step
+            if new_u < 0.0:
+                new_u = 0.0
+            elif new_u > u_max:
+                new_u = u_max
+            du = new_u - u
+            if (newton and -1e-7 < du < 1e-7) or -1e-10 < du < 1e-10:
+                u = new_u
+                break
+            u = new_u
         else:
-            u0 = hint.u if type(hint) is ClosestPoint else self._u_of_s_scalar(float(hint))
-            u, d2 = self._newton(east, north, u0)
-            if d2 > far_m * far_m:
-                ug, d2g = self._global_u(east, north)
-                if d2g < d2 * (1.0 - 1e-12):
-                    u = ug
-        return self._closest_at(east, north, u)
+            u, d2 = best_u, best_d2
+        if d2 > far_m * far_m:
+            ug, d2g = self._global_u(east, north)
+            if d2g < d2 * (1.0 - 1e-12):
+                u = ug
+        # --- _closest_at with _frame_u and _s_of_u_scalar, inlined
+        uc = u
+        if uc <= 0.0:
+            uc = 0.0
+        elif uc >= m:
+            uc = u_max
+        k = int(uc)
+        if k >= m:
+            k = m - 1
+        v = uc - k
+        x0, x1, x2, x3, y0, y1, y2, y3 = rows[k]
+        x = x0 + v * (x1 + v * (x2 + v * x3))
+        y = y0 + v * (y1 + v * (y2 + v * y3))
+        dx = x1 + v * (2.0 * x2 + 3.0 * v * x3)
+        dy = y1 + v * (2.0 * y2 + 3.0 * v * y3)
+        ddx = 2.0 * x2 + 6.0 * v * x3
+        ddy = 2.0 * y2 + 6.0 * v * y3
+        speed = _sqrt(dx * dx + dy * dy)
+        tx, ty = dx / speed, dy / speed
+        ex, ey = east - x, north - y
+        us = min(max(u, 0.0), u_max)
+        i = min(int(us * _NODES_PER_SEGMENT), m * _NODES_PER_SEGMENT - 1)
+        u0 = i / _NODES_PER_SEGMENT
+        width = us - u0
+        if width == 0.0:
+            s = self._s_list[i]
+        else:
+            k = i // _NODES_PER_SEGMENT
+            _, x1, x2, x3, _, y1, y2, y3 = rows[k]
+            base = u0 - k
+            v = base + width * _GL3_X0
+            dsx = x1 + v * (2.0 * x2 + 3.0 * v * x3)
+            dsy = y1 + v * (2.0 * y2 + 3.0 * v * y3)
+            acc = _GL3_W0 * _sqrt(dsx * dsx + dsy * dsy)
+            v = base + width * _GL3_X1
+            dsx = x1 + v * (2.0 * x2 + 3.0 * v * x3)
+            dsy = y1 + v * (2.0 * y2 + 3.0 * v * y3)
+            acc += _GL3_W1 * _sqrt(dsx * dsx + dsy * dsy)
+            v = base + width * _GL3_X2
+            dsx = x1 + v * (2.0 * x2 + 3.0 * v * x3)
+            dsy = y1 + v * (2.0 * y2 + 3.0 * v * y3)
+            acc += _GL3_W2 * _sqrt(dsx * dsx + dsy * dsy)
+            s = self._s_list[i] + width * acc
+        return _new_tuple(
+            ClosestPoint,
+            (
+                s,
+                u,
+                x,
+                y,
+                tx,
+                ty,
+                (dx * ddy - dy * ddx) / (speed * speed * speed),
+                _sqrt(ex * ex + ey * ey),
+                -ty * ex + tx * ey,
+            ),
+        )
 
     def _closest_at(self, east: float, north: float, u: float) -> ClosestPoint:
         x, y, dx, dy, ddx, ddy = self._frame_u(u)
