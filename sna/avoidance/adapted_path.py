@@ -30,8 +30,14 @@ Lateral avoidance (Table 2, eq. (3), Fig. 5–7):
   otherwise the rejoin point moves farther ahead (x1.5, x2.25, x3.375, x5), and if no candidate
   passes, the drift continues and the rejoin is retried ``rejoin_retry_s`` later.
 - A closer return during the drift whose category is more severe escalates III → II → I: a new
-  drift path with the larger angle, the side kept. A return during the rejoin starts a new
-  manoeuvre.
+  drift path with the larger angle from the original course (at least as far out as the current
+  drift), the side kept. A return of an obstacle NOT yet remembered by the drift, or of a
+  remembered one once the aircraft is established on the drift line (course within
+  ``established_rad``), means something lies on the drift line itself: the drift turns further
+  out by that return's Table 2 angle (deviation capped at ``max_drift_rad``). Returns of the
+  remembered obstacles while still turning onto the line change nothing. A return during the
+  rejoin starts a new manoeuvre. The drift record's ``drift_deg`` is the deviation from the
+  original course.
 - Advisories: "TA" on the first return of a track, "RA" when a drift starts or escalates.
 
 Vertical avoidance (GPWS spirit): a terrain return (or a return of a track wider than
@@ -163,6 +169,11 @@ class AdaptedPathConfig:
     rejoin_angle_rad: float = math.radians(20.0)
     """Rejoin point at least |cross-track| / tan(this) ahead."""
     rejoin_retry_s: float = 1.0
+    established_rad: float = math.radians(2.0)
+    """On the drift line: the course within this of the drift course. A return of a remembered
+    obstacle once established means it is still on the drift line."""
+    max_drift_rad: float = math.radians(60.0)
+    """Cap of the accumulated deviation from the original course."""
     min_turn_radius_m: float = 80.0
     """The rejoin curve's radius never drops below this (m); the P 200 at 20 m/s and 35° bank
     turns on about 58 m."""
@@ -189,6 +200,8 @@ class AdaptedPathConfig:
             "clearance_m",
             "rejoin_ahead_m",
             "rejoin_retry_s",
+            "established_rad",
+            "max_drift_rad",
             "min_turn_radius_m",
             "forget_behind_m",
             "pull_up_time_s",
@@ -411,16 +424,17 @@ def _start_drift(
     cp: ClosestPoint,
     category: Category,
     side: Direction,
+    deviation_rad: float,
     distance_m: float,
     t_s: float,
     config: AdaptedPathConfig,
 ) -> AvoidanceState:
-    """A new drift path with ``category``'s angle to ``side`` of the original course at ``cp``."""
+    """A new drift path ``deviation_rad`` to ``side`` of the original course at ``cp`` (capped
+    at ``max_drift_rad``, and never more than 75° from the current course)."""
     reference = math.atan2(cp.tangent_east, cp.tangent_north)
-    dtheta = config.table.drift_rad(category)
-    target = drift_course_rad(reference, side, dtheta)
+    deviation = min(deviation_rad, config.max_drift_rad)
+    target = drift_course_rad(reference, side, deviation)
     course = _course(aircraft)
-    # A drift is a gentle turn: never ask for more than 75° from the current course.
     limit = math.radians(75.0)
     turn = math.remainder(target - course, 2.0 * math.pi)
     if abs(turn) > limit:
@@ -441,7 +455,7 @@ def _start_drift(
         category=category,
         side=side,
         drift_course_rad=target,
-        drift_rad=dtheta,
+        drift_rad=deviation,
         record_start_s=t_s,
         junction_s_m=math.nan,
         next_rejoin_try_s=-math.inf,
@@ -541,23 +555,51 @@ def avoidance_on_sample(
     if moving and math.isinf(tau):
         # Traffic that is not closing: remembered (TA above), no manoeuvre.
         return replace(state, pending_events=state.pending_events + tuple(events))
+    table = config.table
     if state.phase is Phase.DRIFT and state.category is not None and state.side is not None:
-        members = state.manoeuvre_tracks | {track.id}
+        side = state.side
+        sign = 1.0 if side is Direction.RIGHT else -1.0
+        reference = math.atan2(cp.tangent_east, cp.tangent_north)
+        deviation = sign * math.remainder(state.drift_course_rad - reference, 2.0 * math.pi)
+        established = (
+            abs(math.remainder(_course(aircraft) - state.drift_course_rad, 2.0 * math.pi))
+            < config.established_rad
+        )
+        replan = None
         if category.severity > state.category.severity:
+            # escalation: the larger Table 2 angle (at least as far out as now)
+            replan = (
+                category,
+                max(
+                    table.drift_rad(category),
+                    deviation + table.drift_rad(category) - table.drift_rad(state.category),
+                ),
+            )
+        elif track.id not in state.manoeuvre_tracks or established:
+            # something on the drift line itself: turn further out by its Table 2 angle
+            replan = state.category, deviation + table.drift_rad(category)
+        if replan is not None:
             events.extend(_close_record(state, ret.t_s))
-            side = state.side
             state = _start_drift(
-                state, aircraft, cp, category, side, ret.distance_m, ret.t_s, config
+                state, aircraft, cp, replan[0], side, replan[1], ret.distance_m, ret.t_s, config
             )
             events.append(detection(side))
             events.append(Advisory(ret.t_s, AdvisoryLevel.RA, ret.distance_m))
-        elif new:
-            events.append(detection(state.side))
-        state = replace(state, manoeuvre_tracks=members)
+        state = replace(state, manoeuvre_tracks=state.manoeuvre_tracks | {track.id})
     else:
         events.extend(_close_record(state, ret.t_s))  # an open rejoin ends here
         side = side_from_curvature(kappa, config)
-        state = _start_drift(state, aircraft, cp, category, side, ret.distance_m, ret.t_s, config)
+        state = _start_drift(
+            state,
+            aircraft,
+            cp,
+            category,
+            side,
+            table.drift_rad(category),
+            ret.distance_m,
+            ret.t_s,
+            config,
+        )
         state = replace(state, manoeuvre_tracks=frozenset({track.id}))
         events.append(detection(side))
         events.append(Advisory(ret.t_s, AdvisoryLevel.RA, ret.distance_m))

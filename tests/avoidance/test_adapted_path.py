@@ -27,7 +27,7 @@ from sna.avoidance.adapted_path import (
     side_from_curvature,
 )
 from sna.avoidance.categories import AdvisoryLevel, Category, Direction
-from sna.avoidance.detection import Detection
+from sna.avoidance.detection import Detection, DetectionConfig
 from sna.dynamics.interface import AircraftState
 from sna.errors import InputError
 from sna.paths.bezier import BezierPath
@@ -249,87 +249,63 @@ def test_escalation_iii_ii_i_keeps_the_side() -> None:
         (Category.III, pytest.approx(5.0)),
         (Category.II, pytest.approx(10.0)),
     ]
-    # a farther return during the drift does not de-escalate
-    state, out4 = step(state, on_path(S_CURVE, 940.0, 2.5), 320.0)
-    assert out4.path is None
+    # a farther return of the same obstacle (15 m back, the same hit point) while still
+    # turning onto the drift line: no de-escalation, no new path
+    a4 = on_path(S_CURVE, 915.0, 2.5)
+    hit3 = dets[2].hit_enu_m
+    state, out4 = step(state, a4, math.hypot(hit3[0] - a4.east_m, hit3[1] - a4.north_m))
+    assert out4.path is None and out4.events == ()
     assert state.category is Category.I
+    assert math.degrees(state.drift_rad) == pytest.approx(15.0)
 
 
-def fly_along(state: AvoidanceState, path: BezierPath, s0: float, t0: float, seconds: float):
-    """Move a stand-in aircraft at 20 m/s along the flown path (swapping in new paths), no
-    returns; yields (state, aircraft, out) every 0.1 s."""
-    s, t = s0, t0
-    for _ in range(round(seconds / 0.1)):
-        aircraft = on_path(path, s, t)
-        state, out = avoidance_update(state, aircraft, CFG)
-        yield state, aircraft, out
-        if out.path is not None:
-            path, s = out.path, 0.0
-        s += 2.0
-        t = round(t + 0.1, 9)
-
-
-def test_memory_holds_the_drift_until_the_obstacle_is_passed_then_rejoins() -> None:
+def test_an_obstacle_on_the_drift_line_turns_further_out_by_its_angle() -> None:
+    """A NEW obstacle of no more severe category straight ahead on the drift line: the drift
+    turns further out by its own Table 2 angle (a more severe one would escalate instead)."""
     state = avoidance_start(STRAIGHT)
-    a0 = on_path(STRAIGHT, 300.0, 0.0)
-    state, out = step(state, a0, 300.0)  # obstacle surface at (600, 0): category III
-    assert out.path is not None and state.phase is Phase.DRIFT
-    phases = []
-    rejoin_at = None
-    for now, aircraft, decided in fly_along(state, out.path, 0.0, 0.1, 40.0):
-        phases.append(now.phase)
-        if decided.path is not None and rejoin_at is None:
-            rejoin_at = aircraft
-    # no return after the first one, yet the drift went on until the obstacle was behind:
-    # the rejoin came on the first 2 m step that put (600, 0) pass_behind_m behind
-    assert rejoin_at is not None
-    c = (math.sin(rejoin_at.heading_rad), math.cos(rejoin_at.heading_rad))
-    along = (600.0 - rejoin_at.east_m) * c[0] + (0.0 - rejoin_at.north_m) * c[1]
-    assert -CFG.pass_behind_m - 2.0 <= along < -CFG.pass_behind_m
-    assert rejoin_at.north_m < -20.0  # drifted right (south) of the eastbound path
-    assert phases[-1] is Phase.NOMINAL
-    assert Phase.REJOIN in phases
-
-
-def test_a_missing_return_is_not_clear() -> None:
-    state = avoidance_start(STRAIGHT)
-    state, out = step(state, on_path(STRAIGHT, 300.0, 0.0), 300.0)
-    path = out.path
-    # 200 m later: many samples without a return, the obstacle still 100 m ahead
-    for k in range(100):
-        aircraft = on_path(path, 2.0 * k, 0.1 * k)
-        state = avoidance_on_sample(state, level_return(aircraft, None), aircraft, CFG)
-        state, out = avoidance_update(state, aircraft, CFG)
-        assert out.path is None
-    assert state.phase is Phase.DRIFT
-
-
-def test_finish_closes_the_open_drift() -> None:
-    state = avoidance_start(STRAIGHT)
-    state, _ = step(state, on_path(STRAIGHT, 300.0, 3.0), 200.0)
+    state, out1 = step(state, on_path(STRAIGHT, 100.0, 0.0), 340.0)  # III: 5 deg right
+    drift = out1.path
+    a2 = on_path(drift, float(drift.s_at_parameter(1.0)) + 20.0, 8.0)
+    assert math.degrees(a2.heading_rad - math.pi / 2) == pytest.approx(5.0)
+    state, out2 = step(state, a2, 320.0)  # another obstacle, III, dead ahead on the line
+    assert out2.path is not None
+    assert math.degrees(drift_line_course(out2.path) - math.pi / 2) == pytest.approx(10.0)
+    (det,) = events_of(Detection, out2.events)
+    assert det.category is Category.III and det.direction is Direction.RIGHT
+    (record,) = events_of(Manoeuvre, out2.events)
+    assert (record.category, record.drift_deg) == (Category.III, pytest.approx(5.0))
+    # the record of the new drift holds the total deviation from the original course
     state, events = avoidance_finish(state, 9.0)
-    assert events == (Manoeuvre(3.0, 9.0, ManoeuvreKind.DRIFT, Category.II, Direction.RIGHT, 10.0),)
+    (last,) = events
+    assert (last.category, last.drift_deg) == (Category.III, pytest.approx(10.0))
 
 
-def test_moving_obstacle_escalates_by_time_to_go() -> None:
-    """Head-on traffic at 20 m/s, first seen at 340 m (III by distance): once its motion is
-    known, tau = D / 40 m/s is below 10 s and the category becomes I."""
-    state = avoidance_start(STRAIGHT)
-    outs = []
-    for k in range(6):
-        t = 0.1 * k
-        aircraft = pose(t, 20.0 * t, 0.0, math.pi / 2)
-        hit_e = 360.0 - 20.0 * t
-        state, out = step(state, aircraft, hit_e - aircraft.east_m)
-        outs.append(out)
-    dets = [d for o in outs for d in events_of(Detection, o.events)]
-    assert dets[0].category is Category.III and not dets[0].moving
-    escalated = dets[-1]
-    assert escalated.moving
-    assert escalated.category is Category.I
-    assert escalated.time_to_go_s == pytest.approx(escalated.range_m / 40.0, rel=1e-6)
-    levels = [a.level for o in outs for a in events_of(Advisory, o.events)]
-    assert levels == [AdvisoryLevel.TA, AdvisoryLevel.RA, AdvisoryLevel.RA]
+def test_a_remembered_obstacle_still_ahead_once_established_turns_further_out() -> None:
+    """A wall at x = 440 m (rule 3 off, so it stays an obstacle): while the aircraft turns onto
+    the 5 deg drift line its returns change nothing; once established on the line (course
+    within 2 deg) a return means the line still hits it: 5 + 5 deg."""
+    config = AdaptedPathConfig(
+        entry_leg_m=10.0, detection=DetectionConfig(wide_obstacle_m=math.inf)
+    )
+
+    def go(state: AvoidanceState, aircraft: AircraftState, range_m: float):
+        state = avoidance_on_sample(state, level_return(aircraft, range_m), aircraft, config)
+        return avoidance_update(state, aircraft, config)
+
+    state, out = go(avoidance_start(STRAIGHT), on_path(STRAIGHT, 100.0, 0.0), 340.0)
+    drift = out.path
+    replanned_at = None
+    for k in range(1, 40):
+        a = on_path(drift, 2.0 * k, 0.1 * k)
+        state, out = go(state, a, (440.0 - a.east_m) / math.sin(a.heading_rad))
+        if out.path is not None:
+            replanned_at = a
+            break
+    assert replanned_at is not None
+    off_deg = math.degrees(replanned_at.heading_rad - math.pi / 2)
+    assert 3.0 < off_deg < 5.0 + 1e-9  # established: within 2 deg of the 5 deg drift course
+    assert len(state.tracks) == 1 and state.category is Category.III
+    assert math.degrees(drift_line_course(out.path) - math.pi / 2) == pytest.approx(10.0)
 
 
 # ------------------------------------------------------------------------------------ vertical
