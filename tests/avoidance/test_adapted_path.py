@@ -3,6 +3,7 @@ advisories and the vertical (PULL_UP) avoidance, on real Bézier paths."""
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -308,6 +309,83 @@ def test_a_remembered_obstacle_still_ahead_once_established_turns_further_out() 
     assert math.degrees(drift_line_course(out.path) - math.pi / 2) == pytest.approx(10.0)
 
 
+def fly_along(state: AvoidanceState, path: BezierPath, s0: float, t0: float, seconds: float):
+    """Move a stand-in aircraft at 20 m/s along the flown path (swapping in new paths), no
+    returns; yields (state, aircraft, out) every 0.1 s."""
+    s, t = s0, t0
+    for _ in range(round(seconds / 0.1)):
+        aircraft = on_path(path, s, t)
+        state, out = avoidance_update(state, aircraft, CFG)
+        yield state, aircraft, out
+        if out.path is not None:
+            path, s = out.path, 0.0
+        s += 2.0
+        t = round(t + 0.1, 9)
+
+
+def test_memory_holds_the_drift_until_the_obstacle_is_passed_then_rejoins() -> None:
+    state = avoidance_start(STRAIGHT)
+    a0 = on_path(STRAIGHT, 300.0, 0.0)
+    state, out = step(state, a0, 300.0)  # obstacle surface at (600, 0): category III
+    assert out.path is not None and state.phase is Phase.DRIFT
+    phases = []
+    rejoin_at = None
+    for now, aircraft, decided in fly_along(state, out.path, 0.0, 0.1, 40.0):
+        phases.append(now.phase)
+        if decided.path is not None and rejoin_at is None:
+            rejoin_at = aircraft
+    # no return after the first one, yet the drift went on until the obstacle was behind:
+    # the rejoin came on the first 2 m step that put (600, 0) pass_behind_m behind
+    assert rejoin_at is not None
+    c = (math.sin(rejoin_at.heading_rad), math.cos(rejoin_at.heading_rad))
+    along = (600.0 - rejoin_at.east_m) * c[0] + (0.0 - rejoin_at.north_m) * c[1]
+    assert -CFG.pass_behind_m - 2.0 <= along < -CFG.pass_behind_m
+    assert rejoin_at.north_m < -20.0  # drifted right (south) of the eastbound path
+    assert phases[-1] is Phase.NOMINAL
+    assert Phase.REJOIN in phases
+
+
+def test_a_missing_return_is_not_clear() -> None:
+    state = avoidance_start(STRAIGHT)
+    state, out = step(state, on_path(STRAIGHT, 300.0, 0.0), 300.0)
+    path = out.path
+    # 200 m later: many samples without a return, the obstacle still 100 m ahead
+    for k in range(100):
+        aircraft = on_path(path, 2.0 * k, 0.1 * k)
+        state = avoidance_on_sample(state, level_return(aircraft, None), aircraft, CFG)
+        state, out = avoidance_update(state, aircraft, CFG)
+        assert out.path is None
+    assert state.phase is Phase.DRIFT
+
+
+def test_finish_closes_the_open_drift() -> None:
+    state = avoidance_start(STRAIGHT)
+    state, _ = step(state, on_path(STRAIGHT, 300.0, 3.0), 200.0)
+    state, events = avoidance_finish(state, 9.0)
+    assert events == (Manoeuvre(3.0, 9.0, ManoeuvreKind.DRIFT, Category.II, Direction.RIGHT, 10.0),)
+
+
+def test_moving_obstacle_escalates_by_time_to_go() -> None:
+    """Head-on traffic at 20 m/s, first seen at 340 m (III by distance): once its motion is
+    known, tau = D / 40 m/s is below 10 s and the category becomes I."""
+    state = avoidance_start(STRAIGHT)
+    outs = []
+    for k in range(6):
+        t = 0.1 * k
+        aircraft = pose(t, 20.0 * t, 0.0, math.pi / 2)
+        hit_e = 360.0 - 20.0 * t
+        state, out = step(state, aircraft, hit_e - aircraft.east_m)
+        outs.append(out)
+    dets = [d for o in outs for d in events_of(Detection, o.events)]
+    assert dets[0].category is Category.III and not dets[0].moving
+    escalated = dets[-1]
+    assert escalated.moving
+    assert escalated.category is Category.I
+    assert escalated.time_to_go_s == pytest.approx(escalated.range_m / 40.0, rel=1e-6)
+    levels = [a.level for o in outs for a in events_of(Advisory, o.events)]
+    assert levels == [AdvisoryLevel.TA, AdvisoryLevel.RA, AdvisoryLevel.RA]
+
+
 # ------------------------------------------------------------------------------------ vertical
 
 
@@ -385,3 +463,55 @@ def test_wide_returns_are_terrain_like() -> None:
     assert levels[:2] == [AdvisoryLevel.TA, AdvisoryLevel.RA]
     assert AdvisoryLevel.PULL_UP in levels
     assert state.altitude_target_m > 0.0
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.lists(
+        st.tuples(
+            st.one_of(st.none(), st.floats(20.0, 360.0)),
+            st.booleans(),  # True: the beam points 10 deg down (a terrain return)
+        ),
+        min_size=5,
+        max_size=80,
+    )
+)
+def test_manager_invariants_over_random_return_sequences(
+    returns: list[tuple[float | None, bool]],
+) -> None:
+    """Whatever the returns: TA comes first, a drift keeps its side, a drift's deviation is at
+    least its category's Table 2 angle, terrain returns never give a detection or a path."""
+    state = avoidance_start(LEFT_TURN)
+    path, s = LEFT_TURN, 0.0
+    events: list = []
+    terrain_times, paths_at = set(), []
+    for k, (range_m, down) in enumerate(returns):
+        t = 0.1 * k
+        aircraft = on_path(path, s, t, pitch_rad=math.radians(-10.0) if down else 0.0)
+        if range_m is not None and down:
+            terrain_times.add(t)
+        state = avoidance_on_sample(state, level_return(aircraft, range_m), aircraft, CFG)
+        state, out = avoidance_update(state, aircraft, CFG)
+        events.extend(out.events)
+        if out.path is not None:
+            paths_at.append(t)
+            path, s = out.path, 0.0
+        s += 2.0
+    _, tail = avoidance_finish(state, 0.1 * len(returns))
+    events.extend(tail)
+    advisories = [e for e in events if isinstance(e, Advisory)]
+    lateral = [a for a in advisories if a.level is not AdvisoryLevel.PULL_UP]
+    if lateral:
+        assert lateral[0].level is AdvisoryLevel.TA
+    dets = [e for e in events if isinstance(e, Detection)]
+    assert not any(d.t_s in terrain_times for d in dets)
+    assert not any(t in terrain_times for t in paths_at)
+    drifts = [e for e in events if isinstance(e, Manoeuvre) and e.kind is ManoeuvreKind.DRIFT]
+    for record in drifts:
+        table_deg = math.degrees(CFG.table.drift_rad(record.category))
+        assert record.drift_deg >= table_deg - 1e-9
+        assert record.direction in (Direction.LEFT, Direction.RIGHT)
+    # consecutive drift records (escalations, no rejoin between) keep the side
+    for a, b in itertools.pairwise(drifts):
+        if b.t_start_s == a.t_end_s:
+            assert a.direction is b.direction
