@@ -30,10 +30,12 @@ static object gives hit points that stay put (up to the ±1 m range noise and th
 over its surface); a moving one shows a drifting hit point. The object's horizontal velocity is the
 least-squares slope of its hit points over the last ``motion_window_s`` (two returns: their
 difference); it counts as moving when that fit spans at least ``motion_min_span_s`` and its
-component along the line of sight is at least ``moving_speed_mps`` (the noise of a 0.1 s
-difference of ±1 m ranges is up to 20 m/s, hence the span; the across component is left out
-because a beam sweeping over a wide static surface moves the hit point across, see
-:func:`is_moving`). Closing speed is the aircraft's velocity minus the object's, along the
+component along the line of sight exceeds :func:`motion_threshold_mps`: ``moving_speed_mps``
+plus what a static object can fake over the fit's span (the noise of a 0.1 s difference of ±1 m
+ranges alone is up to 20 m/s, and the footprint sliding from a tree's centre to its edge moves the
+hit point radially by its radius). The across component is left out: a beam sweeping over a wide
+static surface moves the hit point across, see :func:`is_moving`. Closing speed is the
+aircraft's velocity minus the object's (the object's only when it counts as moving), along the
 horizontal line of sight; the time to go is ``tau = D / closing`` (``inf`` when not closing).
 """
 
@@ -58,6 +60,7 @@ __all__ = [
     "closing_speed_mps",
     "is_moving",
     "memory_position_en_m",
+    "motion_threshold_mps",
     "perceive_return",
     "radial_velocity_mps",
     "time_to_go_s",
@@ -92,7 +95,12 @@ class DetectionConfig:
     motion_min_span_s: float = 0.3
     """A velocity fit needs hits spanning at least this long."""
     moving_speed_mps: float = 4.0
-    """A track whose fitted speed reaches this is a moving obstacle."""
+    """Least radial speed of a moving obstacle (plus the short-fit allowance below)."""
+    range_noise_m: float = 1.0
+    """Bound of the range noise (Table 1: ±1 m)."""
+    surface_depth_m: float = 5.0
+    """How far (radially) a hit point may slide over a static object's surface as the beam
+    moves (a tree's radius)."""
     wide_obstacle_m: float = 30.0
     """A track whose hit points spread wider than this is terrain-like (rule 3); inf disables."""
     memory_extrapolation_s: float = 10.0
@@ -116,6 +124,10 @@ class DetectionConfig:
             value = getattr(self, name)
             if math.isnan(value) or value <= 0.0:
                 raise InputError(f"{name}: must be > 0, got {value!r}")
+        for name in ("range_noise_m", "surface_depth_m"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise InputError(f"{name}: must be finite and >= 0, got {value!r}")
         if self.max_hits_per_track < 2:
             raise InputError(f"max_hits_per_track: must be >= 2, got {self.max_hits_per_track}")
 
@@ -239,7 +251,21 @@ def is_moving(track: Track, config: DetectionConfig) -> bool:
     if track_extent_m(track) > config.wide_obstacle_m:
         return False
     radial = radial_velocity_mps(track, config)
-    return radial is not None and abs(radial) >= config.moving_speed_mps
+    if radial is None:
+        return False
+    t_last = track.hits[-1][0]
+    t_first = next(h[0] for h in track.hits if h[0] >= t_last - config.motion_window_s)
+    return abs(radial) >= motion_threshold_mps(t_last - t_first, config)
+
+
+def motion_threshold_mps(span_s: float, config: DetectionConfig) -> float:
+    """Radial hit-point speed (m/s) above which a track counts as moving, for hits spanning
+    ``span_s``: ``moving_speed_mps + (2 range_noise_m + surface_depth_m) / span_s``. A static
+    object's hit point moves radially by up to twice the range noise plus the depth of its
+    surface the footprint slides over (centre to edge of a 5 m tree), so short fits need more."""
+    return config.moving_speed_mps + (2.0 * config.range_noise_m + config.surface_depth_m) / max(
+        span_s, 1e-9
+    )
 
 
 def memory_position_en_m(track: Track, t_s: float, config: DetectionConfig) -> tuple[float, float]:

@@ -15,6 +15,7 @@ from sna.avoidance.detection import (
     closing_speed_mps,
     is_moving,
     memory_position_en_m,
+    motion_threshold_mps,
     perceive_return,
     time_to_go_s,
     track_extent_m,
@@ -168,7 +169,9 @@ def test_opening_traffic_has_infinite_time_to_go() -> None:
 
 def test_a_moving_cylinder_seen_by_the_real_laser_shows_its_closing_speed() -> None:
     """The real sensor on a head-on cylinder (10 m/s west) from an aircraft flying east at
-    20 m/s: the track moves, closing speed ~30 m/s, time to go ~ D / 30."""
+    20 m/s: the track moves, closing speed ~30 m/s, time to go ~ D / 30. After 0.5 s of
+    returns the same motion does not yet count (a static tree's sliding footprint and the
+    range noise could fake 18 m/s over 0.5 s)."""
     world = World(
         obstacles=(
             VerticalCylinder(3, (300.0, 0.0), 5.0, 100.0, motion=ConstantVelocity((-10.0, 0, 0))),
@@ -179,13 +182,15 @@ def test_a_moving_cylinder_seen_by_the_real_laser_shows_its_closing_speed() -> N
     next_id = 0
     state = None
     ret = None
-    for k in range(12):
+    for k in range(20):  # 1.9 s: a 10 m/s radial motion beats what a static tree can fake
         t = k * 0.1
         state = pose(t, 20.0 * t, 0.0, 50.0, 90.0, 20.0)
         ret = perceive_return(laser.sample(state).perceived, CFG)
         assert ret is not None and ret.kind is ReturnKind.OBSTACLE
         tracks, _, new = associate(tracks, ret, CFG, next_id)
         next_id += int(new)
+        if k == 5:
+            assert not is_moving(tracks[0], CFG)
     assert len(tracks) == 1
     assert is_moving(tracks[0], CFG)
     ve, vn = track_velocity_en_mps(tracks[0], CFG)
@@ -196,6 +201,7 @@ def test_a_moving_cylinder_seen_by_the_real_laser_shows_its_closing_speed() -> N
     )
     assert closing == pytest.approx(30.0, abs=2.0)
     assert time_to_go_s(ret.distance_m, closing) == pytest.approx(ret.distance_m / 30.0, rel=0.08)
+    assert motion_threshold_mps(0.5, CFG) == pytest.approx(4.0 + 7.0 / 0.5)
 
 
 @pytest.mark.parametrize(
