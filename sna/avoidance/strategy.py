@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 from enum import StrEnum
-from typing import Any, NamedTuple, Protocol
+from typing import Any, NamedTuple, Protocol, runtime_checkable
 
 from sna.avoidance.adapted_path import (
     AdaptedPathConfig,
@@ -76,6 +76,7 @@ class Decision(NamedTuple):
 _NO_DECISION = Decision(None, 0.0, ())
 
 
+@runtime_checkable
 class Strategy(Protocol):
     """A pluggable avoidance strategy: explicit state inside, perceived samples in."""
 

@@ -274,6 +274,61 @@ def test_strategy_kinds_name_the_four_strategies() -> None:
         "distance_transform",
         "combined",
     ]
-    # both implementations satisfy the protocol's three methods
-    for impl in (NoAvoidance(), AdaptedPathStrategy(FIG7_PATH)):
-        assert callable(impl.on_sample) and callable(impl.update) and callable(impl.finish)
+    # both implementations satisfy the protocol (on_sample, update, finish)
+    assert isinstance(NoAvoidance(), Strategy)
+    assert isinstance(AdaptedPathStrategy(FIG7_PATH), Strategy)
+    assert not isinstance(object(), Strategy)
+
+
+def test_fig7_with_the_kinematic_twin_and_the_path_follower() -> None:
+    """The loop as the simulation wires it: the real kinematic twin at 120 Hz, the path follower
+    (swaps blended), the laser's exact sample times with interpolated poses; the strategy's
+    path swapped in and its altitude offset added to the altitude command."""
+    from sna.dynamics.kinematic import KinematicAircraft, KinematicCommand, KinematicParams
+    from sna.guidance.path_follower import PathFollower
+    from sna.sensing.laser import interpolate_pose
+
+    world = World(obstacles=(cylinder(1, 700.0, 100.0), cylinder(2, 700.0, 50.0)))
+    aircraft = KinematicAircraft(
+        KinematicParams(),
+        east_m=100.0,
+        north_m=100.0,
+        alt_msl_m=50.0,
+        heading_rad=float(FIG7_PATH.heading(0.0)),
+        airspeed_mps=20.0,
+    )
+    follower = PathFollower(FIG7_PATH, alt_cmd_msl_m=50.0, airspeed_cmd_mps=20.0)
+    laser = LaserRangeFinder(LaserConfig(rate_hz=10.0), Raycaster(world), stream(1, "laser"))
+    strategy = AdaptedPathStrategy(FIG7_PATH)
+    state = aircraft.state()
+    events, xy, swaps, offset = [], [], 0, 0.0
+    for _ in range(round(90.0 / aircraft.dt_s)):
+        command = follower.step(state, aircraft.dt_s)
+        before = state
+        state = aircraft.step(KinematicCommand(command.bank_cmd_rad, 20.0, 50.0 + offset))
+        for sample in laser.samples_between(before, state):
+            strategy.on_sample(sample.perceived, interpolate_pose(before, state, sample.t_s))
+        decision = strategy.update(state)
+        events.extend(decision.events)
+        offset = decision.altitude_offset_m
+        if decision.path is not None:
+            follower.swap(decision.path)
+            swaps += 1
+        xy.append((state.east_m, state.north_m))
+        if math.dist(xy[-1], FIG7_PATH.end_m) <= 15.0:
+            break
+    events.extend(strategy.finish(state.t_s))
+    track = np.array(xy)
+    first = next(e for e in events if isinstance(e, Detection))
+    assert 330.0 <= first.range_m <= 360.0
+    assert math.dist(first.position_enu_m[:2], B) < 25.0
+    assert (first.category, first.direction) == (Category.III, Direction.RIGHT)
+    assert swaps == 2  # the drift, then the rejoin
+    kinds = [m.kind for m in events if isinstance(m, Manoeuvre)]
+    assert kinds == [ManoeuvreKind.DRIFT, ManoeuvreKind.REJOIN]
+    for x, y in ((700.0, 100.0), (700.0, 50.0)):
+        assert float(np.min(np.hypot(track[:, 0] - x, track[:, 1] - y))) > 12.0
+    assert math.dist(xy[-1], FIG7_PATH.end_m) <= 15.0  # the goal reached
+    # back on the original path at the end (the rejoin error)
+    assert FIG7_PATH.closest_point(xy[-1]).distance_m < 3.0
+    assert offset == 0.0
