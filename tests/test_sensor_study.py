@@ -7,6 +7,7 @@ import importlib.util
 import math
 import sys
 from collections.abc import Iterator
+from dataclasses import replace
 from pathlib import Path
 from types import ModuleType
 
@@ -36,7 +37,7 @@ def study() -> Iterator[ModuleType]:
 @pytest.fixture(scope="module")
 def small(study: ModuleType):
     config = study.StudyConfig(
-        radii_m=(5.0,), rates_hz=(10.0, 200.0), amplitudes_deg=(0.0, 9.0), n_per_cell=8
+        radii_m=(5.0,), rates_hz=(10.0, 200.0), amplitudes_deg=(0.0, 8.0), n_per_cell=8
     )
     return config, study.run_study(config)
 
@@ -74,12 +75,12 @@ def test_detections_are_useful_returns(study: ModuleType, small) -> None:
 def test_the_weave_sees_more_and_costs_a_little(small) -> None:
     config, result = small
     for rate in config.rates_hz:
-        assert result.cells[(5.0, rate, 9.0)].detected >= result.cells[(5.0, rate, 0.0)].detected
-        assert result.coverage[(9.0, rate)] > 10.0 * result.coverage[(0.0, rate)]
-    still, weave = result.costs[0.0], result.costs[9.0]
+        assert result.cells[(5.0, rate, 8.0)].detected >= result.cells[(5.0, rate, 0.0)].detected
+        assert result.coverage[(8.0, rate)] > 10.0 * result.coverage[(0.0, rate)]
+    still, weave = result.costs[0.0], result.costs[8.0]
     assert still.max_cross_track_m < 1e-9 and abs(still.extra_path_fraction) < 1e-9
     assert 0.003 < weave.extra_path_fraction < 0.015
-    assert 3.0 < weave.max_cross_track_m < 8.0
+    assert 2.0 < weave.max_cross_track_m < 5.0
 
 
 def test_one_placement_off_the_centre_line(study: ModuleType) -> None:
@@ -98,12 +99,17 @@ def test_one_placement_off_the_centre_line(study: ModuleType) -> None:
 def test_outputs_are_written(study: ModuleType, small, tmp_path: Path) -> None:
     config, result = small
     md, png = tmp_path / "s.md", tmp_path / "s.png"
-    study.write_markdown(result, md)
+    periods = study.run_period_sweep(
+        replace(config, n_per_cell=2), periods_s=(5.0,), amplitude_deg=8.0, radius_m=5.0
+    )
+    assert periods[0].period_s == 5.0 and set(periods[0].cells) == set(config.rates_hz)
+    assert periods[0].cells[10.0].trials[0].along_m <= 2 * 20.0 * 5.0 * 2 + 400.0
+    study.write_markdown(result, md, periods)
     study.write_png(result, png)
     text = md.read_text(encoding="utf-8")
     rows = [line for line in text.splitlines() if line.startswith("| 5 m |")]
     assert len(rows) == 3 * len(config.rates_hz)  # p, first seen >= 300 m, median range
-    assert "±9°" in text and "Headline" in text
+    assert "±8°" in text and "Headline" in text and "| 5 s |" in text
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 

@@ -12,12 +12,12 @@ Setup (SI units, ENU, heading clockwise from north):
   :class:`~sna.paths.bezier.BezierPath` from (0, -100) m, guided every step by
   :class:`~sna.guidance.path_follower.PathFollower` plus
   :func:`~sna.guidance.path_follower.bank_from_course`, with the weave's course offset
-  :func:`~sna.guidance.scan.scan_course_offset_rad` (period 10 s, started at t = 0, amplitude
-  per column). No wind.
+  :func:`~sna.guidance.scan.scan_course_offset_rad` (period 7.5 s, the default, started at t = 0,
+  amplitude per column). No wind.
 - Obstacle: one :class:`~sna.world.shapes.VerticalCylinder` of radius r (2, 5, 10 m) and height
   150 m (taller than the flight altitude) from the ground, its axis at a cross-track offset
   uniform in +-W/2 with W = 60 m (the corridor of :mod:`sna.sensing.coverage`) and an
-  along-track distance uniform in [2 V T + 400, 4 V T + 400] m ([800, 1200] m for T = 10 s):
+  along-track distance uniform in [2 V T + 400, 4 V T + 400] m ([700, 1000] m for T = 7.5 s):
   the obstacle comes within the laser's 360 m after at least two weave periods (the start
   transient has died out), and the span is two weave periods of flight, so the weave's phase
   at the encounter is uniform.
@@ -101,8 +101,8 @@ class StudyConfig:
 
     radii_m: tuple[float, ...] = (2.0, 5.0, 10.0)
     rates_hz: tuple[float, ...] = (10.0, 50.0, 200.0)
-    amplitudes_deg: tuple[float, ...] = (0.0, 2.0, 4.0, 6.0, 9.0, 12.0, 15.0, 20.0)
-    period_s: float = 10.0
+    amplitudes_deg: tuple[float, ...] = (0.0, 2.0, 4.0, 6.0, 8.0, 10.0, 12.0, 15.0, 20.0)
+    period_s: float = 7.5
     n_per_cell: int = 400
     seed: int = 2011
     corridor_width_m: float = 60.0
@@ -397,8 +397,8 @@ class PeriodRow:
 
 def run_period_sweep(
     config: StudyConfig,
-    periods_s: Sequence[float] = (5.0, 10.0, 20.0, 30.0),
-    amplitude_deg: float = 9.0,
+    periods_s: Sequence[float] = (4.0, 5.0, 7.5, 10.0, 20.0),
+    amplitude_deg: float = 8.0,
     radius_m: float = 2.0,
     progress: Callable[[str], None] | None = None,
 ) -> list[PeriodRow]:
@@ -570,12 +570,17 @@ def write_markdown(result: StudyResult, path: Path, periods: Sequence[PeriodRow]
             "| period | "
             + " | ".join(f"p {f:g} Hz" for f in cfg.rates_hz)
             + " | "
+            + " | ".join(f"first >= {cfg.early_range_m:g} m, {f:g} Hz" for f in cfg.rates_hz)
+            + " | "
             + " | ".join(f"coverage {f:g} Hz" for f in cfg.rates_hz)
             + " | heading amp. | peak bank | cross-track max | extra path |",
-            "|---|" + "---|" * (2 * len(cfg.rates_hz) + 4),
+            "|---|" + "---|" * (3 * len(cfg.rates_hz) + 4),
         ]
         for row in periods:
             ps = " | ".join(_cell_text(row.cells[f]) for f in cfg.rates_hz)
+            ps += " | " + " | ".join(
+                _early_text(row.cells[f], cfg.early_range_m) for f in cfg.rates_hz
+            )
             cov = " | ".join(f"{row.coverage[f]:.3f}" for f in cfg.rates_hz)
             c = row.cost
             lines.append(

@@ -20,29 +20,32 @@ start and stop, so the bank command never jumps.
 
 Defaults and their geometry (P 200 at 20 m/s, the 60 m corridor at 150-360 m ahead of
 :mod:`sna.sensing.coverage`, the follower's bank limit 35 deg and course law of
-:class:`~sna.guidance.FollowerParams`, the kinematic twin's 0.35 s bank lag):
+:class:`~sna.guidance.FollowerParams`, the kinematic twin's 0.35 s bank lag). The commanded
+amplitude ``A`` becomes a heading weave of ``a = G A`` (``G`` = :func:`weave_heading_gain`, see
+"Realized heading amplitude" below); the geometry is about ``a``.
 
-- Period ``T = 10 s``. While the aircraft closes 210 m at 20 m/s (10.5 s) an obstacle crosses
-  the 150-360 m band; a sinusoidal sweep crosses every cross-track offset within its reach
-  twice per period, so with ``T <= 10.5 s`` every offset is swept at least once (near the
-  centre line twice) while an obstacle is in the useful band. 10 s is also close to the
-  resonance of the follower's course loop (below), so the offset is not attenuated.
-- Amplitude ``A = 9 deg`` (commanded), which the course loop turns into a heading weave of
-  ``1.10 x 9 = 9.9 deg`` (see "Realized heading amplitude"). (a) Reach: the corridor's
-  half-width 30 m is seen under ``atan(30 / 360) = 4.8 deg`` at the far end of the band and
-  ``atan(30 / 150) = 11.3 deg`` at its near end; 9.9 deg reaches the corridor edges from
-  ``30 / tan 9.9 deg = 172 m`` out to the laser's 360 m. (b) Sample spacing: the beam's peak
-  angular rate is ``a 2 pi / T`` (``a`` the realized amplitude); at the slowest laser rate
+- Reach. The corridor's half-width 30 m is seen under ``atan(30 / 360) = 4.8 deg`` at the far
+  end of the band and ``atan(30 / 150) = 11.3 deg`` at its near end. We ask for ``a = 7.5 deg``:
+  the beam reaches the corridor edges from ``30 / tan 7.5 deg = 228 m`` out to the laser's
+  360 m (the far 60 % of the band) and the central +-20 m strip from 150 m on.
+- Sample spacing. The beam's peak angular rate is ``a 2 pi / T``; at the slowest laser rate
   (10 Hz) consecutive samples are ``a 2 pi / (T f)`` apart, which at 360 m must not exceed the
   4 m width of the thinnest obstacle we protect against (a 2 m-radius tree):
-  ``a 2 pi / T <= 2 r f / R = 0.111 rad/s``, i.e. ``a <= 10.1 deg`` at ``T = 10 s``. 9 deg
-  commanded (0.109 rad/s realized) is the largest round amplitude at this period that leaves
-  no 10 Hz gap wider than a 4 m trunk anywhere in the band. (c) Turn budget: the realized peak
-  course rate 6.2 deg/s needs a bank of ``atan(V a 2 pi / (T g)) = 12.5 deg``, about a third of
-  the 35 deg limit (whose turn rate at 20 m/s is ``g tan 35 deg / V = 19.7 deg/s``), so the
-  weave leaves most of the bank authority to path following and avoidance.
+  ``a 2 pi / T <= 2 r f / R = 0.111 rad/s``. With ``a = 7.5 deg`` that is ``T >= 7.4 s``.
+- Period ``T = 7.5 s``: the shortest round period allowed by the spacing rule. Shorter is
+  better for an early first sighting (the sensor study: the chance that the first return comes
+  at >= 300 m, Table 2's mildest category, is 0.6 at T = 10 s, 0.8 at 7.5 s and 0.9 at 5 s,
+  where however the amplitude realized from 8 deg falls to 5 deg and the chance of any useful
+  return to 0.97), and ``T <= 10.5 s``, the time the aircraft needs to close the band's 210 m
+  at 20 m/s, makes the sweep cross every offset within its reach while an obstacle is in the
+  band.
+- Amplitude ``A = 8 deg`` commanded: ``G(7.5 s) = 0.94`` gives ``a = 7.5 deg``.
+- Turn budget. The realized peak course rate ``a 2 pi / T = 6.3 deg/s`` needs a bank of
+  ``atan(V a 2 pi / (T g)) = 12.6 deg``, about a third of the 35 deg limit (whose turn rate at
+  20 m/s is ``g tan 35 deg / V = 19.7 deg/s``): the weave leaves most of the bank authority to
+  path following and avoidance.
 - Cost (small-angle, open loop, realized amplitude): cross-track excursion
-  ``V a T / (2 pi) = 5.5 m`` peak, extra path length ``1 / J0(a) - 1 = 0.75 %``. The sensor
+  ``V a T / (2 pi) = 3.1 m`` peak, extra path length ``1 / J0(a) - 1 = 0.43 %``. The sensor
   study (``scenarios/studies/sensor_study.md``) measures both with the kinematic twin, and the
   detection probability the weave buys.
 - Off by default (``enabled = False``): the ``paper_fig*`` scenarios follow their original path
@@ -57,9 +60,10 @@ the follower's course law and vector field. Linearized about a straight path (co
 
 a band-pass (the vector field removes slow offsets, the course loop cannot follow fast ones)
 with a mild resonance near ``sqrt(k_chi c V) = 0.46 rad/s`` (T = 14 s) for the defaults. Its gain
-(:func:`weave_heading_gain`) is 0.64 at T = 5 s, 1.10 at 10 s, 1.11 at 14 s, 0.93 at 20 s and
-0.67 at 30 s; flown with the kinematic twin the heading amplitude matches it within 1 %
-(tests/guidance/test_scan.py).
+(:func:`weave_heading_gain`) is 0.64 at T = 5 s, 0.94 at 7.5 s, 1.10 at 10 s, 1.11 at 14 s,
+0.93 at 20 s and 0.67 at 30 s; flown with the kinematic twin the heading amplitude matches it
+within 1 % (tests/guidance/test_scan.py). On the 6-DOF model the designed course loop replaces
+``k_chi`` and ``tau``: measure its realized amplitude there before relying on these numbers.
 """
 
 from __future__ import annotations
@@ -96,13 +100,13 @@ class ScanConfigError(InputError):
 class ScanParams:
     """The weave (radians, seconds; the scenario file says ``amplitude_deg``).
 
-    - ``amplitude_rad``: peak course offset, in [0, 30 deg]; default 9 deg (module docstring).
-    - ``period_s``: period of the weave, > 0; default 10 s (module docstring).
+    - ``amplitude_rad``: peak course offset, in [0, 30 deg]; default 8 deg (module docstring).
+    - ``period_s``: period of the weave, > 0; default 7.5 s (module docstring).
     - ``enabled``: the weave is flown at all; default False (the paper's figures fly without).
     """
 
-    amplitude_rad: float = math.radians(9.0)
-    period_s: float = 10.0
+    amplitude_rad: float = math.radians(8.0)
+    period_s: float = 7.5
     enabled: bool = False
 
     def __post_init__(self) -> None:

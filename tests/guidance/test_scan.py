@@ -43,24 +43,32 @@ G = 9.80665
 
 def test_defaults_are_the_documented_ones_and_off() -> None:
     p = ScanParams()
-    assert p.amplitude_rad == pytest.approx(math.radians(9.0))
-    assert p.period_s == 10.0
+    assert p.amplitude_rad == pytest.approx(math.radians(8.0))
+    assert p.period_s == 7.5
     assert p.enabled is False and p.active is False
     assert all(scan_course_offset_rad(t, p) == 0.0 for t in np.linspace(0.0, 30.0, 301))
 
 
 def test_default_geometry_claims_of_the_docstring() -> None:
-    # realized amplitude 1.10 x 9 deg; the 10 Hz sample spacing at 360 m within a 4 m trunk
     gain = weave_heading_gain(ON)
-    assert gain == pytest.approx(1.10, abs=0.005)
-    realized = ScanParams(ON.amplitude_rad * gain, ON.period_s, enabled=True)
+    assert gain == pytest.approx(0.94, abs=0.005)
+    a = ON.amplitude_rad * gain
+    assert math.degrees(a) == pytest.approx(7.5, abs=0.05)
+    realized = ScanParams(a, ON.period_s, enabled=True)
+    # reach: the corridor edges from 228 m, the central +-20 m strip from 150 m
+    assert 30.0 / math.tan(a) == pytest.approx(228.0, abs=1.5)
+    assert 150.0 * math.tan(a) == pytest.approx(20.0, abs=0.5)
+    # spacing: no 10 Hz gap at 360 m wider than a 2 m-radius trunk; a shorter period breaks it
     assert sample_spacing_rad(realized, 10.0) * 360.0 <= 4.0
-    assert sample_spacing_rad(ScanParams(math.radians(10.0) * gain, 10.0, True), 10.0) * 360 > 4
+    shorter = ScanParams(math.radians(8.0), 7.0, True)
+    shorter_real = ScanParams(shorter.amplitude_rad * weave_heading_gain(shorter), 7.0, True)
+    assert sample_spacing_rad(shorter_real, 10.0) * 360.0 > 4.0
     # the weave's bank is about a third of the 35 deg limit; the period fits the band transit
-    assert math.degrees(peak_bank_rad(realized, 20.0)) == pytest.approx(12.5, abs=0.05)
+    assert math.degrees(peak_bank_rad(realized, 20.0)) == pytest.approx(12.6, abs=0.05)
     assert ON.period_s <= (360.0 - 150.0) / 20.0
-    # reach: the realized heading sees the 30 m corridor edge from 172 m on
-    assert 30.0 / math.tan(realized.amplitude_rad) == pytest.approx(172.0, abs=1.0)
+    # cost: 3.1 m excursion, 0.43 % extra path
+    assert lateral_excursion_m(realized, 20.0) == pytest.approx(3.1, abs=0.05)
+    assert 100.0 * extra_path_fraction(ON, a) == pytest.approx(0.43, abs=0.005)
 
 
 @pytest.mark.parametrize(
@@ -226,7 +234,7 @@ def fly(scan: ScanParams, seconds: float, laser_rate_hz: float | None = None):
 
 def test_flown_weave_matches_the_linear_response_and_its_costs() -> None:
     log, _ = fly(ON, 50.0)
-    steady = log[:, 0] > 20.0  # two periods
+    steady = log[:, 0] > 20.0  # more than two periods
     _, east, north, heading, roll, bank_cmd = log[steady].T
     gain = weave_heading_gain(ON)
     realized = float(np.max(np.abs(heading)))
