@@ -45,7 +45,7 @@ the steady part of the flight, and the cost of the weave (realized heading ampli
 cross-track excursion, extra path length).
 
 Run: ``.venv/bin/python scenarios/studies/sensor_study.py`` writes ``sensor_study.md`` and
-``sensor_study.png`` next to this file (about 5 minutes on one core); ``--n`` sets N.
+``sensor_study.png`` next to this file (about 2 minutes on one core); ``--n`` sets N.
 """
 
 from __future__ import annotations
