@@ -10,7 +10,9 @@ Goals: throughput(2 workers) / throughput(1 worker) >= 1.8 (wall time of the who
 campaign's run phase (first task submitted to last row stored: worker start-up, pickling,
 dispatch, the results store with an fsync per row) against the loop. The report (summary,
 markdown, PNG plots: a fixed cost per campaign, not per run) is timed and printed separately,
-with the total overhead including it.
+with the total overhead including it. Also printed: the run phase against the sum of the run
+function's own times measured inside the workers (same campaign, so robust to the machine's
+load drifting between the loop and the campaign; the machine is shared, so use ``--repeat``).
 
 THE RUN IS A STAND-IN for now: ``stand_in_cpu_run`` burns ~0.3 s of CPU in pure Python
 (deterministic from the task's seed) instead of flying ``sna.sim``. Switch ``RUN_FN`` to real
@@ -84,6 +86,7 @@ def main() -> int:
     loop_s = math.inf
     walls = {1: math.inf, 2: math.inf}
     phases: dict[int, dict[str, float]] = {}
+    in_worker_s: dict[int, float] = {}
     for _ in range(max(1, args.repeat)):
         start = time.perf_counter()
         for index in range(args.runs):
@@ -106,12 +109,16 @@ def main() -> int:
                 if wall_s < walls[workers]:
                     walls[workers] = wall_s
                     phases[workers] = result.timings_s
+                    in_worker_s[workers] = sum(row["wall_s"] for row in result.rows)
 
     speedup = walls[1] / walls[2]
     runs_1_s = phases[1]["runs"]
     overhead_pct = 100.0 * (runs_1_s / loop_s - 1.0)
     per_run_overhead_ms = 1000.0 * (runs_1_s - loop_s) / args.runs
     total_overhead_pct = 100.0 * (walls[1] / loop_s - 1.0)
+    # the same question asked inside one campaign (robust to the machine's load drifting
+    # between the loop and the campaign): run phase against the run function's own time
+    in_worker_pct = 100.0 * (runs_1_s / in_worker_s[1] - 1.0)
     print(
         f"stand-in run {loop_s / args.runs:.3f} s x {args.runs}: loop {loop_s:.2f} s, "
         f"1 worker {walls[1]:.2f} s (runs {runs_1_s:.2f} s, report {phases[1]['report']:.2f} s), "
@@ -120,7 +127,8 @@ def main() -> int:
     print(
         f"throughput 2/1 = {speedup:.2f} (goal >= {GOAL_SPEEDUP}); per-run overhead "
         f"{overhead_pct:.1f} % = {per_run_overhead_ms:.1f} ms per run (goal <= "
-        f"{GOAL_OVERHEAD_PCT} %); with the report {total_overhead_pct:.1f} %"
+        f"{GOAL_OVERHEAD_PCT} %); with the report {total_overhead_pct:.1f} %; against the "
+        f"run function's own time in the workers {in_worker_pct:.1f} %"
     )
     meets = speedup >= GOAL_SPEEDUP and overhead_pct <= GOAL_OVERHEAD_PCT
     print(
@@ -135,6 +143,7 @@ def main() -> int:
                 "overhead_goal_pct": GOAL_OVERHEAD_PCT,
                 "overhead_per_run_ms": round(per_run_overhead_ms, 2),
                 "overhead_with_report_pct": round(total_overhead_pct, 2),
+                "overhead_vs_in_worker_time_pct": round(in_worker_pct, 2),
                 "report_s": round(phases[1]["report"], 3),
                 "runs": args.runs,
                 "run_s": round(loop_s / args.runs, 4),
