@@ -179,8 +179,9 @@ class AdaptedPathConfig:
     turns on about 58 m."""
     forget_behind_m: float = 400.0
     """Tracks passed and this far behind are forgotten."""
-    pull_up_time_s: float = 10.0
-    """Terrain time-to-impact threshold of the PULL_UP advisory."""
+    pull_up_time_s: float = 15.0
+    """Terrain time-to-impact threshold of the PULL_UP advisory (s). The 360 m laser at 20 m/s
+    sees at most 18 s ahead; 15 s leaves 45 m of climb at 3 m/s."""
     pull_up_step_m: float = 20.0
     terrain_clearance_m: float = 30.0
     climb_rate_mps: float = 3.0
