@@ -38,7 +38,8 @@ Lateral avoidance (Table 2, eq. (3), Fig. 5–7):
   remembered obstacles while still turning onto the line change nothing. A return during the
   rejoin starts a new manoeuvre. The drift record's ``drift_deg`` is the deviation from the
   original course.
-- Advisories: "TA" on the first return of a track, "RA" when a drift starts or escalates.
+- Advisories: "TA" on the first return of a track, "RA" whenever a drift path is planned (a new
+  manoeuvre, an escalation, a further turn out).
 
 Vertical avoidance (GPWS spirit): a terrain return (or a return of a track wider than
 ``wide_obstacle_m``) with time to impact ``range / (aircraft velocity · beam direction)`` below
