@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 from sna.dynamics.interface import AircraftState
 from sna.errors import InputError
@@ -210,18 +210,24 @@ def follower_step(
     else:
         constants = _constants(params)
         _last_constants[:] = [(params, constants)]
-    return _step(state, aircraft, constants, dt_s, course_offset_rad)
+    raw, command = _step(state, aircraft, constants, dt_s, course_offset_rad)
+    return _as_state(raw), command
 
 
 def _step(
-    state: FollowerState,
+    state: tuple[Any, ...],
     aircraft: AircraftState,
     constants: tuple[float, float, float, float, float, float],
     dt_s: float,
     course_offset_rad: float,
-) -> tuple[FollowerState, GuidanceCommand]:
-    """:func:`follower_step` with the tuning as :func:`_constants` (the hot path: tuples read
-    by index and unpacking instead of attribute lookups, helpers inlined; same arithmetic)."""
+) -> tuple[tuple[Any, ...], GuidanceCommand]:
+    """:func:`follower_step` on a state tuple, with the tuning as :func:`_constants`.
+
+    The hot path: tuples read by index and unpacking instead of attribute lookups, helpers
+    inlined, same arithmetic. The new state is a plain tuple in :class:`FollowerState`'s field
+    order whose hint may be a plain tuple in :class:`ClosestPoint`'s (building the two
+    NamedTuples costs more than the rest of the bookkeeping); :func:`_as_state` makes the
+    public :class:`FollowerState` of it."""
     (
         path,
         alt_cmd,
@@ -321,28 +327,34 @@ def _step(
             along >= length,
         ),
     )
-    new_state = _new_tuple(
-        FollowerState,
-        (
-            path,
-            alt_cmd,
-            airspeed_cmd,
-            cp,
-            command,
-            False,
-            blend_course,
-            blend_ff,
-            blend_bank,
-            blend_left,
-        ),
-    )
-    return new_state, command
+    # the follower state as a plain tuple in FollowerState's field order (cp may be a plain
+    # tuple in ClosestPoint's field order): see _as_state
+    return (
+        path,
+        alt_cmd,
+        airspeed_cmd,
+        cp,
+        command,
+        False,
+        blend_course,
+        blend_ff,
+        blend_bank,
+        blend_left,
+    ), command
+
+
+def _as_state(raw: tuple[Any, ...]) -> FollowerState:
+    """The :class:`FollowerState` for a state tuple of :func:`_step` (the hint a ClosestPoint)."""
+    hint = raw[3]
+    if hint is not None and type(hint) is not ClosestPoint:
+        hint = _new_tuple(ClosestPoint, hint)
+    return _new_tuple(FollowerState, (*raw[:3], hint, *raw[4:]))
 
 
 class PathFollower:
     """A thin mutable shell around :func:`follower_step` for the simulation loop."""
 
-    __slots__ = ("_constants", "_params", "state")
+    __slots__ = ("_constants", "_params", "_raw")
 
     def __init__(
         self,
@@ -356,6 +368,15 @@ class PathFollower:
         self.state = follower_start(
             path, alt_cmd_msl_m=alt_cmd_msl_m, airspeed_cmd_mps=airspeed_cmd_mps
         )
+
+    @property
+    def state(self) -> FollowerState:
+        """The follower's explicit state (assignable)."""
+        return _as_state(self._raw)
+
+    @state.setter
+    def state(self, state: FollowerState) -> None:
+        self._raw = tuple(state)
 
     @property
     def params(self) -> FollowerParams:
@@ -380,5 +401,5 @@ class PathFollower:
         self, aircraft: AircraftState, dt_s: float, *, course_offset_rad: float = 0.0
     ) -> GuidanceCommand:
         """One guidance step (see :func:`follower_step`)."""
-        self.state, command = _step(self.state, aircraft, self._constants, dt_s, course_offset_rad)
+        self._raw, command = _step(self._raw, aircraft, self._constants, dt_s, course_offset_rad)
         return command

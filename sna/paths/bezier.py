@@ -204,6 +204,8 @@ class BezierPath:
     _pos_nodes: NDArray[np.float64] = field(init=False, repr=False)
     _max_node_gap_m: float = field(init=False, repr=False)
     _segments: int = field(init=False, repr=False)
+    _fast_rows: tuple[tuple[float, ...], ...] = field(init=False, repr=False)
+    _last_frame: list[tuple[float, ...]] = field(init=False, repr=False)
     length_m: float = field(init=False)
     """Total arc length of the path."""
 
@@ -221,6 +223,12 @@ class BezierPath:
         rows = tuple(tuple(c[:, 0].tolist() + c[:, 1].tolist()) for c in coef)
         object.__setattr__(self, "_coef_rows", rows)
         object.__setattr__(self, "_segments", len(rows))
+        # per segment x0, x1, x2, x3, 2 x2, y0, y1, y2, y3, 2 y2 (for :meth:`_track`)
+        fast = tuple((*r[:4], 2.0 * r[2], *r[4:], 2.0 * r[6]) for r in rows)
+        object.__setattr__(self, "_fast_rows", fast)
+        # u, x, y, x', y', x'', y'' of the last :meth:`_track` answer (one entry, replaced
+        # whole, so a reader always sees a consistent frame)
+        object.__setattr__(self, "_last_frame", [(math.nan,) * 7])
 
         m = coef.shape[0]
         n = _NODES_PER_SEGMENT
@@ -613,27 +621,43 @@ class BezierPath:
             u, _ = self._global_u(east, north)
             return self._closest_at(east, north, u)
         u0 = hint[1] if type(hint) is ClosestPoint else self._u_of_s_scalar(float(hint))
-        return self._track(east, north, u0, far_m)
+        return _new_tuple(ClosestPoint, self._track(east, north, u0, far_m))
 
-    def _track(self, east: float, north: float, u: float, far_m: float) -> ClosestPoint:
-        """The hinted branch of :meth:`closest_point`: :meth:`_newton` from ``u``, the global
-        fallback beyond ``far_m``, then :meth:`_closest_at`, fused into one function with the
-        same arithmetic in the same order (bit-identical results) because it runs at the
-        control rate: each call and tuple saved is a tenth of a microsecond."""
-        rows = self._coef_rows
+    def _track(self, east: float, north: float, u: float, far_m: float) -> tuple[float, ...]:
+        """The hinted branch of :meth:`closest_point` as a plain tuple in the field order of
+        :class:`ClosestPoint`: :meth:`_newton` from ``u``, the global fallback beyond
+        ``far_m``, then :meth:`_closest_at`, fused into one function with the same arithmetic
+        in the same order (bit-identical results; a test checks it) because it runs at the
+        control rate, where every call, tuple and attribute lookup saved counts.
+
+        Two savings that change no bit: the rows carry ``2 c2`` precomputed (doubling is exact),
+        and the position and derivatives of the last answer are kept (``_last_frame``), so the
+        first Newton iteration from that answer's ``u`` (the loop's hint) evaluates nothing.
+        """
+        rows = self._fast_rows
         m = len(rows)
         u_max = float(m)
         # --- _newton, inlined
         best_u = -1.0
         best_d2 = math.inf
+        last = self._last_frame[0]
         for _ in range(40):
             k = int(u)
             if k >= m:
                 k = m - 1
             v = u - k
-            x0, x1, x2, x3, y0, y1, y2, y3 = rows[k]
-            ex = x0 + v * (x1 + v * (x2 + v * x3)) - east
-            ey = y0 + v * (y1 + v * (y2 + v * y3)) - north
+            x0, x1, x2, x3, xx2, y0, y1, y2, y3, yy2 = rows[k]
+            if u == last[0]:
+                _, px, py, dx, dy, ddx, ddy = last
+                ex = px - east
+                ey = py - north
+            else:
+                ex = x0 + v * (x1 + v * (x2 + v * x3)) - east
+                ey = y0 + v * (y1 + v * (y2 + v * y3)) - north
+                dx = x1 + v * (xx2 + 3.0 * v * x3)
+                dy = y1 + v * (yy2 + 3.0 * v * y3)
+                ddx = xx2 + 6.0 * v * x3
+                ddy = yy2 + 6.0 * v * y3
             d2 = ex * ex + ey * ey
             if d2 > best_d2 * (1.0 + 1e-14):
                 u = best_u + 0.5 * (u - best_u)
@@ -642,11 +666,9 @@ class BezierPath:
                     break
                 continue
             best_u, best_d2 = u, d2
-            dx = x1 + v * (2.0 * x2 + 3.0 * v * x3)
-            dy = y1 + v * (2.0 * y2 + 3.0 * v * y3)
             grad = ex * dx + ey * dy
             speed2 = dx * dx + dy * dy
-            hess = speed2 + ex * (2.0 * x2 + 6.0 * v * x3) + ey * (2.0 * y2 + 6.0 * v * y3)
+            hess = speed2 + ex * ddx + ey * ddy
             newton = hess > 0.1 * speed2
             step = -grad / hess if newton else -grad / speed2
             if step > 0.25:
@@ -679,16 +701,20 @@ class BezierPath:
         if k >= m:
             k = m - 1
         v = uc - k
-        x0, x1, x2, x3, y0, y1, y2, y3 = rows[k]
+        x0, x1, x2, x3, xx2, y0, y1, y2, y3, yy2 = rows[k]
         x = x0 + v * (x1 + v * (x2 + v * x3))
         y = y0 + v * (y1 + v * (y2 + v * y3))
-        dx = x1 + v * (2.0 * x2 + 3.0 * v * x3)
-        dy = y1 + v * (2.0 * y2 + 3.0 * v * y3)
-        ddx = 2.0 * x2 + 6.0 * v * x3
-        ddy = 2.0 * y2 + 6.0 * v * y3
+        dx = x1 + v * (xx2 + 3.0 * v * x3)
+        dy = y1 + v * (yy2 + 3.0 * v * y3)
+        ddx = xx2 + 6.0 * v * x3
+        ddy = yy2 + 6.0 * v * y3
+        if uc == u:  # the next call's hint (u outside [0, m] would evaluate elsewhere)
+            self._last_frame[0] = (u, x, y, dx, dy, ddx, ddy)
         speed = _sqrt(dx * dx + dy * dy)
-        tx, ty = dx / speed, dy / speed
-        ex, ey = east - x, north - y
+        tx = dx / speed
+        ty = dy / speed
+        ex = east - x
+        ey = north - y
         us = min(max(u, 0.0), u_max)
         i = min(int(us * _NODES_PER_SEGMENT), m * _NODES_PER_SEGMENT - 1)
         u0 = i / _NODES_PER_SEGMENT
@@ -697,34 +723,31 @@ class BezierPath:
             s = self._s_list[i]
         else:
             k = i // _NODES_PER_SEGMENT
-            _, x1, x2, x3, _, y1, y2, y3 = rows[k]
+            _, x1, _, x3, xx2, _, y1, _, y3, yy2 = rows[k]
             base = u0 - k
             v = base + width * _GL3_X0
-            dsx = x1 + v * (2.0 * x2 + 3.0 * v * x3)
-            dsy = y1 + v * (2.0 * y2 + 3.0 * v * y3)
+            dsx = x1 + v * (xx2 + 3.0 * v * x3)
+            dsy = y1 + v * (yy2 + 3.0 * v * y3)
             acc = _GL3_W0 * _sqrt(dsx * dsx + dsy * dsy)
             v = base + width * _GL3_X1
-            dsx = x1 + v * (2.0 * x2 + 3.0 * v * x3)
-            dsy = y1 + v * (2.0 * y2 + 3.0 * v * y3)
+            dsx = x1 + v * (xx2 + 3.0 * v * x3)
+            dsy = y1 + v * (yy2 + 3.0 * v * y3)
             acc += _GL3_W1 * _sqrt(dsx * dsx + dsy * dsy)
             v = base + width * _GL3_X2
-            dsx = x1 + v * (2.0 * x2 + 3.0 * v * x3)
-            dsy = y1 + v * (2.0 * y2 + 3.0 * v * y3)
+            dsx = x1 + v * (xx2 + 3.0 * v * x3)
+            dsy = y1 + v * (yy2 + 3.0 * v * y3)
             acc += _GL3_W2 * _sqrt(dsx * dsx + dsy * dsy)
             s = self._s_list[i] + width * acc
-        return _new_tuple(
-            ClosestPoint,
-            (
-                s,
-                u,
-                x,
-                y,
-                tx,
-                ty,
-                (dx * ddy - dy * ddx) / (speed * speed * speed),
-                _sqrt(ex * ex + ey * ey),
-                -ty * ex + tx * ey,
-            ),
+        return (
+            s,
+            u,
+            x,
+            y,
+            tx,
+            ty,
+            (dx * ddy - dy * ddx) / (speed * speed * speed),
+            _sqrt(ex * ex + ey * ey),
+            -ty * ex + tx * ey,
         )
 
     def _closest_at(self, east: float, north: float, u: float) -> ClosestPoint:
