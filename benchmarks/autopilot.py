@@ -11,6 +11,9 @@ loop calls them, so the closest-point search follows the aircraft along the whol
 checks that the replay reproduces the recorded commands bit for bit (the same calls on the same
 states).
 
+The closest-point search is a numba kernel (:func:`sna.paths.bezier.compile_kernels`): its
+one-time compilation per process is reported (``kernel_compile_s``), not counted per step.
+
 Robust on a shared machine: the replay is cut into chunks of ``CHUNK`` control steps, every
 chunk is timed in each of ``REPEATS`` full replays, and the fastest time of each chunk counts
 (the cost when no other process interrupted it); their sum is the cost of the whole flight. The
@@ -34,7 +37,7 @@ from sna.autopilot.pilots import AutopilotPilot
 from sna.dynamics.interface import AircraftState, SurfaceCommand
 from sna.dynamics.jsbsim_fdm import bare_step_seconds
 from sna.guidance.path_follower import FollowerParams, GuidanceCommand, PathFollower
-from sna.paths.bezier import BezierPath
+from sna.paths.bezier import BezierPath, compile_kernels
 from sna.scenario import Scenario, load_scenario
 from sna.sim import build_backend
 
@@ -173,6 +176,9 @@ def _list_cost_s(n: int) -> float:
 
 
 def main() -> int:
+    t0 = time.perf_counter()
+    compile_kernels()  # the closest-point kernel: once per process, not in the timed part
+    compile_s = time.perf_counter() - t0
     setup, states, recorded = record()
     n_chunks = math.ceil((len(states) - 1) / CHUNK)
     n_calls = len(states) - 1
@@ -210,6 +216,7 @@ def main() -> int:
                 "harness_us": round(harness_s * 1e6, 3),
                 "bare_step_us": round(bare_s * 1e6, 3),
                 "control_steps": n_calls,
+                "kernel_compile_s": round(compile_s, 2),
                 "replay_identical": identical,
             }
         )

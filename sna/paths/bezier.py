@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import NamedTuple
 
+import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -36,6 +37,7 @@ __all__ = [
     "ClosestPoint",
     "PathConstruction",
     "bspline_control_points",
+    "compile_kernels",
     "interpolating_control_points",
 ]
 
@@ -204,8 +206,7 @@ class BezierPath:
     _pos_nodes: NDArray[np.float64] = field(init=False, repr=False)
     _max_node_gap_m: float = field(init=False, repr=False)
     _segments: int = field(init=False, repr=False)
-    _fast_rows: tuple[tuple[float, ...], ...] = field(init=False, repr=False)
-    _last_frame: list[tuple[float, ...]] = field(init=False, repr=False)
+    _rows: NDArray[np.float64] = field(init=False, repr=False)
     length_m: float = field(init=False)
     """Total arc length of the path."""
 
@@ -223,12 +224,11 @@ class BezierPath:
         rows = tuple(tuple(c[:, 0].tolist() + c[:, 1].tolist()) for c in coef)
         object.__setattr__(self, "_coef_rows", rows)
         object.__setattr__(self, "_segments", len(rows))
-        # per segment x0, x1, x2, x3, 2 x2, y0, y1, y2, y3, 2 y2 (for :meth:`_track`)
-        fast = tuple((*r[:4], 2.0 * r[2], *r[4:], 2.0 * r[6]) for r in rows)
-        object.__setattr__(self, "_fast_rows", fast)
-        # u, x, y, x', y', x'', y'' of the last :meth:`_track` answer (one entry, replaced
-        # whole, so a reader always sees a consistent frame)
-        object.__setattr__(self, "_last_frame", [(math.nan,) * 7])
+        # per segment x0, x1, x2, x3, 2 x2, y0, y1, y2, y3, 2 y2 for _track_kernel (doubling
+        # is exact, so 2 x2 precomputed changes no bit)
+        fast = np.array([(*r[:4], 2.0 * r[2], *r[4:], 2.0 * r[6]) for r in rows])
+        fast.setflags(write=False)
+        object.__setattr__(self, "_rows", fast)
 
         m = coef.shape[0]
         n = _NODES_PER_SEGMENT
@@ -626,129 +626,18 @@ class BezierPath:
     def _track(self, east: float, north: float, u: float, far_m: float) -> tuple[float, ...]:
         """The hinted branch of :meth:`closest_point` as a plain tuple in the field order of
         :class:`ClosestPoint`: :meth:`_newton` from ``u``, the global fallback beyond
-        ``far_m``, then :meth:`_closest_at`, fused into one function with the same arithmetic
-        in the same order (bit-identical results; a test checks it) because it runs at the
-        control rate, where every call, tuple and attribute lookup saved counts.
-
-        Two savings that change no bit: the rows carry ``2 c2`` precomputed (doubling is exact),
-        and the position and derivatives of the last answer are kept (``_last_frame``), so the
-        first Newton iteration from that answer's ``u`` (the loop's hint) evaluates nothing.
-        """
-        rows = self._fast_rows
-        m = len(rows)
-        u_max = float(m)
-        # --- _newton, inlined
-        best_u = -1.0
-        best_d2 = math.inf
-        last = self._last_frame[0]
-        for _ in range(40):
-            k = int(u)
-            if k >= m:
-                k = m - 1
-            v = u - k
-            x0, x1, x2, x3, xx2, y0, y1, y2, y3, yy2 = rows[k]
-            if u == last[0]:
-                _, px, py, dx, dy, ddx, ddy = last
-                ex = px - east
-                ey = py - north
-            else:
-                ex = x0 + v * (x1 + v * (x2 + v * x3)) - east
-                ey = y0 + v * (y1 + v * (y2 + v * y3)) - north
-                dx = x1 + v * (xx2 + 3.0 * v * x3)
-                dy = y1 + v * (yy2 + 3.0 * v * y3)
-                ddx = xx2 + 6.0 * v * x3
-                ddy = yy2 + 6.0 * v * y3
-            d2 = ex * ex + ey * ey
-            if d2 > best_d2 * (1.0 + 1e-14):
-                u = best_u + 0.5 * (u - best_u)
-                if abs(u - best_u) < 1e-10:
-                    u, d2 = best_u, best_d2
-                    break
-                continue
-            best_u, best_d2 = u, d2
-            grad = ex * dx + ey * dy
-            speed2 = dx * dx + dy * dy
-            hess = speed2 + ex * ddx + ey * ddy
-            newton = hess > 0.1 * speed2
-            step = -grad / hess if newton else -grad / speed2
-            if step > 0.25:
-                step = 0.25
-            elif step < -0.25:
-                step = -0.25
-            new_u = u + step
-            if new_u < 0.0:
-                new_u = 0.0
-            elif new_u > u_max:
-                new_u = u_max
-            du = new_u - u
-            if (newton and -1e-7 < du < 1e-7) or -1e-10 < du < 1e-10:
-                u = new_u
-                break
-            u = new_u
-        else:
-            u, d2 = best_u, best_d2
-        if d2 > far_m * far_m:
-            ug, d2g = self._global_u(east, north)
-            if d2g < d2 * (1.0 - 1e-12):
-                u = ug
-        # --- _closest_at with _frame_u and _s_of_u_scalar, inlined
-        uc = u
-        if uc <= 0.0:
-            uc = 0.0
-        elif uc >= m:
-            uc = u_max
-        k = int(uc)
-        if k >= m:
-            k = m - 1
-        v = uc - k
-        x0, x1, x2, x3, xx2, y0, y1, y2, y3, yy2 = rows[k]
-        x = x0 + v * (x1 + v * (x2 + v * x3))
-        y = y0 + v * (y1 + v * (y2 + v * y3))
-        dx = x1 + v * (xx2 + 3.0 * v * x3)
-        dy = y1 + v * (yy2 + 3.0 * v * y3)
-        ddx = xx2 + 6.0 * v * x3
-        ddy = yy2 + 6.0 * v * y3
-        if uc == u:  # the next call's hint (u outside [0, m] would evaluate elsewhere)
-            self._last_frame[0] = (u, x, y, dx, dy, ddx, ddy)
-        speed = _sqrt(dx * dx + dy * dy)
-        tx = dx / speed
-        ty = dy / speed
-        ex = east - x
-        ey = north - y
-        us = min(max(u, 0.0), u_max)
-        i = min(int(us * _NODES_PER_SEGMENT), m * _NODES_PER_SEGMENT - 1)
-        u0 = i / _NODES_PER_SEGMENT
-        width = us - u0
-        if width == 0.0:
-            s = self._s_list[i]
-        else:
-            k = i // _NODES_PER_SEGMENT
-            _, x1, _, x3, xx2, _, y1, _, y3, yy2 = rows[k]
-            base = u0 - k
-            v = base + width * _GL3_X0
-            dsx = x1 + v * (xx2 + 3.0 * v * x3)
-            dsy = y1 + v * (yy2 + 3.0 * v * y3)
-            acc = _GL3_W0 * _sqrt(dsx * dsx + dsy * dsy)
-            v = base + width * _GL3_X1
-            dsx = x1 + v * (xx2 + 3.0 * v * x3)
-            dsy = y1 + v * (yy2 + 3.0 * v * y3)
-            acc += _GL3_W1 * _sqrt(dsx * dsx + dsy * dsy)
-            v = base + width * _GL3_X2
-            dsx = x1 + v * (xx2 + 3.0 * v * x3)
-            dsy = y1 + v * (yy2 + 3.0 * v * y3)
-            acc += _GL3_W2 * _sqrt(dsx * dsx + dsy * dsy)
-            s = self._s_list[i] + width * acc
-        return (
-            s,
-            u,
-            x,
-            y,
-            tx,
-            ty,
-            (dx * ddy - dy * ddx) / (speed * speed * speed),
-            _sqrt(ex * ex + ey * ey),
-            -ty * ex + tx * ey,
-        )
+        ``far_m``, then :meth:`_closest_at`. The local search and the frame run in the numba
+        kernel :func:`_track_kernel` (the same arithmetic in the same order as the plain-float
+        methods, bit-identical; a test checks it): it runs at the control rate."""
+        out = _track_kernel(self._rows, self._s_nodes, east, north, u, far_m * far_m)
+        if out[0] == out[0]:
+            return out
+        # the local answer is farther than far_m: global search, as in closest_point
+        u, d2 = out[1], out[2]
+        ug, d2g = self._global_u(east, north)
+        if d2g < d2 * (1.0 - 1e-12):
+            u = ug
+        return tuple(self._closest_at(east, north, u))
 
     def _closest_at(self, east: float, north: float, u: float) -> ClosestPoint:
         x, y, dx, dy, ddx, ddy = self._frame_u(u)
@@ -770,3 +659,146 @@ class BezierPath:
                 -ty * ex + tx * ey,
             ),
         )
+
+
+# ------------------------------------------------------------------------------------- kernel
+
+_jit = numba.njit(cache=False, fastmath=False, nogil=True)
+
+
+@_jit
+def _track_kernel(
+    rows: NDArray[np.float64],
+    s_nodes: NDArray[np.float64],
+    east: float,
+    north: float,
+    u: float,
+    far2: float,
+) -> tuple[float, float, float, float, float, float, float, float, float]:
+    """:meth:`BezierPath._newton` from ``u`` and :meth:`BezierPath._closest_at` of its answer,
+    the same operations in the same order (IEEE arithmetic, no fast-math: bit-identical).
+
+    ``rows`` holds per segment (x0, x1, x2, x3, 2 x2, y0, y1, y2, y3, 2 y2), ``s_nodes`` the
+    arc-length table. Returns the :class:`ClosestPoint` fields, or (nan, u, d², 0, …) when the
+    local answer's squared distance exceeds ``far2`` (the caller then searches globally).
+    """
+    m = rows.shape[0]
+    u_max = float(m)
+    best_u = -1.0
+    best_d2 = math.inf
+    d2 = math.inf
+    converged = False
+    for _ in range(40):
+        k = int(u)
+        if k >= m:
+            k = m - 1
+        v = u - k
+        x0, x1, x2, x3, xx2 = rows[k, 0], rows[k, 1], rows[k, 2], rows[k, 3], rows[k, 4]
+        y0, y1, y2, y3, yy2 = rows[k, 5], rows[k, 6], rows[k, 7], rows[k, 8], rows[k, 9]
+        ex = x0 + v * (x1 + v * (x2 + v * x3)) - east
+        ey = y0 + v * (y1 + v * (y2 + v * y3)) - north
+        d2 = ex * ex + ey * ey
+        if d2 > best_d2 * (1.0 + 1e-14):
+            u = best_u + 0.5 * (u - best_u)  # overshoot: back off toward the best point
+            if abs(u - best_u) < 1e-10:
+                u = best_u
+                d2 = best_d2
+                converged = True
+                break
+            continue
+        best_u = u
+        best_d2 = d2
+        dx = x1 + v * (xx2 + 3.0 * v * x3)
+        dy = y1 + v * (yy2 + 3.0 * v * y3)
+        grad = ex * dx + ey * dy
+        speed2 = dx * dx + dy * dy
+        hess = speed2 + ex * (xx2 + 6.0 * v * x3) + ey * (yy2 + 6.0 * v * y3)
+        newton = hess > 0.1 * speed2
+        step = -grad / hess if newton else -grad / speed2
+        if step > 0.25:
+            step = 0.25
+        elif step < -0.25:
+            step = -0.25
+        new_u = u + step
+        if new_u < 0.0:
+            new_u = 0.0
+        elif new_u > u_max:
+            new_u = u_max
+        du = new_u - u
+        if (newton and -1e-7 < du < 1e-7) or -1e-10 < du < 1e-10:
+            u = new_u
+            converged = True
+            break
+        u = new_u
+    if not converged:
+        u = best_u
+        d2 = best_d2
+    if d2 > far2:
+        return (math.nan, u, d2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    # _closest_at: _frame_u and _s_of_u_scalar
+    uc = u
+    if uc <= 0.0:
+        uc = 0.0
+    elif uc >= m:
+        uc = u_max
+    k = int(uc)
+    if k >= m:
+        k = m - 1
+    v = uc - k
+    x0, x1, x2, x3, xx2 = rows[k, 0], rows[k, 1], rows[k, 2], rows[k, 3], rows[k, 4]
+    y0, y1, y2, y3, yy2 = rows[k, 5], rows[k, 6], rows[k, 7], rows[k, 8], rows[k, 9]
+    x = x0 + v * (x1 + v * (x2 + v * x3))
+    y = y0 + v * (y1 + v * (y2 + v * y3))
+    dx = x1 + v * (xx2 + 3.0 * v * x3)
+    dy = y1 + v * (yy2 + 3.0 * v * y3)
+    ddx = xx2 + 6.0 * v * x3
+    ddy = yy2 + 6.0 * v * y3
+    speed = math.sqrt(dx * dx + dy * dy)
+    tx = dx / speed
+    ty = dy / speed
+    ex = east - x
+    ey = north - y
+    us = min(max(u, 0.0), u_max)
+    n = _NODES_PER_SEGMENT
+    i = min(int(us * n), m * n - 1)
+    u0 = i / n
+    width = us - u0
+    if width == 0.0:
+        s = s_nodes[i]
+    else:
+        k = i // n
+        x1, x3, xx2 = rows[k, 1], rows[k, 3], rows[k, 4]
+        y1, y3, yy2 = rows[k, 6], rows[k, 8], rows[k, 9]
+        base = u0 - k
+        v = base + width * _GL3_X0
+        dsx = x1 + v * (xx2 + 3.0 * v * x3)
+        dsy = y1 + v * (yy2 + 3.0 * v * y3)
+        acc = _GL3_W0 * math.sqrt(dsx * dsx + dsy * dsy)
+        v = base + width * _GL3_X1
+        dsx = x1 + v * (xx2 + 3.0 * v * x3)
+        dsy = y1 + v * (yy2 + 3.0 * v * y3)
+        acc += _GL3_W1 * math.sqrt(dsx * dsx + dsy * dsy)
+        v = base + width * _GL3_X2
+        dsx = x1 + v * (xx2 + 3.0 * v * x3)
+        dsy = y1 + v * (yy2 + 3.0 * v * y3)
+        acc += _GL3_W2 * math.sqrt(dsx * dsx + dsy * dsy)
+        s = s_nodes[i] + width * acc
+    return (
+        s,
+        u,
+        x,
+        y,
+        tx,
+        ty,
+        (dx * ddy - dy * ddx) / (speed * speed * speed),
+        math.sqrt(ex * ex + ey * ey),
+        -ty * ex + tx * ey,
+    )
+
+
+def compile_kernels() -> None:
+    """Compile the closest-point kernel now (it is not cached on disk, see
+    :func:`sna.world.raycast.compile_kernels`) instead of at the first hinted search; a parent
+    process that calls this before forking its workers hands them compiled code."""
+    path = BezierPath.from_points([(0.0, 0.0), (10.0, 0.0)])
+    path.closest_point((5.0, 1.0), 1.0)

@@ -8,11 +8,13 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from sna.autopilot.gains import load_gains
+from sna.autopilot.gains import AutopilotGains, LoopGains, load_gains
 from sna.autopilot.laws import Autopilot, AutopilotLimits
-from sna.dynamics.interface import SurfaceCommand
+from sna.autopilot.pid import DerivativeMethod, Pid, PidGains, PidLimits
+from sna.dynamics.interface import AircraftState, SurfaceCommand
 from sna.dynamics.jsbsim_fdm import FdmConfig, JSBSimFDM
 from sna.errors import InputError
+from sna.guidance.path_follower import wrap_angle
 
 Commands = Callable[[float], tuple[float, float, float]]  # t -> course, altitude, airspeed
 
@@ -171,3 +173,100 @@ def test_the_bank_command_respects_the_limit() -> None:
 def test_bad_limits_are_rejected() -> None:
     with pytest.raises(InputError, match="bank_limit_rad"):
         AutopilotLimits(bank_limit_rad=0.0)
+
+
+class _PidCascade:
+    """The obvious cascade: one :meth:`Pid.step` per loop (what ``Autopilot.step`` inlines)."""
+
+    def __init__(self, gains: AutopilotGains, dt_s: float, limits: AutopilotLimits) -> None:
+        def pid(loop: LoopGains, low: float, high: float, rate: float) -> Pid:
+            return Pid(
+                PidGains(loop.kp, loop.ki, loop.kd, 0.0, DerivativeMethod.BACKWARD),
+                dt_s,
+                PidLimits(output_min=low, output_max=high, rate_max_per_s=rate),
+            )
+
+        self.limits = limits
+        self.course_kp = gains.course.kp
+        self.keep = math.exp(-dt_s / limits.course_bias_decay_s)
+        self.roll = pid(gains.roll, -1.0, 1.0, limits.surface_rate_per_s)
+        self.altitude = pid(gains.altitude, limits.pitch_min_rad, limits.pitch_max_rad, math.inf)
+        self.pitch = pid(gains.pitch, -1.0, 1.0, limits.surface_rate_per_s)
+        self.airspeed = pid(gains.airspeed, 0.0, 1.0, limits.throttle_rate_per_s)
+        self.washout_a = dt_s / (gains.yaw_damper.washout_s + dt_s)
+        self.k_r = gains.yaw_damper.k_r
+        self.bias = self.washout = self.rudder_trim = 0.0
+
+    def engage(self, a: AircraftState, trim: SurfaceCommand, cmd: tuple[float, ...]) -> None:
+        course, alt, speed, ff = cmd
+        self.bias = a.roll_rad - ff - self.course_kp * wrap_angle(course - a.course_rad)
+        self.roll.engage(0.0, trim.aileron_norm)
+        self.altitude.engage(alt - a.alt_msl_m, a.pitch_rad)
+        self.pitch.engage(0.0, -trim.elevator_norm)
+        self.airspeed.engage(speed - a.airspeed_mps, trim.throttle_norm)
+        self.rudder_trim = trim.rudder_norm
+        self.washout = a.r_radps
+
+    def step(self, a: AircraftState, cmd: tuple[float, ...]) -> tuple[float, ...]:
+        course, alt, speed, ff = cmd
+        lim = self.limits.bank_limit_rad
+        self.bias *= self.keep
+        bank = ff + self.course_kp * wrap_angle(course - a.course_rad) + self.bias
+        bank = min(max(bank, -lim), lim)
+        aileron = self.roll.step(bank - a.roll_rad, -a.p_radps)
+        pitch_cmd = self.altitude.step(alt - a.alt_msl_m)
+        elevator = -self.pitch.step(pitch_cmd - a.pitch_rad, -a.q_radps)
+        throttle = self.airspeed.step(speed - a.airspeed_mps)
+        self.washout += self.washout_a * (a.r_radps - self.washout)
+        rudder = min(max(self.rudder_trim + self.k_r * (a.r_radps - self.washout), -1.0), 1.0)
+        return aileron, elevator, rudder, throttle, bank, pitch_cmd
+
+
+def _random_state(rng: np.random.Generator, t_s: float) -> AircraftState:
+    v = rng.uniform(-30.0, 30.0, 2)
+    return AircraftState(
+        t_s, *rng.uniform(-500.0, 500.0, 3), *v, rng.uniform(-3.0, 3.0),
+        *rng.uniform(-1.0, 1.0, 2), rng.uniform(-math.pi, math.pi),
+        *rng.uniform(-2.0, 2.0, 3), rng.uniform(8.0, 30.0), 0.0, 0.0,
+        rng.uniform(50.0, 150.0), 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0,
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_inline_cascade_is_bit_identical_to_pid_steps(seed: int) -> None:
+    # oracle for the inlined loops: random states and commands that drive every loop into its
+    # output limits, rate limits and anti-windup, plus random gains (derivative on the error
+    # in the altitude and airspeed loops too)
+    rng = np.random.default_rng(seed)
+    gains = load_gains()
+    if seed % 2:
+        gains = gains.replace(
+            altitude=LoopGains(0.05, 0.01, 0.02), airspeed=LoopGains(0.2, 0.05, 0.03)
+        )
+    limits = AutopilotLimits(
+        bank_limit_rad=math.radians(25.0 + 5 * seed), surface_rate_per_s=3.0 + seed
+    )
+    dt_s = 1.0 / gains.control_rate_hz
+    fast = Autopilot(gains, dt_s, limits)
+    slow = _PidCascade(gains, dt_s, limits)
+    trim = SurfaceCommand(0.01, -0.05, 0.002, 0.4)
+    state = _random_state(rng, 0.0)
+    cmd = (0.3, 100.0, 20.0, 0.05)
+    fast.engage(
+        state, trim, course_cmd_rad=cmd[0], alt_cmd_msl_m=cmd[1], airspeed_cmd_mps=cmd[2],
+        bank_ff_rad=cmd[3],
+    )  # fmt: skip
+    slow.engage(state, trim, cmd)
+    limited = set()
+    for k in range(1, 400):
+        state = _random_state(rng, k * dt_s) if k % 40 else state
+        if k % 25 == 0:
+            cmd = (rng.uniform(-4.0, 4.0), rng.uniform(0.0, 300.0), rng.uniform(10.0, 30.0), 0.1)
+        out = fast.step(
+            state, course_cmd_rad=cmd[0], alt_cmd_msl_m=cmd[1], airspeed_cmd_mps=cmd[2],
+            bank_ff_rad=cmd[3],
+        )  # fmt: skip
+        ref = slow.step(state, cmd)
+        assert (*out, fast.bank_cmd_rad, fast.pitch_cmd_rad) == ref  # bit for bit
+        limited.update(i for i, x in enumerate(ref[:4]) if abs(x) == 1.0 or x == 0.0)
+    assert limited  # the limits were exercised

@@ -14,6 +14,7 @@ from sna.dynamics.kinematic import KinematicAircraft, KinematicCommand, Kinemati
 from sna.errors import InputError
 from sna.guidance import (
     FollowerParams,
+    FollowerState,
     PathFollower,
     bank_from_course,
     follower_start,
@@ -21,7 +22,7 @@ from sna.guidance import (
     swap_path,
     wrap_angle,
 )
-from sna.paths import BezierPath
+from sna.paths import BezierPath, ClosestPoint
 
 # The same points as tests/paths/test_bezier.py and scenarios/paper_fig4.toml (bspline).
 FIG4_POINTS = ((100.0, 100.0), (400.0, 100.0), (850.0, 102.0), (1000.0, 400.0), (1000.0, 700.0))
@@ -348,3 +349,31 @@ def test_swap_at_any_time_keeps_bank_jumps_below_5_deg(swap_s: float, tangent: b
     make = _avoidance_like_path if tangent else _shifted_path
     log = flight.run(100.0, swap_at_s=swap_s, swap_to=make)
     assert np.max(np.abs(np.diff(log[:, 2]))) <= math.radians(5.0)
+
+
+def test_the_follower_shell_steps_like_the_pure_function_and_exposes_its_state() -> None:
+    # PathFollower keeps a plain tuple and builds FollowerState / ClosestPoint on demand
+    path = BezierPath.from_points(FIG4_POINTS)
+    params = FollowerParams(bank_limit_rad=math.radians(30.0))
+    follower = PathFollower(path, params, alt_cmd_msl_m=100.0, airspeed_cmd_mps=20.0)
+    pure = follower_start(path, alt_cmd_msl_m=100.0, airspeed_cmd_mps=20.0)
+    other = BezierPath.from_state((300.0, 120.0), 1.4, [(700.0, 300.0), (1000.0, 700.0)])
+    for k in range(300):
+        aircraft = at(100.0 + 2.0 * k, 95.0 + 0.1 * k, 1.5)
+        if k == 150:
+            follower.swap(other)
+            pure = swap_path(pure, other)
+        offset = 0.05 * math.sin(0.1 * k)
+        command = follower.step(aircraft, DT_S, course_offset_rad=offset)
+        pure, expected = follower_step(pure, aircraft, params, DT_S, course_offset_rad=offset)
+        assert command == expected
+        state = follower.state
+        assert state == pure and type(state) is FollowerState
+        assert type(state.hint) is ClosestPoint and state.last is command
+    follower.state = follower_start(other, alt_cmd_msl_m=120.0, airspeed_cmd_mps=18.0)
+    assert follower.path is other
+    assert follower.step(at(300.0, 120.0, 1.4), DT_S).alt_cmd_msl_m == 120.0
+    follower.params = FollowerParams(course_inf_rad=math.radians(60.0))
+    pure = follower.state
+    command = follower.step(at(310.0, 160.0, 1.4), DT_S)
+    assert command == follower_step(pure, at(310.0, 160.0, 1.4), follower.params, DT_S)[1]

@@ -291,3 +291,45 @@ def test_path_is_immutable_value() -> None:
         path.length_m = 3.0  # type: ignore[misc]
     assert path == BezierPath(bspline_control_points(FIG3_POINTS))
     assert hash(path) == hash(BezierPath(path.control_points))
+
+
+@SETTINGS
+@given(
+    point_sets(),
+    constructions,
+    st.lists(
+        st.tuples(st.floats(-1500.0, 1500.0), st.floats(-1500.0, 1500.0), st.floats(0.0, 1.0)),
+        min_size=1,
+        max_size=8,
+    ),
+    st.sampled_from([1.0, 100.0, 1e9]),
+)
+def test_hinted_kernel_is_bit_identical_to_the_plain_float_search(
+    points: np.ndarray,
+    construction: PathConstruction,
+    queries: list[tuple[float, float, float]],
+    far_m: float,
+) -> None:
+    # oracle: the numba kernel behind closest_point(pos, hint) against the obvious plain-float
+    # methods (_newton from the hint's u, the global fallback beyond far_m, _closest_at)
+    path = build(points, construction)
+    m = path.segment_count
+    for east, north, hint_fraction in queries:
+        u0 = hint_fraction * m
+        u, d2 = path._newton(east, north, u0)
+        if d2 > far_m * far_m:
+            ug, d2g = path._global_u(east, north)
+            if d2g < d2 * (1.0 - 1e-12):
+                u = ug
+        slow = tuple(path._closest_at(east, north, u))
+        fast = path._track(east, north, u0, far_m)
+        assert fast == slow  # bit for bit
+        hint = path.closest_point((east, north), hint=path.closest_point((east + 3.0, north)))
+        assert hint == path._closest_at(east, north, hint.u)
+
+
+def test_compile_kernels_compiles_the_hinted_search() -> None:
+    from sna.paths.bezier import _track_kernel, compile_kernels
+
+    compile_kernels()
+    assert _track_kernel.signatures  # compiled, so the loop never waits for numba
