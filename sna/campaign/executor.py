@@ -491,10 +491,18 @@ def _shutdown(executor: Executor | None, *, kill: bool = False) -> None:
 class _Runner:
     """The state of one :func:`run_tasks` call."""
 
-    def __init__(self, run_fn: RunFunction, backend: Backend, max_attempts: int) -> None:
+    def __init__(
+        self,
+        run_fn: RunFunction,
+        backend: Backend,
+        max_attempts: int,
+        task_timeout_s: float | None = None,
+    ) -> None:
         self.run_fn = run_fn
         self.backend = backend
         self.max_attempts = max_attempts
+        self.task_timeout_s = task_timeout_s
+        self.timed_out: dict[tuple[int, str], str] = {}  # key -> message, for killed workers
         self.attempts: dict[tuple[int, str], int] = {}
         self.pending: deque[CampaignTask] = deque()
         self.executor: Executor | None = None
@@ -512,6 +520,7 @@ class _Runner:
         return TaskOutcome(task, None, message, n, wall_s)
 
     def _finished(self, task: CampaignTask, attempt: _Attempt) -> TaskOutcome | None:
+        self.timed_out.pop(task.key, None)  # it came back after all
         if attempt.error is None:
             n = self.attempts[task.key] = self.attempts.get(task.key, 0) + 1
             return TaskOutcome(task, attempt.result, None, n, attempt.wall_s)
@@ -529,6 +538,36 @@ class _Runner:
             return False
         into.append((task, attempt))
         return True
+
+    def _poll_s(self) -> float | None:
+        return None if self.task_timeout_s is None else min(1.0, self.task_timeout_s / 4.0)
+
+    def _kill_overdue(self, executor: Executor | None, keys: set[tuple[int, str]]) -> None:
+        """SIGKILL the workers of ``executor`` whose task (one of ``keys``) started longer than
+        the timeout ago (its pid marker's time); the break that follows charges that task."""
+        if self.task_timeout_s is None or self.marker_dir is None or executor is None:
+            return
+        now = time.time()
+        for process in _processes(executor):
+            path = os.path.join(self.marker_dir, str(process.pid))
+            try:
+                started = os.stat(path).st_mtime
+                with open(path, encoding="utf-8") as marker:
+                    index, strategy = marker.read().split("\t", 1)
+            except (OSError, ValueError):
+                continue
+            key = (int(index), strategy)
+            if key in keys and now - started > self.task_timeout_s and process.is_alive():
+                self.timed_out[key] = (
+                    f"timed out after {self.task_timeout_s:g} s (worker process killed)"
+                )
+                log.warning("run %d %s: %s", key[0], key[1], self.timed_out[key])
+                with contextlib.suppress(OSError):
+                    os.kill(process.pid, signal.SIGKILL)
+
+    def _death(self, task: CampaignTask, message: str) -> str:
+        """The recorded reason of a task's worker death (a timeout we caused, or ``message``)."""
+        return self.timed_out.pop(task.key, message)
 
     # -- the main loop -------------------------------------------------------------------
 
@@ -560,7 +599,10 @@ class _Runner:
                 suspects: list[CampaignTask] = []
                 salvaged: list[tuple[CampaignTask, _Attempt]] = []
                 if inflight:
-                    done, _ = wait(inflight, return_when=FIRST_COMPLETED)
+                    done, _ = wait(inflight, timeout=self._poll_s(), return_when=FIRST_COMPLETED)
+                    if not done:
+                        self._kill_overdue(self.executor, {t.key for t in inflight.values()})
+                        continue
                     if any(isinstance(_error_of(f), BrokenProcessPool) for f in done):
                         broken = True
                         wait(inflight, timeout=_BROKEN_SETTLE_S)  # they all fail together
@@ -638,8 +680,9 @@ class _Runner:
         if culprits:
             for task in reversed(suspects):
                 if task.key in culprits:
-                    log.warning("run %d %s: %s", task.index, task.strategy, culprits[task.key])
-                    outcome = self._failed(task, culprits[task.key], 0.0)
+                    death = self._death(task, culprits[task.key])
+                    log.warning("run %d %s: %s", task.index, task.strategy, death)
+                    outcome = self._failed(task, death, 0.0)
                     if outcome is not None:
                         yield outcome
                         continue
@@ -656,7 +699,8 @@ class _Runner:
                 if executor is None:
                     executor = self.backend.new_executor(workers=1)
                 future = executor.submit(_attempt, self.run_fn, task, self.marker_dir)
-                wait([future])
+                while not wait([future], timeout=self._poll_s()).done:
+                    self._kill_overdue(executor, {task.key})
                 error = _error_of(future)
                 outcome = None
                 salvaged = _salvaged(self.marker_dir, task)
@@ -669,7 +713,7 @@ class _Runner:
                     processes = _processes(executor)
                     _shutdown(executor)  # joins the workers: their exit codes are known after
                     executor = None
-                    death = _death_message(processes)
+                    death = self._death(task, _death_message(processes))
                     if not any(_started(self.marker_dir, p, task) for p in processes):
                         unborn += 1
                         if unborn >= _MAX_STERILE_BREAKS:
@@ -703,12 +747,17 @@ def run_tasks(
     backend: Backend,
     *,
     max_attempts: int = 2,
+    task_timeout_s: float | None = None,
 ) -> Iterator[TaskOutcome]:
     """Run every task on ``backend``; yield one :class:`TaskOutcome` per task as it finishes.
 
-    ``max_attempts`` = 2 means a failing task is retried once. Closing the iterator early
-    cancels the queued tasks and terminates local workers.
+    ``max_attempts`` = 2 means a failing task is retried once. ``task_timeout_s`` (local pools
+    only; ``None``: no limit) kills a worker whose task has run longer, which then counts as
+    that task's death ("timed out"). Closing the iterator early cancels the queued tasks and
+    terminates local workers.
     """
     if max_attempts < 1:
         raise CampaignError(f"max_attempts must be >= 1, got {max_attempts}")
-    return _Runner(run_fn, backend, max_attempts).run(tasks)
+    if task_timeout_s is not None and not task_timeout_s > 0:
+        raise CampaignError(f"the run timeout must be > 0 s, got {task_timeout_s}")
+    return _Runner(run_fn, backend, max_attempts, task_timeout_s).run(tasks)

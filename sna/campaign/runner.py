@@ -151,6 +151,7 @@ def run_campaign(
     mp_context: str = "spawn",
     scheduler_timeout_s: float = 10.0,
     max_attempts: int = 2,
+    run_timeout_s: float | None = None,
     backend: Backend | None = None,
 ) -> CampaignResult:
     """Run ``runs`` × ``strategies`` tasks of the campaign ``spec`` into ``out_dir``.
@@ -162,7 +163,9 @@ def run_campaign(
     ``scenario_text`` (the scenario file's text) identifies the campaign together with the
     seed, ``runs``, ``strategies`` and the parameters; ``resume`` continues a folder holding
     the same campaign and refuses any other. ``workers`` local processes (default: the cores)
-    or the Dask scheduler at ``scheduler``; a prepared ``backend`` overrides both. ``progress``
+    or the Dask scheduler at ``scheduler``; a prepared ``backend`` overrides both.
+    ``run_timeout_s`` (local workers only) kills a run that takes longer: it then counts as a
+    crash of that run (retried once, then ``error``, "timed out"). ``progress``
     shows a bar on stderr when stderr is a terminal. Raises :class:`CampaignError` for bad
     input, a foreign folder or an unreachable scheduler, before writing anything.
     """
@@ -208,7 +211,10 @@ def run_campaign(
             total = runs * len(strategies)
             start = time.perf_counter()
             with Progress(total, store.resumed, enabled=progress) as bar:
-                for outcome in run_tasks(run_fn, tasks, backend, max_attempts=max_attempts):
+                outcomes = run_tasks(
+                    run_fn, tasks, backend, max_attempts=max_attempts, task_timeout_s=run_timeout_s
+                )
+                for outcome in outcomes:
                     row = outcome_row(outcome)
                     store.append(row)
                     bar.update(row["outcome"])

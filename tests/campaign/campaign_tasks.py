@@ -67,7 +67,8 @@ def traced_task(
     its own process with SIGKILL; ``sigkill_once`` does so on its first start only; ``sigterm``
     and ``sigterm_once`` likewise with SIGTERM (the signal the pool uses on the survivors of a
     death, so the culprit cannot be told by exit code); ``exit`` calls ``os._exit(3)``;
-    ``segfault`` dereferences NULL; anything else returns normally.
+    ``segfault`` dereferences NULL; ``hang`` and ``hang_once`` sleep a minute; anything else
+    returns normally.
     """
     base = Path(trace_dir) / f"{task.index}-{task.strategy}"
     _append(base.with_suffix(".starts"), str(os.getpid()))
@@ -87,6 +88,8 @@ def traced_task(
     if action == "sigterm" or (action == "sigterm_once" and first):
         os.kill(os.getpid(), signal.SIGTERM)
         time.sleep(10)  # the signal ends the process first
+    if action == "hang" or (action == "hang_once" and first):
+        time.sleep(60)
     if action == "exit":
         os._exit(3)
     if action == "segfault":

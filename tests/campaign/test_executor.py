@@ -168,6 +168,19 @@ def test_other_start_methods_attribute_deaths_too(tmp_path: Path, start_method: 
     assert all(outcomes[(i, "none")].attempts == 1 for i in (0, 2, 3))
 
 
+def test_a_run_over_the_timeout_is_killed_retried_and_recorded(tmp_path: Path) -> None:
+    plan = {1: "hang", 3: "hang_once"}
+    run_fn = functools.partial(traced_task, str(tmp_path), plan, 0.0)
+    outcomes = by_key(run_tasks(run_fn, make_tasks(5), ProcessBackend(2), task_timeout_s=0.8))
+    hung = outcomes[(1, "none")]
+    assert (hung.error, hung.attempts) == ("timed out after 0.8 s (worker process killed)", 2)
+    assert outcomes[(3, "none")].ok and outcomes[(3, "none")].attempts == 2
+    for index in (0, 2, 4):
+        assert outcomes[(index, "none")].ok and outcomes[(index, "none")].attempts == 1
+    with pytest.raises(CampaignError, match="timeout must be > 0"):
+        run_tasks(seeded_task, [], ProcessBackend(1), task_timeout_s=0)
+
+
 def test_invalid_results_are_errors_with_a_clear_message() -> None:
     outcomes = by_key(run_tasks(bad_result_task, make_tasks(4), ProcessBackend(2)))
     assert "must return a mapping" in outcomes[(0, "none")].error
