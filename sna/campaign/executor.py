@@ -20,6 +20,8 @@ Fault tolerance, per task (one ``(run index, strategy)`` pair):
   charged; no task is lost, and each task yields exactly one outcome. A worker also leaves each
   finished attempt in the marker folder until the campaign has received it, so a task that had
   finished when the pool broke (its result dropped in transit) is not run again.
+* with ``task_timeout_s`` (local pools), a worker whose task has run longer (by its pid
+  marker's time) is killed: that counts as the task's death, recorded as "timed out".
 * workers that die before they start any task (they cannot import the run function), or an
   executor that fails task after task without any run reporting, stop the campaign with
   :class:`CampaignError` instead of recording every run as an error; so does a Dask client
