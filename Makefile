@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 NODE_DIR := tests/telemetry/mcap_check
 NODE_STAMP := $(NODE_DIR)/node_modules/.installed
-DEMO ?= scenarios/demo.toml
+DEMO ?= scenarios/paper_fig7.toml
 
 .PHONY: demo test lint format bench install clean
 

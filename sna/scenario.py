@@ -34,6 +34,7 @@ __all__ = [
     "SCHEMA_VERSION",
     "AircraftSection",
     "AutopilotSection",
+    "AvoidanceSection",
     "BoxObstacle",
     "CoverageSection",
     "CylinderObstacle",
@@ -330,6 +331,38 @@ class CoverageSection(_Section):
     window_s: float = Field(10.0, gt=0.0, le=600.0)
 
 
+class AvoidanceSection(_Section):
+    """How the aircraft avoids what its laser sees (section IV): the strategy and Table 2."""
+
+    strategy: Literal["none", "adapted_path", "distance_transform", "combined"] = Field(
+        "none", description="none | adapted_path (IV.A) | distance_transform (IV.B) | combined"
+    )
+    near_m: float = Field(150.0, gt=0.0, le=360.0, description="Table 2: D < near is category I")
+    far_m: float = Field(300.0, gt=0.0, le=360.0, description="Table 2: D >= far is category III")
+    drift_i_deg: float = Field(15.0, gt=0.0, le=60.0, description="Table 2 dθ of category I")
+    drift_ii_deg: float = Field(10.0, gt=0.0, le=60.0, description="Table 2 dθ of category II")
+    drift_iii_deg: float = Field(5.0, gt=0.0, le=60.0, description="Table 2 dθ of category III")
+    ta_time_to_go_s: float = Field(20.0, gt=0.0, le=120.0, description="moving: TA below this")
+    ra_time_to_go_s: float = Field(10.0, gt=0.0, le=120.0, description="moving: RA below this")
+    default_side: Literal["left", "right"] = Field(
+        "right", description="side when the planned path is straight (|kappa| below threshold)"
+    )
+    kappa_threshold_1pm: float = Field(1e-5, gt=0.0, le=1.0, description="|kappa| deadband")
+    clearance_m: float = Field(20.0, gt=0.0, le=200.0, description="rejoin/replan clearance")
+    pull_up_time_s: float = Field(
+        15.0, gt=0.0, le=60.0, description="terrain ahead: PULL_UP below this time to impact"
+    )
+    climb_rate_mps: float = Field(3.0, gt=0.0, le=10.0, description="climb of a pull-up")
+
+    @pydantic.model_validator(mode="after")
+    def _ordered(self) -> AvoidanceSection:
+        if not self.near_m < self.far_m:
+            raise ValueError(f"near_m ({self.near_m}) must be < far_m ({self.far_m})")
+        if not self.ra_time_to_go_s < self.ta_time_to_go_s:
+            raise ValueError("ra_time_to_go_s must be < ta_time_to_go_s")
+        return self
+
+
 class Scenario(_Section):
     """One scenario file: the whole description of a run (the seed included)."""
 
@@ -352,6 +385,7 @@ class Scenario(_Section):
     sensor: SensorSection | None = Field(None, description="without it the laser is off")
     scan: ScanSection = ScanSection()
     coverage: CoverageSection = CoverageSection()
+    avoidance: AvoidanceSection = AvoidanceSection()
 
     @pydantic.field_validator("obstacles")
     @classmethod

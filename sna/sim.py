@@ -8,6 +8,7 @@ log) watch the same values but never feed back.
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.metadata
 import json
 import logging
@@ -24,12 +25,22 @@ from sna import __version__
 from sna.autopilot.gains import AutopilotGains, load_gains, load_kinematic_twin
 from sna.autopilot.laws import AutopilotLimits
 from sna.autopilot.pilots import AutopilotPilot, KinematicPilot, Pilot
+from sna.avoidance.adapted_path import AdaptedPathConfig, Advisory, Manoeuvre
+from sna.avoidance.categories import CategoryTable, Direction
+from sna.avoidance.detection import Detection, DetectionConfig
+from sna.avoidance.strategy import (
+    AdaptedPathStrategy,
+    NoAvoidance,
+    Strategy,
+    events_to_json,
+)
 from sna.dynamics.interface import AircraftState, SurfaceCommand
 from sna.errors import ScenarioError, SimulationDiverged
 from sna.guidance.path_follower import FollowerParams, PathFollower
 from sna.paths.bezier import BezierPath
 from sna.randomness import stream
 from sna.scenario import LoadedScenario, Scenario
+from sna.sensing.laser import interpolate_pose
 from sna.telemetry import EventLevel, GeoOrigin, PathKind, RunLogger, scene_obstacles
 from sna.telemetry.frames import laser_mount_flu
 from sna.world.build import build_world
@@ -43,6 +54,7 @@ __all__ = [
     "Outcome",
     "RunResult",
     "build_backend",
+    "build_strategy",
     "prepare",
     "run_scenario",
     "versions",
@@ -106,6 +118,11 @@ class RunResult:
     max_cross_track_m: float | None = None
     max_altitude_error_m: float | None = None
     dynamics: str = "jsbsim"
+    detections: tuple[dict[str, Any], ...] = ()
+    advisories: tuple[dict[str, Any], ...] = ()
+    manoeuvres: tuple[dict[str, Any], ...] = ()
+    extra_path_m: float | None = None
+    rejoin_error_m: float | None = None
     versions: dict[str, str] = field(default_factory=versions)
     final_state: AircraftState | None = None
     message: str = ""
@@ -127,6 +144,11 @@ class RunResult:
             "max_cross_track_m": _finite_or_none(self.max_cross_track_m),
             "max_altitude_error_m": _finite_or_none(self.max_altitude_error_m),
             "dynamics": self.dynamics,
+            "detections": [dict(d) for d in self.detections],
+            "advisories": [dict(a) for a in self.advisories],
+            "manoeuvres": [dict(m) for m in self.manoeuvres],
+            "extra_path_m": _finite_or_none(self.extra_path_m),
+            "rejoin_error_m": _finite_or_none(self.rejoin_error_m),
             "message": self.message,
             "versions": dict(self.versions),
         }
@@ -221,6 +243,7 @@ class _Metrics:
         "min_separation_m",
         "n",
         "path_length_m",
+        "rejoin_error_m",
         "sum_sq_m2",
     )
 
@@ -234,6 +257,7 @@ class _Metrics:
         self.coverage_n = 0
         self.coverage_sum = 0.0
         self.path_length_m = 0.0
+        self.rejoin_error_m = math.nan
 
     def track(self, cross_track_m: float, alt_error_m: float) -> None:
         self.n += 1
@@ -336,11 +360,45 @@ def _laser(scenario: Scenario, seed: int, world: World) -> tuple[Any, Any] | Non
     return laser, coverage
 
 
+def build_strategy(scenario: Scenario, path: BezierPath) -> Strategy:
+    """The scenario's avoidance strategy around the planned ``path``."""
+    spec = scenario.avoidance
+    if spec.strategy == "none":
+        return NoAvoidance()
+    table = CategoryTable.from_degrees(
+        near_m=spec.near_m,
+        far_m=spec.far_m,
+        drift_i_deg=spec.drift_i_deg,
+        drift_ii_deg=spec.drift_ii_deg,
+        drift_iii_deg=spec.drift_iii_deg,
+        ra_time_to_go_s=spec.ra_time_to_go_s,
+        ta_time_to_go_s=spec.ta_time_to_go_s,
+    )
+    adapted = AdaptedPathConfig(
+        table=table,
+        detection=DetectionConfig(ground_ref_up_m=0.0),
+        kappa_threshold_1pm=spec.kappa_threshold_1pm,
+        default_side=Direction(spec.default_side),
+        clearance_m=spec.clearance_m,
+        pull_up_time_s=spec.pull_up_time_s,
+        climb_rate_mps=spec.climb_rate_mps,
+    )
+    if spec.strategy == "adapted_path":
+        return AdaptedPathStrategy(path, adapted)
+    raise ScenarioError(f"avoidance.strategy: {spec.strategy!r} is not available in this version")
+
+
 def prepare(loaded: LoadedScenario, seed: int | None = None) -> World:
     """Every check a run makes before it flies (rates, the world's geometry and files), so the
     command line can refuse bad input before it writes anything. Returns the world."""
     _control_divider(loaded, load_gains())
-    return build_world(loaded, loaded.scenario.seed if seed is None else seed)
+    scenario = loaded.scenario
+    if scenario.avoidance.strategy != "none" and scenario.sensor is None:
+        raise ScenarioError(
+            f"{loaded.path}: avoidance.strategy: {scenario.avoidance.strategy!r} needs a "
+            "[sensor] (the laser is what avoidance sees)"
+        )
+    return build_world(loaded, scenario.seed if seed is None else seed)
 
 
 def run_scenario(
@@ -383,6 +441,13 @@ def run_scenario(
     )
     metrics = _Metrics()
     try:
+        strategy = build_strategy(scenario, path)
+    except ScenarioError as error:
+        raise ScenarioError(f"{loaded.path}: {error}") from None
+    events: list[Any] = []
+    return_ids: dict[float, int | None] = {}  # truth, for evaluation: sample time -> obstacle id
+    alt_offset_m = 0.0
+    try:
         backend, pilot = build_backend(scenario, seed, dynamics, gains)
     except SimulationDiverged as error:
         return _result(loaded, seed, dynamics, Outcome.DIVERGED, None, metrics, str(error))
@@ -413,13 +478,28 @@ def run_scenario(
                 (previous.east_m, previous.north_m, previous.up_m), position
             )
             if k % divider == 0:
+                decision = strategy.update(state)
+                if decision.path is not None:
+                    follower.swap(decision.path)
+                    if logger is not None:
+                        logger.log_path(
+                            t_s, "adapted", PathKind.ADAPTED, _path_points(decision.path, scenario)
+                        )
+                alt_offset_m = decision.altitude_offset_m
+                if decision.events:
+                    _take_events(decision.events, events, metrics, path, state, logger)
                 guidance = follower.step(state, control_dt_s)
-                command = pilot.command(state, guidance)
+                command = pilot.command(state, guidance, alt_offset_m)
                 if t_s >= TRACKING_SETTLE_S - 1e-9:
                     metrics.track(guidance.cross_track_m, guidance.alt_cmd_msl_m - state.alt_msl_m)
             if laser is not None:
                 for sample in laser.samples_between(previous, state):
                     coverage.add(sample)
+                    if sample.range_m is not None:
+                        return_ids[sample.t_s] = sample.truth_obstacle_id
+                    strategy.on_sample(
+                        sample.perceived, interpolate_pose(previous, state, sample.t_s)
+                    )
                     if logger is not None:
                         logger.log_laser(
                             sample.t_s,
@@ -456,7 +536,9 @@ def run_scenario(
     except SimulationDiverged as error:
         outcome = Outcome.DIVERGED
         message = str(error)
+    _take_events(strategy.finish(state.t_s), events, metrics, path, state, logger)
     result = _result(loaded, seed, dynamics, outcome, state, metrics, message)
+    result = _with_avoidance(result, events, return_ids, path, state)
     if logger is not None:
         logger.log_outcome(
             result.sim_time_s,
@@ -466,6 +548,78 @@ def run_scenario(
         )
         logger.close()
     return result
+
+
+def _take_events(
+    new: tuple[Any, ...],
+    events: list[Any],
+    metrics: _Metrics,
+    original: BezierPath,
+    state: AircraftState,
+    logger: Any,
+) -> None:
+    """Collect avoidance events; log them; a finished manoeuvre records how far from the
+    original path the aircraft is at that moment (``rejoin_error_m``)."""
+    for event in new:
+        events.append(event)
+        if isinstance(event, Manoeuvre):
+            metrics.rejoin_error_m = original.closest_point(
+                (state.east_m, state.north_m)
+            ).distance_m
+        if logger is None:
+            continue
+        if isinstance(event, Detection):
+            logger.log_detection(
+                event.t_s,
+                event.category.value,
+                event.range_m,
+                direction=event.direction.value,
+                obstacle=f"track {event.track_id}",
+            )
+        elif isinstance(event, Advisory):
+            logger.log_advisory(event.t_s, f"{event.level.value}, range {event.range_m:.1f} m")
+        elif isinstance(event, Manoeuvre):
+            category = "" if event.category is None else f" category {event.category.value}"
+            logger.log_manoeuvre(
+                state.t_s,
+                "end",
+                f"{event.kind.value}{category} {event.direction.value} "
+                f"{event.drift_deg:.1f} deg, {event.t_start_s:.2f}-{event.t_end_s:.2f} s",
+            )
+
+
+def _with_avoidance(
+    result: RunResult,
+    events: list[Any],
+    return_ids: dict[float, int | None],
+    original: BezierPath,
+    state: AircraftState,
+) -> RunResult:
+    """The result with the avoidance events (detections carry the truth obstacle id of their
+    sample, for evaluation) and the path figures against the original path."""
+    grouped = events_to_json(events)
+    for detection in grouped["detections"]:
+        detection["obstacle_id"] = return_ids.get(_event_time(events, detection["t_s"]))
+    flown_on_original_m = (
+        original.length_m
+        if result.outcome is Outcome.REACHED_GOAL
+        else original.closest_point((state.east_m, state.north_m)).s_m
+    )
+    return dataclasses.replace(
+        result,
+        detections=tuple(grouped["detections"]),
+        advisories=tuple(grouped["advisories"]),
+        manoeuvres=tuple(grouped["manoeuvres"]),
+        extra_path_m=result.path_length_m - flown_on_original_m,
+    )
+
+
+def _event_time(events: list[Any], rounded_t_s: float | None) -> float | None:
+    """The exact sample time of the detection whose rounded ``t_s`` is given."""
+    for event in events:
+        if isinstance(event, Detection) and round(event.t_s, 6) == rounded_t_s:
+            return event.t_s
+    return None
 
 
 def _log_step(logger: Any, state: AircraftState, guidance: Any, pilot: Pilot) -> None:
@@ -510,6 +664,7 @@ def _result(
         max_cross_track_m=max_xt,
         max_altitude_error_m=max_alt,
         dynamics=dynamics,
+        rejoin_error_m=metrics.rejoin_error_m,
         final_state=state,
         message=message,
     )

@@ -193,3 +193,47 @@ def test_flying_into_a_mast_is_a_collision() -> None:
     assert result.to_json()["collision"] is True
     assert result.min_separation_m <= 1.0
     assert 780.0 < result.final_state.north_m < 800.0
+
+
+FIG7 = REPO / "scenarios" / "paper_fig7.toml"
+
+
+@pytest.mark.parametrize(("dynamics", "tolerance_m"), [("kinematic", 25.0), ("jsbsim", 40.0)])
+def test_fig7_first_detection_is_category_iii_to_the_right_near_b(
+    dynamics: str, tolerance_m: float
+) -> None:
+    result = run_scenario(load_scenario(FIG7), dynamics=dynamics)
+    assert result.outcome is Outcome.REACHED_GOAL
+    assert not result.to_json()["collision"]
+    first = result.detections[0]
+    assert 330.0 <= first["range_m"] <= 360.0  # the paper: 351 m
+    assert first["category"] == "III" and first["direction"] == "right"
+    assert first["kappa_per_m"] > 0.0
+    assert first["obstacle_id"] == 1
+    east, north, _ = first["position_enu_m"]
+    assert math.hypot(east - 349.0, north - 100.0) <= tolerance_m  # the paper's B
+    levels = [a["level"] for a in result.advisories]
+    assert levels.index("TA") <= levels.index("RA")
+    drift = result.manoeuvres[0]
+    assert (drift["kind"], drift["category"], drift["direction"]) == ("drift", "III", "right")
+    assert drift["drift_deg"] == pytest.approx(5.0)
+    assert result.rejoin_error_m is not None and result.rejoin_error_m < 5.0
+    assert result.extra_path_m > 0.0
+
+
+def test_without_avoidance_fig7_flies_its_path_and_detects_nothing() -> None:
+    text = FIG7.read_text().replace('strategy = "adapted_path"', 'strategy = "none"')
+    result = run_scenario(loaded_from(text, "fig7_none.toml"), dynamics="kinematic")
+    assert result.detections == () and result.manoeuvres == ()
+    assert result.rms_cross_track_m < 1.5
+
+
+def test_avoidance_without_a_sensor_is_refused_before_flying() -> None:
+    from sna.errors import ScenarioError
+    from sna.sim import prepare
+
+    text = FIG7.read_text().replace("[sensor]\nrate_hz = 10.0\n", "")
+    with pytest.raises(
+        ScenarioError, match=r"avoidance\.strategy: 'adapted_path' needs a \[sensor\]"
+    ):
+        prepare(loaded_from(text, "fig7_blind.toml"))
