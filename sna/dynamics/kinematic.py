@@ -31,6 +31,14 @@ from sna.errors import InputError, SimulationDiverged
 __all__ = ["KinematicAircraft", "KinematicCommand", "KinematicParams"]
 
 GRAVITY_MPS2 = 9.80665
+_PI = math.pi
+_TWO_PI = 2.0 * math.pi
+_asin = math.asin
+_cos = math.cos
+_sin = math.sin
+_sqrt = math.sqrt
+_tan = math.tan
+_new_tuple = tuple.__new__
 
 
 class KinematicCommand(NamedTuple):
@@ -129,31 +137,7 @@ class KinematicAircraft:
     wind as the ENU velocity of the air mass (m/s, the direction it blows TO).
     """
 
-    __slots__ = (
-        "_airspeed",
-        "_bank",
-        "_climb",
-        "_consts",
-        "_cos_heading",
-        "_east",
-        "_energy_wh",
-        "_heading",
-        "_inv_capacity",
-        "_k_bank",
-        "_k_climb",
-        "_k_speed",
-        "_north",
-        "_power_w",
-        "_sin_heading",
-        "_soc0",
-        "_state",
-        "_t",
-        "_throttle",
-        "_up",
-        "origin_alt_msl_m",
-        "params",
-        "wind_enu_mps",
-    )
+    __slots__ = ("_consts", "_state", "_x", "origin_alt_msl_m", "params", "wind_enu_mps")
 
     def __init__(
         self,
@@ -183,22 +167,25 @@ class KinematicAircraft:
         self.params = params
         self.origin_alt_msl_m = float(origin_alt_msl_m)
         self.wind_enu_mps = tuple(float(w) for w in wind_enu_mps)
-        self._k_bank = _lag_factor(params.dt_s, params.bank_tau_s)
-        self._k_speed = _lag_factor(params.dt_s, params.airspeed_tau_s)
-        self._k_climb = _lag_factor(params.dt_s, params.climb_tau_s)
-        self._t = float(t_s)
-        self._east = float(east_m)
-        self._north = float(north_m)
-        self._up = float(alt_msl_m) - self.origin_alt_msl_m
-        self._heading = math.atan2(math.sin(heading_rad), math.cos(heading_rad))
-        self._airspeed = float(airspeed_mps)
+        heading = math.atan2(math.sin(heading_rad), math.cos(heading_rad))
         lim = params.bank_max_rad
-        self._bank = min(max(float(bank_rad), -lim), lim)
-        self._climb = 0.0
-        self._soc0 = float(battery_soc)
-        self._energy_wh = 0.0
-        self._sin_heading = math.sin(self._heading)
-        self._cos_heading = math.cos(self._heading)
+        # The integrator's state, one list (read and written once per step):
+        # t, east, north, up, bank, airspeed, climb rate, heading, sin and cos heading, energy.
+        self._x = [
+            float(t_s),
+            float(east_m),
+            float(north_m),
+            float(alt_msl_m) - self.origin_alt_msl_m,
+            min(max(float(bank_rad), -lim), lim),
+            float(airspeed_mps),
+            0.0,
+            heading,
+            math.sin(heading),
+            math.cos(heading),
+            0.0,
+        ]
+        # Constants of the step: dt, limits, per-step lag factors, energy per step, throttle,
+        # initial charge, 1 / capacity, power.
         self._consts = (
             params.dt_s,
             params.bank_max_rad,
@@ -210,10 +197,14 @@ class KinematicAircraft:
             params.sink_max_mps,
             params.climb_max_mps,
             params.power_w * params.dt_s / 3600.0,
+            _lag_factor(params.dt_s, params.bank_tau_s),
+            _lag_factor(params.dt_s, params.airspeed_tau_s),
+            _lag_factor(params.dt_s, params.climb_tau_s),
+            min(1.0, params.power_w / params.max_power_w),
+            float(battery_soc),
+            1.0 / params.battery_capacity_wh,
+            params.power_w,
         )
-        self._throttle = min(1.0, params.power_w / params.max_power_w)
-        self._inv_capacity = 1.0 / params.battery_capacity_wh
-        self._power_w = params.power_w
         self._state = self._make_state(0.0, 0.0)
 
     @property
@@ -241,7 +232,15 @@ class KinematicAircraft:
             sink_max,
             climb_max,
             energy_per_step,
+            k_bank,
+            k_speed,
+            k_climb,
+            throttle,
+            soc0,
+            inv_capacity,
+            power_w,
         ) = self._consts
+        t, east0, north0, up0, bank0, v0, c0, psi0, sin0, cos0, energy = self._x
         bank_cmd, speed_cmd, alt_cmd, climb_cmd = command
         if not (-1e9 < bank_cmd < 1e9 and -1e9 < speed_cmd < 1e9):  # False for NaN too
             raise SimulationDiverged(f"kinematic twin: non-finite command {command}")
@@ -250,23 +249,22 @@ class KinematicAircraft:
         bank_cmd = (
             -bank_lim if bank_cmd < -bank_lim else (bank_lim if bank_cmd > bank_lim else bank_cmd)
         )
-        bank0 = self._bank
-        d_bank = (bank_cmd - bank0) * self._k_bank
+        d_bank = (bank_cmd - bank0) * k_bank
         d_bank = (
             -max_d_bank if d_bank < -max_d_bank else (max_d_bank if d_bank > max_d_bank else d_bank)
         )
         bank1 = bank0 + d_bank
 
         # airspeed
-        v0 = self._airspeed
         speed_cmd = v_lo if speed_cmd < v_lo else (v_hi if speed_cmd > v_hi else speed_cmd)
-        d_v = (speed_cmd - v0) * self._k_speed
+        d_v = (speed_cmd - v0) * k_speed
         d_v = -max_dv if d_v < -max_dv else (max_dv if d_v > max_dv else d_v)
         v1 = v0 + d_v
 
         # climb rate (altitude hold if a target is given)
+        origin_alt = self.origin_alt_msl_m
         if alt_cmd == alt_cmd:  # not NaN
-            climb_cmd = k_alt * (alt_cmd - self.origin_alt_msl_m - self._up)
+            climb_cmd = k_alt * (alt_cmd - origin_alt - up0)
         elif not -1e9 < climb_cmd < 1e9:
             raise SimulationDiverged(f"kinematic twin: non-finite command {command}")
         climb_cmd = (
@@ -274,67 +272,55 @@ class KinematicAircraft:
             if climb_cmd < -sink_max
             else (climb_max if climb_cmd > climb_max else climb_cmd)
         )
-        c0 = self._climb
-        c1 = c0 + (climb_cmd - c0) * self._k_climb
+        c1 = c0 + (climb_cmd - c0) * k_climb
 
         # heading: coordinated turn with the mean bank and airspeed of the step
         v_mid = 0.5 * (v0 + v1)
-        psi_rate = GRAVITY_MPS2 * math.tan(0.5 * (bank0 + bank1)) / v_mid
-        psi0 = self._heading
+        psi_rate = GRAVITY_MPS2 * _tan(0.5 * (bank0 + bank1)) / v_mid
         d_psi = psi_rate * dt
         psi1 = psi0 + d_psi
-        if psi1 > math.pi:
-            psi1 -= 2.0 * math.pi
-        elif psi1 <= -math.pi:
-            psi1 += 2.0 * math.pi
-        sin1 = math.sin(psi1)
-        cos1 = math.cos(psi1)
+        if psi1 > _PI:
+            psi1 -= _TWO_PI
+        elif psi1 <= -_PI:
+            psi1 += _TWO_PI
+        sin1 = _sin(psi1)
+        cos1 = _cos(psi1)
 
         # position: exact arc for a constant turn rate over the step, plus climb and wind
         c_mid = 0.5 * (c0 + c1)
         vh2 = v_mid * v_mid - c_mid * c_mid
-        vh = math.sqrt(vh2) if vh2 > 0.0 else 0.0
+        vh = _sqrt(vh2) if vh2 > 0.0 else 0.0
         if d_psi > 1e-9 or d_psi < -1e-9:
             radius = vh / psi_rate
-            de = radius * (self._cos_heading - cos1)
-            dn = radius * (sin1 - self._sin_heading)
+            de = radius * (cos0 - cos1)
+            dn = radius * (sin1 - sin0)
         else:
-            de = vh * dt * math.sin(psi0 + 0.5 * d_psi)
-            dn = vh * dt * math.cos(psi0 + 0.5 * d_psi)
+            de = vh * dt * _sin(psi0 + 0.5 * d_psi)
+            dn = vh * dt * _cos(psi0 + 0.5 * d_psi)
         we, wn, wu = self.wind_enu_mps
-        east = self._east + de + we * dt
-        north = self._north + dn + wn * dt
-        up = self._up + (c_mid + wu) * dt
+        east = east0 + de + we * dt
+        north = north0 + dn + wn * dt
+        up = up0 + (c_mid + wu) * dt
         if not (-1e12 < east < 1e12 and -1e12 < north < 1e12 and -1e12 < up < 1e12):
-            raise SimulationDiverged(f"kinematic twin: non-finite state at t = {self._t:.3f} s")
-
-        self._t += dt
-        self._east = east
-        self._north = north
-        self._up = up
-        self._bank = bank1
-        self._airspeed = v1
-        self._climb = c1
-        self._heading = psi1
-        self._sin_heading = sin1
-        self._cos_heading = cos1
-        energy = self._energy_wh + energy_per_step
-        self._energy_wh = energy
+            raise SimulationDiverged(f"kinematic twin: non-finite state at t = {t:.3f} s")
+        t += dt
+        energy += energy_per_step
+        self._x = [t, east, north, up, bank1, v1, c1, psi1, sin1, cos1, energy]
 
         # the state (inlined for speed; _make_state is the same for the initial state)
         sin_th = c1 / v1  # pitch = flight-path angle gamma, sin(gamma) = climb / V
         sin_th = -1.0 if sin_th < -1.0 else (1.0 if sin_th > 1.0 else sin_th)
-        cos_th = math.sqrt(1.0 - sin_th * sin_th)
+        cos_th = _sqrt(1.0 - sin_th * sin_th)
         vh1 = v1 * cos_th
-        sin_phi = math.sin(bank1)
-        cos_phi = math.cos(bank1)
+        sin_phi = _sin(bank1)
+        cos_phi = _cos(bank1)
         psi_dot = GRAVITY_MPS2 * sin_phi / (cos_phi * v1)
         theta_dot = (c1 - c0) / (dt * vh1)
         bank_rate = d_bank / dt
-        state = tuple.__new__(
+        state = _new_tuple(
             AircraftState,
             (
-                self._t,
+                t,
                 east,
                 north,
                 up,
@@ -342,7 +328,7 @@ class KinematicAircraft:
                 vh1 * cos1 + wn,
                 c1 + wu,
                 bank1,
-                math.asin(sin_th),
+                _asin(sin_th),
                 psi1,
                 bank_rate - psi_dot * sin_th,
                 theta_dot * cos_phi + psi_dot * sin_phi * cos_th,
@@ -350,13 +336,13 @@ class KinematicAircraft:
                 v1,
                 0.0,
                 0.0,
-                up + self.origin_alt_msl_m,
+                up + origin_alt,
                 0.0,
                 0.0,
                 0.0,
-                self._throttle,
-                self._soc0 - energy * self._inv_capacity,
-                self._power_w,
+                throttle,
+                soc0 - energy * inv_capacity,
+                power_w,
                 energy,
             ),
         )
@@ -364,9 +350,8 @@ class KinematicAircraft:
         return state
 
     def _make_state(self, bank_rate: float, climb_accel: float) -> AircraftState:
-        v = self._airspeed
-        bank = self._bank
-        climb = self._climb
+        t, east, north, up, bank, v, climb, heading, sin_h, cos_h, energy = self._x
+        throttle, soc0, inv_capacity, power_w = self._consts[13:]
         sin_th = climb / v  # pitch = flight-path angle gamma, sin(gamma) = climb / V
         sin_th = -1.0 if sin_th < -1.0 else min(sin_th, 1.0)
         cos_th = math.sqrt(1.0 - sin_th * sin_th)
@@ -378,22 +363,20 @@ class KinematicAircraft:
         cos_phi = math.cos(bank)
         psi_dot = GRAVITY_MPS2 * sin_phi / (cos_phi * v)
         theta_dot = climb_accel / vh
-        up = self._up
-        energy = self._energy_wh
         # tuple.__new__ skips the keyword handling of the NamedTuple constructor (1.3 µs -> 0.1).
-        return tuple.__new__(
+        return _new_tuple(
             AircraftState,
             (
-                self._t,
-                self._east,
-                self._north,
+                t,
+                east,
+                north,
                 up,
-                vh * self._sin_heading + we,
-                vh * self._cos_heading + wn,
+                vh * sin_h + we,
+                vh * cos_h + wn,
                 climb + wu,
                 bank,
                 math.asin(sin_th),
-                self._heading,
+                heading,
                 bank_rate - psi_dot * sin_th,
                 theta_dot * cos_phi + psi_dot * sin_phi * cos_th,
                 -theta_dot * sin_phi + psi_dot * cos_phi * cos_th,
@@ -404,9 +387,9 @@ class KinematicAircraft:
                 0.0,
                 0.0,
                 0.0,
-                self._throttle,
-                self._soc0 - energy * self._inv_capacity,
-                self._power_w,
+                throttle,
+                soc0 - energy * inv_capacity,
+                power_w,
                 energy,
             ),
         )
