@@ -12,7 +12,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from sna.campaign.stats import field_summary, numeric_values, outcome_rates
+from sna.campaign.stats import field_summary, numeric_values, outcome_rates, paired_outcomes
 
 __all__ = ["DEFAULT_FIELDS", "build_summary", "format_summary", "write_report"]
 
@@ -56,6 +56,7 @@ def build_summary(
             s: {o: rate.to_json() for o, rate in per.items()} for s, per in rates.items()
         },
         "fields": summary_fields,
+        "paired": paired_outcomes(rows, strategies),
     }
 
 
@@ -169,6 +170,22 @@ def write_report(
         ]
         lines.append(f"| {strategy} | {n} | " + " | ".join(cells) + " |")
     lines += ["", f"![outcome rates]({PLOTS_DIR}/outcome_rates.png)", ""]
+
+    if len(strategies) > 1:
+        lines += [
+            "## Paired comparison (every strategy flew the same sampled worlds)",
+            "",
+            "| outcome | pair | runs | both | only first | only second | McNemar p |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for outcome, pairs in summary["paired"].items():
+            for pair, c in pairs.items():
+                first, second = pair.split(" vs ")
+                lines.append(
+                    f"| {outcome} | {pair} | {c['runs']} | {c['both']} | {c['only_' + first]} "
+                    f"| {c['only_' + second]} | {c['mcnemar_p']:.3g} |"
+                )
+        lines.append("")
 
     keys = ("n", "missing", "mean", "std", "min", "p05", "median", "p95", "max")
     for name, label in fields:

@@ -16,8 +16,10 @@ import numpy as np
 __all__ = [
     "OutcomeRate",
     "field_summary",
+    "mcnemar_exact_p",
     "numeric_values",
     "outcome_rates",
+    "paired_outcomes",
     "wilson_interval",
 ]
 
@@ -128,3 +130,56 @@ def field_summary(values: Sequence[float], missing: int = 0) -> dict[str, Any]:
         summary[key] = float(np.percentile(array, q))
     summary["max"] = float(array.max())
     return summary
+
+
+def mcnemar_exact_p(only_a: int, only_b: int) -> float:
+    """Two-sided exact McNemar p-value from the discordant pair counts: the binomial test of
+    ``only_a`` successes in ``only_a + only_b`` trials at p = 1/2 (1.0 without discordance)."""
+    if only_a < 0 or only_b < 0:
+        raise ValueError(f"counts must be >= 0, got {only_a}, {only_b}")
+    n = only_a + only_b
+    if n == 0:
+        return 1.0
+    k = min(only_a, only_b)
+    tail = sum(math.comb(n, i) for i in range(k + 1)) / 2.0**n
+    return min(1.0, 2.0 * tail)
+
+
+def paired_outcomes(
+    rows: Iterable[Mapping[str, Any]], strategies: Sequence[str]
+) -> dict[str, dict[str, dict[str, Any]]]:
+    """Paired comparison of strategies over the same sampled worlds (common random numbers).
+
+    For every outcome and every pair ``"a vs b"`` of ``strategies`` (in their order): over the
+    runs that have a row for both, how many had the outcome with both, only with ``a``, only
+    with ``b``, with neither, and the exact McNemar p-value of the difference. Returns
+    ``{outcome: {"a vs b": {...}}}``.
+    """
+    by_run: dict[int, dict[str, str]] = {}
+    outcomes: set[str] = set()
+    for row in rows:
+        by_run.setdefault(int(row["index"]), {})[str(row["strategy"])] = str(row["outcome"])
+        outcomes.add(str(row["outcome"]))
+    table: dict[str, dict[str, dict[str, Any]]] = {}
+    for outcome in sorted(outcomes):
+        table[outcome] = {}
+        for i, a in enumerate(strategies):
+            for b in strategies[i + 1 :]:
+                both = only_a = only_b = neither = 0
+                for per in by_run.values():
+                    if a not in per or b not in per:
+                        continue
+                    in_a, in_b = per[a] == outcome, per[b] == outcome
+                    both += in_a and in_b
+                    only_a += in_a and not in_b
+                    only_b += in_b and not in_a
+                    neither += not (in_a or in_b)
+                table[outcome][f"{a} vs {b}"] = {
+                    "runs": both + only_a + only_b + neither,
+                    "both": both,
+                    f"only_{a}": only_a,
+                    f"only_{b}": only_b,
+                    "neither": neither,
+                    "mcnemar_p": mcnemar_exact_p(only_a, only_b),
+                }
+    return table

@@ -52,6 +52,7 @@ def test_report_tolerates_fields_without_values(tmp_path: Path) -> None:
     assert json.loads((tmp_path / "summary.json").read_text()) == summary
     report = (tmp_path / "report.md").read_text()
     assert "| a | 4 |" in report and "No values recorded." in report
+    assert "| collision | a vs b | 4 | 0 | 1 | 0 | 1 |" in report  # error rows pair too
     assert "ValueError: x \\| y" in report  # table-safe
     assert (tmp_path / "plots" / "min_separation_m.png").exists()
     assert not (tmp_path / "plots" / "detection_range_m.png").exists()

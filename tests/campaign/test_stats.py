@@ -9,7 +9,14 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from sna.campaign.stats import field_summary, numeric_values, outcome_rates, wilson_interval
+from sna.campaign.stats import (
+    field_summary,
+    mcnemar_exact_p,
+    numeric_values,
+    outcome_rates,
+    paired_outcomes,
+    wilson_interval,
+)
 
 Z95 = 1.959963984540054
 
@@ -93,3 +100,29 @@ def test_field_summary_matches_numpy() -> None:
     assert field_summary([4.0])["std"] is None
     empty = field_summary([], missing=3)
     assert empty["n"] == 0 and empty["mean"] is None and empty["max"] is None
+
+
+def test_mcnemar_exact_p_against_the_binomial_sum() -> None:
+    assert mcnemar_exact_p(1, 9) == pytest.approx(2 * (1 + 10) / 1024)  # 0.0215
+    assert mcnemar_exact_p(9, 1) == mcnemar_exact_p(1, 9)
+    assert mcnemar_exact_p(5, 5) == 1.0 and mcnemar_exact_p(0, 0) == 1.0
+    assert mcnemar_exact_p(0, 6) == pytest.approx(2 / 64)
+
+
+def test_paired_outcomes_count_the_same_worlds() -> None:
+    outcomes_a = ["collision", "collision", "ok", "ok", "collision"]
+    outcomes_b = ["collision", "ok", "ok", "ok", "ok"]
+    rows = [{"index": i, "strategy": "a", "outcome": o} for i, o in enumerate(outcomes_a)]
+    rows += [{"index": i, "strategy": "b", "outcome": o} for i, o in enumerate(outcomes_b)]
+    rows.append({"index": 9, "strategy": "a", "outcome": "collision"})  # b missing: not paired
+    table = paired_outcomes(rows, ["a", "b"])
+    collision = table["collision"]["a vs b"]
+    assert collision == {
+        "runs": 5,
+        "both": 1,
+        "only_a": 2,
+        "only_b": 0,
+        "neither": 2,
+        "mcnemar_p": mcnemar_exact_p(2, 0),
+    }
+    assert table["ok"]["a vs b"]["only_b"] == 2
