@@ -1,0 +1,172 @@
+"""Benchmark: the whole closed loop against bare JSBSim stepping of the same model.
+
+300 simulated seconds of the P 200 at 20 m/s on a straight 7 km leg through a seeded forest of
+200 cylinders, FDM at 120 Hz, laser at 200 Hz, an avoidance strategy on (``combined`` once it
+exists in this version, else ``adapted_path``), against bare ``fdm.run()`` of the P 200 at 120 Hz
+for the same simulated time, in the same process. Goals: whole loop / bare FDM <= 3.0 with the
+log at default rates, <= 2.0 with no log.
+
+Also printed: the real-time factor, and the cost per simulated second by part (FDM, guidance
+and autopilot, laser, mapping, avoidance, log, the loop itself), measured in a separate run under
+cProfile and attributed by module (the profiler's overhead inflates every part alike; the
+shares are what count). Prints one JSON line last.
+"""
+
+from __future__ import annotations
+
+import cProfile
+import json
+import pstats
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from sna.dynamics.jsbsim_fdm import bare_step_seconds
+from sna.errors import ScenarioError
+from sna.paths.bezier import BezierPath
+from sna.scenario import LoadedScenario, parse_scenario
+from sna.sim import build_strategy, run_scenario
+
+SIM_S = 300.0
+N_TREES = 200
+GOALS = {"with_log": 3.0, "no_log": 2.0}
+
+
+def forest_scenario(strategy: str) -> LoadedScenario:
+    """The benchmark's world: trees scattered 30-400 m either side of a 7 km leg east."""
+    rng = np.random.default_rng(2024)
+    trees = []
+    for k in range(N_TREES):
+        east = float(rng.uniform(300.0, 6800.0))
+        north = float(rng.choice([-1.0, 1.0]) * rng.uniform(30.0, 400.0))
+        radius = float(rng.uniform(2.0, 6.0))
+        trees.append(
+            f'[[obstacles]]\nkind = "cylinder"\nid = {k + 1}\n'
+            f"centre_en_m = [{east:.2f}, {north:.2f}]\nradius_m = {radius:.2f}\n"
+            f"height_m = 150.0\n"
+        )
+    text = f"""
+schema_version = 1
+name = "closed_loop_benchmark"
+seed = 1
+dynamics = "jsbsim"
+[sim]
+duration_s = {SIM_S}
+fdm_rate_hz = 120.0
+[initial]
+position_m = [0.0, 0.0]
+alt_msl_m = 100.0
+heading_deg = 90.0
+airspeed_mps = 20.0
+[path]
+waypoints_m = [[0.0, 0.0], [7000.0, 0.0]]
+alt_msl_m = 100.0
+[sensor]
+rate_hz = 200.0
+[avoidance]
+strategy = "{strategy}"
+""" + "\n".join(trees)
+    return LoadedScenario(
+        parse_scenario(text, source="closed_loop"), Path("closed_loop.toml"), text
+    )
+
+
+def _strategy() -> str:
+    """``combined`` when this version has it, else ``adapted_path``."""
+    probe = forest_scenario("combined").scenario
+    path = BezierPath.from_points(probe.path.waypoints_m, probe.path.construction)
+    try:
+        build_strategy(probe, path)
+    except ScenarioError:
+        return "adapted_path"
+    return "combined"
+
+
+def timed_run(loaded: LoadedScenario, log: bool) -> tuple[float, float]:
+    """(wall seconds, simulated seconds) of one run, start-up (trim, kernels) excluded as far
+    as a whole run allows: a short warm-up run compiles the kernels first."""
+    with tempfile.TemporaryDirectory() as tmp:
+        log_path = Path(tmp) / "run.mcap" if log else None
+        t0 = time.perf_counter()
+        result = run_scenario(loaded, log_path=log_path)
+        wall = time.perf_counter() - t0
+    return wall, result.sim_time_s
+
+
+PARTS = (
+    ("fdm", ("sna/dynamics/jsbsim_fdm.py", "sna/dynamics/kinematic.py", "sna/dynamics/battery.py")),
+    ("guidance_autopilot", ("sna/guidance/", "sna/autopilot/", "sna/paths/")),
+    ("laser", ("sna/sensing/", "sna/world/")),
+    ("mapping", ("sna/mapping/",)),
+    ("avoidance", ("sna/avoidance/",)),
+    ("log", ("sna/telemetry/", "/mcap/", "/mcap_protobuf/", "google/protobuf")),
+)
+
+
+def breakdown(loaded: LoadedScenario) -> dict[str, float]:
+    """Seconds per simulated second by part, from cProfile's own time per function."""
+    profiler = cProfile.Profile()
+    with tempfile.TemporaryDirectory() as tmp:
+        profiler.enable()
+        result = run_scenario(loaded, log_path=Path(tmp) / "run.mcap")
+        profiler.disable()
+    stats = pstats.Stats(profiler)
+    totals = dict.fromkeys([name for name, _ in PARTS] + ["loop_and_other"], 0.0)
+    for (filename, _line, _func), (_cc, _nc, tottime, _ct, callers) in stats.stats.items():
+        where = filename
+        if filename == "~":  # a builtin (JSBSim's C++, a numba kernel): charge its caller
+            where = max(callers.items(), key=lambda kv: kv[1][2])[0][0] if callers else "~"
+        part = next(
+            (name for name, needles in PARTS if any(n in where for n in needles)),
+            "loop_and_other",
+        )
+        totals[part] += tottime
+    return {k: round(v / result.sim_time_s * 1e3, 4) for k, v in totals.items()}
+
+
+def main() -> int:
+    strategy = _strategy()
+    loaded = forest_scenario(strategy)
+    warm = forest_scenario(strategy)
+    run_scenario(warm, duration_s=2.0)  # compile the numba kernels outside the timing
+    bare_per_step_s = bare_step_seconds(20000, rate_hz=120.0)
+    bare_per_sim_s = bare_per_step_s * 120.0
+    results = {}
+    for name, log in (("no_log", False), ("with_log", True)):
+        best = min(timed_run(loaded, log) for _ in range(2))
+        wall, sim = best
+        results[name] = {
+            "ratio": round(wall / sim / bare_per_sim_s, 3),
+            "real_time_factor": round(sim / wall, 1),
+            "wall_s": round(wall, 3),
+            "sim_s": round(sim, 3),
+            "goal": GOALS[name],
+        }
+        results[name]["meets"] = results[name]["ratio"] <= GOALS[name]
+    parts = breakdown(loaded)
+    line = {
+        "benchmark": "closed_loop",
+        "value": results["with_log"]["ratio"],
+        "unit": "whole loop with log / bare fdm.run(), per simulated second",
+        "goal": GOALS["with_log"],
+        "meets": results["with_log"]["meets"] and results["no_log"]["meets"],
+        "strategy": strategy,
+        "no_log": results["no_log"],
+        "with_log": results["with_log"],
+        "bare_fdm_ms_per_sim_s": round(bare_per_sim_s * 1e3, 4),
+        "ms_per_sim_s_by_part_profiled": parts,
+    }
+    for name, r in results.items():
+        print(
+            f"{name}: {r['ratio']}x bare FDM (goal {r['goal']}), {r['real_time_factor']}x real time"
+        )
+    print("profiled ms per simulated second:", parts)
+    print(json.dumps(line))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
