@@ -16,6 +16,11 @@
     ``RUN_REPEATS`` each, so the difference is an estimate). Wall time per simulated second
     of the run (``RunResult.sim_time_s``).
 
+``floor_step_us`` is the cheapest conceivable Python step (a method that integrates nothing and
+only builds and keeps the fresh :class:`~sna.dynamics.interface.AircraftState` a step must
+return); ``max_step_ratio_in_python`` = JSBSim step / that floor bounds what any CPython twin
+returning an ``AircraftState`` per step could reach.
+
 Prints one JSON line last: ``value`` is the step ratio (a); the run ratios and their goal are
 extra keys and ``meets`` needs both goals.
 """
@@ -29,6 +34,7 @@ from pathlib import Path
 from typing import Any
 
 from sna.autopilot.gains import load_gains
+from sna.dynamics.interface import AircraftState
 from sna.guidance.path_follower import FollowerParams, PathFollower
 from sna.paths.bezier import BezierPath
 from sna.scenario import load_scenario
@@ -37,7 +43,7 @@ from sna.sim import build_backend, run_scenario
 SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "paper_fig4.toml"
 CHUNK = 200
 REPEATS = 9
-RUN_REPEATS = 5
+RUN_REPEATS = 9
 STEP_GOAL = 20.0
 RUN_GOAL = 5.0
 
@@ -101,26 +107,58 @@ def step_seconds(dynamics: str, commands: list[Any]) -> float:
     return sum(best) / len(commands)
 
 
-def run_seconds(dynamics: str) -> tuple[float, float, float]:
-    """(fastest whole ``run_scenario``, fastest start-up, simulated seconds of the run)."""
+class _FloorBackend:
+    """The cheapest conceivable Python backend step: nothing integrated, one fresh
+    :class:`AircraftState` built from stored floats and kept (what ``step`` must return)."""
+
+    __slots__ = ("_state", "_values")
+
+    def __init__(self, state: AircraftState) -> None:
+        self._values = tuple(state)
+        self._state = state
+
+    def step(self, command: Any) -> AircraftState:
+        state = tuple.__new__(AircraftState, self._values)
+        self._state = state
+        return state
+
+
+def floor_step_seconds(commands: list[Any]) -> float:
+    """Seconds per :meth:`_FloorBackend.step`, timed like :func:`step_seconds`."""
+    backend = _FloorBackend(AircraftState(*([0.0] * len(AircraftState._fields))))
+    chunks = [commands[i : i + CHUNK] for i in range(0, len(commands), CHUNK)]
+    best = [math.inf] * len(chunks)
+    step = backend.step
+    for _ in range(REPEATS):
+        for i, chunk in enumerate(chunks):
+            t0 = time.perf_counter()
+            for command in chunk:
+                step(command)
+            best[i] = min(best[i], time.perf_counter() - t0)
+    return sum(best) / len(commands)
+
+
+def run_seconds() -> dict[str, tuple[float, float, float]]:
+    """Per backend: (fastest whole ``run_scenario``, fastest start-up, simulated seconds of the
+    run). The two backends' runs alternate, so load from other processes hits both alike."""
     loaded = load_scenario(SCENARIO)
     scenario = loaded.scenario
-    best_run = best_start = math.inf
-    sim_time_s = math.nan
+    found = {name: [math.inf, math.inf, math.nan] for name in ("jsbsim", "kinematic")}
     for _ in range(RUN_REPEATS):
-        t0 = time.perf_counter()
-        result = run_scenario(loaded, dynamics=dynamics)
-        best_run = min(best_run, time.perf_counter() - t0)
-        sim_time_s = result.sim_time_s
-        t0 = time.perf_counter()
-        gains = load_gains()  # the calls run_scenario makes before its loop
-        _follower(scenario)
-        backend, _ = build_backend(scenario, scenario.seed, dynamics, gains)
-        backend.state()
-        best_start = min(best_start, time.perf_counter() - t0)
-        if hasattr(backend, "close"):
-            backend.close()
-    return best_run, best_start, sim_time_s
+        for dynamics, best in found.items():
+            t0 = time.perf_counter()
+            result = run_scenario(loaded, dynamics=dynamics)
+            best[0] = min(best[0], time.perf_counter() - t0)
+            best[2] = result.sim_time_s
+            t0 = time.perf_counter()
+            gains = load_gains()  # the calls run_scenario makes before its loop
+            _follower(scenario)
+            backend, _ = build_backend(scenario, scenario.seed, dynamics, gains)
+            backend.state()
+            best[1] = min(best[1], time.perf_counter() - t0)
+            if hasattr(backend, "close"):
+                backend.close()
+    return {name: (v[0], v[1], v[2]) for name, v in found.items()}
 
 
 def main() -> int:
@@ -128,8 +166,10 @@ def main() -> int:
     kin_commands = fly_commands("kinematic")
     jsb_step = step_seconds("jsbsim", jsb_commands)
     kin_step = step_seconds("kinematic", kin_commands)
-    jsb_run, jsb_start, jsb_sim_s = run_seconds("jsbsim")
-    kin_run, kin_start, kin_sim_s = run_seconds("kinematic")
+    floor_step = floor_step_seconds(kin_commands)
+    runs = run_seconds()
+    jsb_run, jsb_start, jsb_sim_s = runs["jsbsim"]
+    kin_run, kin_start, kin_sim_s = runs["kinematic"]
     step_ratio = jsb_step / kin_step
     run_ratio = (jsb_run / jsb_sim_s) / (kin_run / kin_sim_s)
     loop_ratio = ((jsb_run - jsb_start) / jsb_sim_s) / ((kin_run - kin_start) / kin_sim_s)
@@ -143,6 +183,8 @@ def main() -> int:
                 "meets": step_ratio >= STEP_GOAL and run_ratio >= RUN_GOAL,
                 "jsbsim_step_us": round(jsb_step * 1e6, 3),
                 "kinematic_step_us": round(kin_step * 1e6, 3),
+                "floor_step_us": round(floor_step * 1e6, 3),
+                "max_step_ratio_in_python": round(jsb_step / floor_step, 1),
                 "run_ratio": round(run_ratio, 3),
                 "run_goal": RUN_GOAL,
                 "run_meets": run_ratio >= RUN_GOAL,
