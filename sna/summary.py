@@ -26,6 +26,33 @@ def format_run_summary(result: RunResult, out_dir: Path | None = None) -> str:
             else f"{result.min_separation_m:.1f} m",
         ),
     ]
+    if result.rms_cross_track_m is not None:
+        rows.append(
+            (
+                "tracking",
+                f"cross-track RMS {result.rms_cross_track_m:.2f} m, "
+                f"max {result.max_cross_track_m:.2f} m; altitude error max "
+                f"{result.max_altitude_error_m:.2f} m (after the first 10 s)",
+            )
+        )
+    for detection in result.detections:
+        east, north, _ = detection["position_enu_m"]
+        rows.append(
+            (
+                "detection",
+                f"t {detection['t_s']:.1f} s, D {detection['range_m']:.1f} m from "
+                f"({east:.0f}, {north:.0f}): category {detection['category']}, "
+                f"{detection['direction']}",
+            )
+        )
+    for manoeuvre in result.manoeuvres:
+        rows.append(
+            (
+                "manoeuvre",
+                f"{manoeuvre['kind']} {manoeuvre['direction']} {manoeuvre['drift_deg']:.0f} deg, "
+                f"{manoeuvre['t_start_s']:.1f}-{manoeuvre['t_end_s']:.1f} s",
+            )
+        )
     state = result.final_state
     if state is not None and state.is_finite():
         rows.append(
