@@ -609,9 +609,10 @@ class BezierPath:
         """The point of the path nearest to ``pos_m`` (east, north; extra entries ignored).
 
         Incremental: with a ``hint`` (the previous result, or an arc length) a damped Newton
-        search starts there and follows the local minimum, which costs a few microseconds in
-        the loop. Global fallback: without a hint, or when the local answer is farther than
-        ``far_m`` from the position, every arc-length table node that is a local minimum of
+        search starts there and follows the local minimum (a numba kernel: about a
+        microsecond in the loop, see :meth:`_track`; :func:`compile_kernels` compiles it).
+        Global fallback: without a hint, or when the local answer is farther than ``far_m``
+        from the position, every arc-length table node that is a local minimum of
         the distance (near the nearest node) seeds a search and the nearest answer wins. The
         path's ends clamp the search: beyond the last point the answer is the last point.
         """
@@ -626,17 +627,24 @@ class BezierPath:
     def _track(self, east: float, north: float, u: float, far_m: float) -> tuple[float, ...]:
         """The hinted branch of :meth:`closest_point` as a plain tuple in the field order of
         :class:`ClosestPoint`: :meth:`_newton` from ``u``, the global fallback beyond
-        ``far_m``, then :meth:`_closest_at`. The local search and the frame run in the numba
-        kernel :func:`_track_kernel` (the same arithmetic in the same order as the plain-float
-        methods, bit-identical; a test checks it): it runs at the control rate."""
+        ``far_m``, then :meth:`_closest_at`. It runs at the control rate, so the common case
+        runs in the numba kernel :func:`_track_kernel` (the same arithmetic in the same order,
+        bit-identical; a test checks it); the rest (the global fallback, and inputs the kernel
+        declines: non-finite values, a hint outside [0, m]) in :meth:`_track_reference`."""
         out = _track_kernel(self._rows, self._s_nodes, east, north, u, far_m * far_m)
         if out[0] == out[0]:
             return out
-        # the local answer is farther than far_m: global search, as in closest_point
-        u, d2 = out[1], out[2]
-        ug, d2g = self._global_u(east, north)
-        if d2g < d2 * (1.0 - 1e-12):
-            u = ug
+        return self._track_reference(east, north, u, far_m)
+
+    def _track_reference(
+        self, east: float, north: float, u: float, far_m: float
+    ) -> tuple[float, ...]:
+        """:meth:`_track` with the plain-float methods (the oracle of the kernel)."""
+        u, d2 = self._newton(east, north, u)
+        if d2 > far_m * far_m:
+            ug, d2g = self._global_u(east, north)
+            if d2g < d2 * (1.0 - 1e-12):
+                u = ug
         return tuple(self._closest_at(east, north, u))
 
     def _closest_at(self, east: float, north: float, u: float) -> ClosestPoint:
@@ -664,6 +672,8 @@ class BezierPath:
 # ------------------------------------------------------------------------------------- kernel
 
 _jit = numba.njit(cache=False, fastmath=False, nogil=True)
+_NAN9 = (math.nan,) * 9
+"""The kernel's "not handled here" answer."""
 
 
 @_jit
@@ -679,11 +689,15 @@ def _track_kernel(
     the same operations in the same order (IEEE arithmetic, no fast-math: bit-identical).
 
     ``rows`` holds per segment (x0, x1, x2, x3, 2 x2, y0, y1, y2, y3, 2 y2), ``s_nodes`` the
-    arc-length table. Returns the :class:`ClosestPoint` fields, or (nan, u, d², 0, …) when the
-    local answer's squared distance exceeds ``far2`` (the caller then searches globally).
+    arc-length table. Returns the :class:`ClosestPoint` fields, or NaNs when the local
+    answer's squared distance exceeds ``far2`` (the caller then searches globally) or when it
+    declines the input: a non-finite position or ``u`` outside [0, m] (the index would leave
+    the table; the caller's plain-float search handles these as it always did).
     """
     m = rows.shape[0]
     u_max = float(m)
+    if not (math.isfinite(east) and math.isfinite(north) and 0.0 <= u <= u_max):
+        return _NAN9
     best_u = -1.0
     best_d2 = math.inf
     d2 = math.inf
@@ -734,7 +748,7 @@ def _track_kernel(
         u = best_u
         d2 = best_d2
     if d2 > far2:
-        return (math.nan, u, d2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        return _NAN9
     # _closest_at: _frame_u and _s_of_u_scalar
     uc = u
     if uc <= 0.0:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -293,12 +294,27 @@ def test_path_is_immutable_value() -> None:
     assert hash(path) == hash(BezierPath(path.control_points))
 
 
+def _outcome(search: Callable[[], object]) -> object:
+    """The search's answer with NaN written as None (so equal answers compare equal), or the
+    type of the error it raised."""
+    try:
+        answer = search()
+    except (ValueError, IndexError) as error:
+        return type(error)
+    assert isinstance(answer, tuple)
+    return tuple(None if x != x else x for x in answer)
+
+
 @SETTINGS
 @given(
     point_sets(),
     constructions,
     st.lists(
-        st.tuples(st.floats(-1500.0, 1500.0), st.floats(-1500.0, 1500.0), st.floats(0.0, 1.0)),
+        st.tuples(
+            st.floats(-1500.0, 1500.0) | st.sampled_from([math.nan, math.inf]),
+            st.floats(-1500.0, 1500.0),
+            st.floats(-0.2, 1.2),
+        ),
         min_size=1,
         max_size=8,
     ),
@@ -311,21 +327,27 @@ def test_hinted_kernel_is_bit_identical_to_the_plain_float_search(
     far_m: float,
 ) -> None:
     # oracle: the numba kernel behind closest_point(pos, hint) against the obvious plain-float
-    # methods (_newton from the hint's u, the global fallback beyond far_m, _closest_at)
+    # methods (_newton from the hint's u, the global fallback beyond far_m, _closest_at); hints
+    # outside [0, m] and non-finite positions end as they always did
     path = build(points, construction)
     m = path.segment_count
     for east, north, hint_fraction in queries:
         u0 = hint_fraction * m
-        u, d2 = path._newton(east, north, u0)
-        if d2 > far_m * far_m:
-            ug, d2g = path._global_u(east, north)
-            if d2g < d2 * (1.0 - 1e-12):
-                u = ug
-        slow = tuple(path._closest_at(east, north, u))
-        fast = path._track(east, north, u0, far_m)
-        assert fast == slow  # bit for bit
-        hint = path.closest_point((east, north), hint=path.closest_point((east + 3.0, north)))
-        assert hint == path._closest_at(east, north, hint.u)
+
+        def slow(east: float = east, north: float = north, u0: float = u0) -> tuple[float, ...]:
+            u, d2 = path._newton(east, north, u0)
+            if d2 > far_m * far_m:
+                ug, d2g = path._global_u(east, north)
+                if d2g < d2 * (1.0 - 1e-12):
+                    u = ug
+            return tuple(path._closest_at(east, north, u))
+
+        fast = _outcome(lambda e=east, n=north, u=u0: path._track(e, n, u, far_m))
+        assert fast == _outcome(slow)  # bit for bit
+        if 0.0 <= hint_fraction <= 1.0 and math.isfinite(east):
+            assert type(fast) is tuple and None not in fast  # the common case answered
+            hint = path.closest_point((east, north), path.closest_point((east + 3.0, north)))
+            assert hint == path._closest_at(east, north, hint.u)
 
 
 def test_compile_kernels_compiles_the_hinted_search() -> None:
