@@ -187,8 +187,9 @@ def _constants(params: FollowerParams) -> tuple[float, float, float, float, floa
     )
 
 
-_last_constants: list[tuple[FollowerParams, tuple[float, float, float, float, float, float]]] = []
-"""One-entry cache of :func:`_constants` for :func:`follower_step` called with the same params."""
+_last_constants: list[Any] = [None]
+"""One-entry cache of :func:`_constants` for :func:`follower_step` called with the same params:
+(params, constants), replaced whole so that a reader always sees a matching pair."""
 
 
 def follower_step(
@@ -205,11 +206,12 @@ def follower_step(
     ``dt_s`` is the time since the previous step (it paces the swap blend). Plain floats
     throughout (it runs at the control rate); the bank command is :func:`bank_from_course`.
     """
-    if _last_constants and _last_constants[0][0] is params:
-        constants = _last_constants[0][1]
+    entry = _last_constants[0]
+    if entry is not None and entry[0] is params:
+        constants = entry[1]
     else:
         constants = _constants(params)
-        _last_constants[:] = [(params, constants)]
+        _last_constants[0] = (params, constants)
     raw, command = _step(state, aircraft, constants, dt_s, course_offset_rad)
     return _as_state(raw), command
 
