@@ -1,0 +1,684 @@
+"""Strategies on the occupancy map (paper section IV.B; issue 6, sections 5 and 6).
+
+:class:`DistanceTransformStrategy` (scenario strategy ``distance_transform``):
+
+- **Map.** Every perceived laser sample (never the truth) goes into an
+  :class:`~sna.mapping.occupancy.OccupancyGrid` (hit cell occupied, crossed cells freer, ground
+  returns and missing returns mark nothing); the cells that flip feed the exact
+  :class:`~sna.mapping.incremental.IncrementalEDT` (saturated at the larger of the danger
+  saturation and the largest planning clearance of :class:`~sna.avoidance.replan.ReplanParams`).
+  The normalized danger map of Fig. 9 is :meth:`DistanceTransformStrategy.danger_map`.
+- **Trigger.** A sample whose newly occupied cells lie (centre) within ``conflict_m`` of the
+  current path's polyline ahead of the aircraft (from its closest point, ``conflict_horizon_m``
+  far) raises a TA advisory (once per episode) and marks a replan due.
+- **Replan**, at most once per ``min_replan_interval_s`` (rate limit on the simulation clock):
+  at the next :meth:`update`, the current path ahead is checked against the whole distance map
+  (a polyline point whose cell is closer than ``conflict_m`` to an occupied cell is a conflict);
+  with a conflict, :func:`~sna.avoidance.replan.replan` plans from the aircraft back onto the
+  reference path (the original, or the offline plan). A found path is handed to the loop
+  (``Decision.path``) with an RA advisory, a :class:`~sna.avoidance.detection.Detection` of the
+  triggering return (Table 2 category of its horizontal distance, direction = the side of the
+  detour) and a manoeuvre record of kind ``"replan"`` that ends when the aircraft passes the
+  junction with the reference path (or at the next replan, or at :meth:`finish`). A failed
+  replan is retried after the interval while the conflict lasts; a conflict that disappears
+  (cells freed again) cancels it.
+- **Offline planning** before take-off: ``prior_occupied`` (a bool matrix ``[row=north,
+  col=east]`` of the grid's shape, e.g. a loaded ``.npy``, or ``(k, 2)`` cells ``(iy, ix)``)
+  is loaded as known obstacles (saturated log-odds) and the original path is replanned around
+  them, conflict after conflict (:meth:`plan_offline`); :attr:`initial_path` is then the
+  planned path, handed to the loop by the first :meth:`update`.
+
+:class:`CombinedStrategy` (``combined``): the immediate Table 2 drift of
+:class:`~sna.avoidance.strategy.AdaptedPathStrategy` on detection, handing over to the replanned
+path once the map holds the obstacle: while the adapted manager drifts, the map part replans
+(rate-limited) as soon as the map shows a conflict with the ORIGINAL path ahead; a found path
+closes the drift record, is swapped in and the adapted manager goes back to nominal (it keeps
+its tracks, its advisories and its vertical avoidance). While the replanned path is flown, a new
+drift of the adapted manager is let through only for a return that threatens the flown path (its
+hit point within ``conflict_m`` of the path ahead); returns of obstacles the path already clears
+give no drift.
+
+Cost statistic: :attr:`DistanceTransformStrategy.update_cost_s` holds the wall time
+(``time.perf_counter``) of every map update (occupancy + EDT, one entry per laser sample) and
+:attr:`~DistanceTransformStrategy.replan_cost_s` that of every replan. They are the ONLY use of
+the wall clock, never feed a decision and must stay out of deterministic results.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field, replace
+from enum import StrEnum
+
+import numpy as np
+from numpy.typing import NDArray
+
+from sna.avoidance.adapted_path import (
+    AdaptedPathConfig,
+    Advisory,
+    AvoidanceState,
+    Event,
+    Manoeuvre,
+    ManoeuvreKind,
+    Phase,
+)
+from sna.avoidance.categories import AdvisoryLevel, Category, CategoryTable, Direction
+from sna.avoidance.detection import Detection, DetectionConfig, perceive_return
+from sna.avoidance.replan import (
+    ReplanParams,
+    ReplanResult,
+    head_control_points,
+    replan,
+)
+from sna.avoidance.strategy import AdaptedPathStrategy, Decision
+from sna.dynamics.interface import AircraftState
+from sna.errors import InputError
+from sna.mapping.distance import normalized_map
+from sna.mapping.incremental import IncrementalEDT
+from sna.mapping.occupancy import GridSpec, OccupancyGrid, OccupancyParams
+from sna.paths.bezier import BezierPath, ClosestPoint
+from sna.sensing.laser import PerceivedSample
+
+__all__ = [
+    "CombinedStrategy",
+    "DistanceTransformStrategy",
+    "MapManoeuvreKind",
+    "MapStrategyConfig",
+]
+
+_log = logging.getLogger(__name__)
+
+_POLYLINE_STEP_M = 2.0
+
+
+class MapManoeuvreKind(StrEnum):
+    """Manoeuvre kinds of the map strategies (``Manoeuvre.kind``; JSON ``"replan"``)."""
+
+    REPLAN = "replan"
+
+
+@dataclass(frozen=True, slots=True)
+class MapStrategyConfig:
+    """Parameters of the map strategies (SI units).
+
+    ``replan``: the replanning rules (clearance 20 m, danger saturation 40 m, danger weight 1,
+    20 m/s, 35° bank ...); ``occupancy``: the log-odds sensor model; ``table``: Table 2 for the
+    category of the detections; ``detection``: how a return's horizontal distance is taken;
+    ``min_replan_interval_s`` (1 s): least time between two replans; ``conflict_horizon_m``
+    (500 m): how far ahead the current path is checked; ``conflict_m`` (None: ``clearance_m -
+    cell_m``): centre distance below which an occupied cell conflicts with the path;
+    ``offline_back_m`` (150 m): offline, a detour starts this far before a conflict;
+    ``max_offline_detours`` (32): bound of the offline loop.
+    """
+
+    replan: ReplanParams = field(default_factory=ReplanParams)
+    occupancy: OccupancyParams = field(default_factory=OccupancyParams)
+    table: CategoryTable = field(default_factory=CategoryTable)
+    detection: DetectionConfig = field(default_factory=DetectionConfig)
+    min_replan_interval_s: float = 1.0
+    conflict_horizon_m: float = 500.0
+    conflict_m: float | None = None
+    offline_back_m: float = 150.0
+    max_offline_detours: int = 32
+
+    def __post_init__(self) -> None:
+        for name in ("min_replan_interval_s", "conflict_horizon_m", "offline_back_m"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise InputError(f"{name}: must be finite and >= 0, got {value!r}")
+        if self.conflict_m is not None and not (
+            math.isfinite(self.conflict_m) and self.conflict_m > 0.0
+        ):
+            raise InputError(f"conflict_m: must be finite and > 0, got {self.conflict_m!r}")
+        if self.max_offline_detours < 0:
+            raise InputError(f"max_offline_detours: must be >= 0, got {self.max_offline_detours}")
+
+
+class _Trigger:
+    """The return that made a replan due (kept until the replan is done or cancelled)."""
+
+    __slots__ = ("distance_m", "hit_enu_m", "kappa_1pm", "position_enu_m", "t_s")
+
+    def __init__(
+        self,
+        t_s: float,
+        distance_m: float,
+        hit_enu_m: tuple[float, float, float],
+        position_enu_m: tuple[float, float, float],
+        kappa_1pm: float,
+    ) -> None:
+        self.t_s = t_s
+        self.distance_m = distance_m
+        self.hit_enu_m = hit_enu_m
+        self.position_enu_m = position_enu_m
+        self.kappa_1pm = kappa_1pm
+
+
+def _course(aircraft: AircraftState) -> float:
+    if math.hypot(aircraft.v_east_mps, aircraft.v_north_mps) > 0.5:
+        return aircraft.course_rad
+    return aircraft.heading_rad
+
+
+def _state_at(path: BezierPath, s_m: float, t_s: float, speed_mps: float) -> AircraftState:
+    """A level state on ``path`` at ``s_m`` moving along it (for offline planning)."""
+    e, n = (float(c) for c in path.position(s_m))
+    te, tn = (float(c) for c in path.tangent(s_m))
+    base = dict.fromkeys(AircraftState._fields, 0.0)
+    base.update(
+        t_s=t_s,
+        east_m=e,
+        north_m=n,
+        heading_rad=math.atan2(te, tn),
+        v_east_mps=speed_mps * te,
+        v_north_mps=speed_mps * tn,
+        airspeed_mps=speed_mps,
+    )
+    return AircraftState(**base)
+
+
+class DistanceTransformStrategy:
+    """Strategy ``distance_transform`` (section IV.B): the map from perceived samples, the exact
+    incremental EDT, replanning on the danger map (see the module docstring).
+
+    ``original_path``: the mission path (ENU m); ``spec``: the map's grid; ``config``:
+    :class:`MapStrategyConfig`; ``prior_occupied``: known obstacles for offline planning (bool
+    ``spec.shape`` matrix or ``(k, 2)`` cells), None for none.
+    """
+
+    def __init__(
+        self,
+        original_path: BezierPath,
+        spec: GridSpec,
+        config: MapStrategyConfig | None = None,
+        *,
+        prior_occupied: NDArray[np.generic] | None = None,
+    ) -> None:
+        self.config = MapStrategyConfig() if config is None else config
+        self.spec = spec
+        rp = self.config.replan
+        self._conflict_m = (
+            rp.clearance_m - spec.cell_m
+            if self.config.conflict_m is None
+            else self.config.conflict_m
+        )
+        edt_saturation = max(
+            rp.saturation_m, rp.clearance_m + math.sqrt(2.0) * spec.cell_m + max(rp.plan_margins_m)
+        )
+        self._edt_saturation_m = edt_saturation
+        self.grid = OccupancyGrid(spec, self.config.occupancy)
+        self.edt = IncrementalEDT.for_grid(spec, edt_saturation)
+        self.original = original_path
+        self.reference = original_path
+        """The path replans rejoin: the original, or the offline plan."""
+        self.path = original_path
+        """The path the follower flies."""
+        self._hint: ClosestPoint | None = None
+        self._ref_hint: ClosestPoint | None = None
+        self._s_a = 0.0
+        self._poly: NDArray[np.float64] = np.empty((0, 2))
+        self._poly_s: NDArray[np.float64] = np.empty(0)
+        self._set_path(original_path)
+        self._trigger: _Trigger | None = None
+        self._due = False
+        self._ta_open = False
+        self._next_replan_s = -math.inf
+        self._pending_path: BezierPath | None = None
+        self._pending_events: list[Event] = []
+        self._record: tuple[float, Category | None, Direction, float] | None = None
+        self._junction_s_m = math.nan
+        self._detections = 0
+        self.map_updates = 0
+        """Samples that flipped at least one cell."""
+        self.replans = 0
+        """Replans that found a path (offline ones included)."""
+        self.replan_failures = 0
+        self.update_cost_s: list[float] = []
+        """Wall time of each map update (one per sample): statistics only, not deterministic."""
+        self.replan_cost_s: list[float] = []
+        """Wall time of each replan: statistics only, not deterministic."""
+        self.last_replan: ReplanResult | None = None
+        if prior_occupied is not None:
+            self.plan_offline(prior_occupied)
+
+    # ------------------------------------------------------------------------- read access
+    @property
+    def initial_path(self) -> BezierPath:
+        """The path to fly from the start (the offline plan, or the original)."""
+        return self.reference
+
+    def danger_map(self) -> tuple[NDArray[np.float64], tuple[float, float], float] | None:
+        """The normalized map of Fig. 9 for logging: ``(array [row=north, col=east] in [0, 1]
+        (0 on obstacles, 1 at and beyond the danger saturation), origin_enu_m of the south-west
+        corner, cell_m)``."""
+        norm = normalized_map(
+            self.edt.distance_cells(), self.spec.cell_m, self.config.replan.saturation_m
+        )
+        return norm, self.spec.origin_enu_m, self.spec.cell_m
+
+    # ------------------------------------------------------------------------- internals
+    def _set_path(self, path: BezierPath) -> None:
+        self.path = path
+        self._hint = None
+        self._s_a = 0.0
+        count = max(math.ceil(path.length_m / _POLYLINE_STEP_M), 1)
+        self._poly_s = np.linspace(0.0, path.length_m, count + 1)
+        self._poly = path.position(self._poly_s)
+
+    def _near_path_ahead(self, points_en_m: NDArray[np.float64]) -> bool:
+        """True when a point lies within ``conflict_m`` of the current path ahead."""
+        s0 = self._s_a
+        lo = int(np.searchsorted(self._poly_s, s0))
+        hi = int(np.searchsorted(self._poly_s, s0 + self.config.conflict_horizon_m))
+        seg = self._poly[lo : hi + 1]
+        if seg.shape[0] == 0:
+            return False
+        d2 = (seg[None, :, 0] - points_en_m[:, None, 0]) ** 2 + (
+            seg[None, :, 1] - points_en_m[:, None, 1]
+        ) ** 2
+        return bool(d2.min() < self._conflict_m**2)
+
+    def path_conflict(
+        self, path: BezierPath, s_from_m: float, length_m: float | None = None
+    ) -> float | None:
+        """Arc length of the first point of ``path`` in ``[s_from_m, s_from_m + length_m]``
+        (to the end when None) whose cell is closer than ``conflict_m`` to an occupied cell of
+        the map (centre to centre); None when there is none."""
+        s_to = path.length_m if length_m is None else min(path.length_m, s_from_m + length_m)
+        if s_to <= s_from_m:
+            return None
+        step = 0.5 * self.spec.cell_m
+        s = np.arange(s_from_m, s_to + 0.5 * step, step)
+        cells = self.spec.cells_of(path.position(np.minimum(s, path.length_m)))
+        inside = self.spec.inside(cells)
+        if not inside.any():
+            return None
+        ci = cells[inside]
+        sq = self.edt.sq_cells[ci[:, 0], ci[:, 1]]
+        limit = (self._conflict_m / self.spec.cell_m) ** 2
+        bad = np.flatnonzero(sq < limit)
+        if bad.shape[0] == 0:
+            return None
+        return float(s[inside][bad[0]])
+
+    def _map_sample(self, sample: PerceivedSample) -> NDArray[np.int64]:
+        """Occupancy + EDT update; returns the newly occupied cells."""
+        t0 = time.perf_counter()
+        changes = self.grid.integrate(sample)
+        if not changes.empty:
+            self.edt.update(insert=changes.occupied, remove=changes.freed)
+            self.map_updates += 1
+        self.update_cost_s.append(time.perf_counter() - t0)
+        return changes.occupied
+
+    def _note_trigger(self, sample: PerceivedSample, aircraft: AircraftState) -> None:
+        ret = perceive_return(sample, self.config.detection)
+        if ret is None:
+            return
+        if self._trigger is None:
+            cp = self.reference.closest_point((aircraft.east_m, aircraft.north_m), self._ref_hint)
+            self._ref_hint = cp
+            self._trigger = _Trigger(
+                ret.t_s,
+                ret.distance_m,
+                ret.hit_enu_m,
+                (aircraft.east_m, aircraft.north_m, aircraft.up_m),
+                cp.curvature_1pm,
+            )
+        if not self._ta_open:
+            self._pending_events.append(Advisory(ret.t_s, AdvisoryLevel.TA, ret.distance_m))
+            self._ta_open = True
+        self._due = True
+
+    def _close_record(self, t_s: float) -> None:
+        if self._record is None:
+            return
+        t0, category, side, drift_deg = self._record
+        self._pending_events.append(
+            Manoeuvre(t0, t_s, MapManoeuvreKind.REPLAN, category, side, drift_deg)  # type: ignore[arg-type]
+        )
+        self._record = None
+        self._junction_s_m = math.nan
+
+    def _replan_now(self, aircraft: AircraftState) -> ReplanResult:
+        t0 = time.perf_counter()
+        result = replan(
+            self.edt.distance_cells(),
+            self.spec,
+            aircraft,
+            self.reference,
+            params=self.config.replan,
+        )
+        self.replan_cost_s.append(time.perf_counter() - t0)
+        self.last_replan = result
+        return result
+
+    def _accept(
+        self, result: ReplanResult, aircraft: AircraftState, *, detection: bool
+    ) -> BezierPath:
+        """Install a found replan: events, record, the new current path."""
+        assert result.path is not None
+        t = aircraft.t_s
+        side = Direction.LEFT if result.max_offset_m > 0.0 else Direction.RIGHT
+        trig = self._trigger
+        category = None if trig is None else self.config.table.classify(trig.distance_m)
+        self._close_record(t)
+        if detection and trig is not None and category is not None:
+            self._pending_events.append(
+                Detection(
+                    trig.t_s,
+                    trig.distance_m,
+                    category,
+                    side,
+                    trig.kappa_1pm,
+                    trig.position_enu_m,
+                    trig.hit_enu_m,
+                    self._detections,
+                    math.inf,
+                    False,
+                )
+            )
+            self._detections += 1
+        distance = trig.distance_m if trig is not None else math.nan
+        self._pending_events.append(Advisory(t, AdvisoryLevel.RA, distance))
+        # the record's angle: that of a symmetric detour with the same offset and length
+        drift_deg = math.degrees(math.atan2(abs(result.max_offset_m), result.junction_s_m / 2.0))
+        self._record = (t, category, side, drift_deg)
+        self._junction_s_m = result.junction_s_m
+        self._set_path(result.path)
+        self._trigger = None
+        self._due = False
+        self._ta_open = False
+        self.replans += 1
+        return result.path
+
+    # ------------------------------------------------------------------------- offline
+    def plan_offline(self, known_occupied_cells: NDArray[np.generic]) -> BezierPath:
+        """Load known obstacles (bool matrix of ``spec.shape`` ``[row=north, col=east]`` or
+        ``(k, 2)`` cells ``(iy, ix)``) as saturated map cells and replan the reference path
+        around them before take-off: each conflict of the path gets a detour that starts
+        ``offline_back_m`` before it (farther back when that point is blocked), spliced in
+        exactly (de Casteljau). Returns the planned path (also :attr:`initial_path`). A conflict
+        no detour can clear is logged and left in the path."""
+        known = np.asarray(known_occupied_cells)
+        if known.dtype == np.bool_ and known.shape == self.spec.shape:
+            matrix = known
+        else:
+            cells = known.astype(np.int64).reshape(-1, 2)
+            if not self.spec.inside(cells).all():
+                raise InputError("prior_occupied: cells outside the map")
+            matrix = np.zeros(self.spec.shape, dtype=bool)
+            matrix[cells[:, 0], cells[:, 1]] = True
+        grid = OccupancyGrid.from_obstacle_matrix(
+            matrix, self.spec.origin_enu_m, self.spec.cell_m, self.config.occupancy
+        )
+        if self.update_cost_s:
+            raise InputError("plan_offline: the known obstacles must be loaded before take-off")
+        self.grid = grid
+        self.edt = IncrementalEDT.for_grid(
+            self.spec, self._edt_saturation_m, self.grid.occupied.copy()
+        )
+        path = self.original
+        speed = self.config.replan.speed_mps
+        s_done = 0.0
+        for _ in range(self.config.max_offline_detours):
+            s_conf = self.path_conflict(path, s_done)
+            if s_conf is None:
+                break
+            result = None
+            for factor in (1.0, 1.5, 2.0, 3.0):
+                s_start = max(s_conf - factor * self.config.offline_back_m, 0.0)
+                state = _state_at(path, s_start, 0.0, speed)
+                result = replan(
+                    self.edt.distance_cells(), self.spec, state, path, params=self.config.replan
+                )
+                if result.found or s_start == 0.0:
+                    break
+            if result is None or not result.found or result.path is None:
+                _log.warning(
+                    "offline plan: no detour for the conflict at s = %.0f m (%s)",
+                    s_conf,
+                    "none" if result is None else result.status.value,
+                )
+                self.replan_failures += 1
+                s_done = s_conf + self.spec.cell_m
+                continue
+            if s_start > 1e-6:
+                head = head_control_points(path, s_start)
+                path = BezierPath(np.vstack((head, result.path.control_points[1:])))
+                s_done = s_start + result.junction_s_m
+            else:
+                path = result.path
+                s_done = result.junction_s_m
+            self.replans += 1
+        self.reference = path
+        self._ref_hint = None
+        if path is not self.original:
+            self._pending_path = path
+        self._set_path(path)
+        return path
+
+    # ------------------------------------------------------------------------- Strategy
+    def on_sample(self, sample: PerceivedSample, aircraft: AircraftState) -> None:
+        """Map the perceived sample; a newly occupied cell near the path ahead makes a replan
+        due (and raises a TA)."""
+        new = self._map_sample(sample)
+        if new.shape[0] and self._near_path_ahead(self.spec.centers_enu_m(new)):
+            self._note_trigger(sample, aircraft)
+
+    def _track(self, aircraft: AircraftState) -> None:
+        cp = self.path.closest_point((aircraft.east_m, aircraft.north_m), self._hint)
+        self._hint = cp
+        self._s_a = cp.s_m
+        if self._record is not None and cp.s_m >= self._junction_s_m:
+            self._close_record(aircraft.t_s)
+
+    def _due_replan(self, aircraft: AircraftState) -> BezierPath | None:
+        """Rate-limited replan when one is due and the path ahead still conflicts."""
+        if not self._due or aircraft.t_s < self._next_replan_s:
+            return None
+        s_conf = self.path_conflict(self.path, self._s_a, self.config.conflict_horizon_m)
+        if s_conf is None:  # the cells were freed again
+            self._due = False
+            self._trigger = None
+            self._ta_open = False
+            return None
+        self._next_replan_s = aircraft.t_s + self.config.min_replan_interval_s
+        result = self._replan_now(aircraft)
+        if not result.found:
+            self.replan_failures += 1
+            _log.debug("replan at t = %.2f s failed: %s", aircraft.t_s, result.status.value)
+            return None
+        return self._accept(result, aircraft, detection=True)
+
+    def update(self, aircraft: AircraftState) -> Decision:
+        """Track the aircraft on the current path, close a passed replan record, replan when
+        due (at most once per ``min_replan_interval_s``)."""
+        self._track(aircraft)
+        path = self._pending_path
+        self._pending_path = None
+        new = self._due_replan(aircraft)
+        if new is not None:
+            path = new
+        events = tuple(self._pending_events)
+        self._pending_events.clear()
+        return Decision(path, 0.0, events)
+
+    def finish(self, t_s: float) -> tuple[Event, ...]:
+        """Close the open replan record at ``t_s``."""
+        self._close_record(t_s)
+        events = tuple(self._pending_events)
+        self._pending_events.clear()
+        return events
+
+
+class _Mode(StrEnum):
+    ADAPTED = "adapted"
+    MAP = "map"
+
+
+class CombinedStrategy:
+    """Strategy ``combined``: the Table 2 drift first, then the replanned path once the map
+    holds the obstacle (see the module docstring). ``adapted_config`` and ``map_config``
+    configure the two parts; ``prior_occupied`` as for :class:`DistanceTransformStrategy`."""
+
+    def __init__(
+        self,
+        original_path: BezierPath,
+        spec: GridSpec,
+        adapted_config: AdaptedPathConfig | None = None,
+        map_config: MapStrategyConfig | None = None,
+        *,
+        prior_occupied: NDArray[np.generic] | None = None,
+    ) -> None:
+        self.map = DistanceTransformStrategy(
+            original_path, spec, map_config, prior_occupied=prior_occupied
+        )
+        self.adapted = AdaptedPathStrategy(self.map.reference, adapted_config)
+        self.mode = _Mode.ADAPTED
+        self.handovers = 0
+        self._pending_path: BezierPath | None = self.map._pending_path
+        self.map._pending_path = None
+
+    @property
+    def initial_path(self) -> BezierPath:
+        """The path to fly from the start (the offline plan, or the original)."""
+        return self.map.initial_path
+
+    @property
+    def update_cost_s(self) -> list[float]:
+        """Wall time of each map update: statistics only (see the module docstring)."""
+        return self.map.update_cost_s
+
+    @property
+    def map_updates(self) -> int:
+        """Samples that flipped at least one map cell."""
+        return self.map.map_updates
+
+    def danger_map(self) -> tuple[NDArray[np.float64], tuple[float, float], float] | None:
+        """The normalized danger map (see :meth:`DistanceTransformStrategy.danger_map`)."""
+        return self.map.danger_map()
+
+    def on_sample(self, sample: PerceivedSample, aircraft: AircraftState) -> None:
+        """Map the sample, then let the adapted manager classify it (a drift on a return that
+        the flown replanned path already clears is suppressed)."""
+        new = self.map._map_sample(sample)
+        before = self.adapted.state
+        self.adapted.on_sample(sample, aircraft)
+        after = self.adapted.state
+        drift = after.pending_path is not None and after.pending_path is not before.pending_path
+        if self.mode is _Mode.MAP:
+            if drift:
+                ret = perceive_return(sample, self.map.config.detection)
+                hit = None if ret is None else np.array([ret.hit_enu_m[:2]])
+                if hit is not None and self.map._near_path_ahead(hit):
+                    # a threat to the flown path: the immediate drift takes over again
+                    self.map._close_record(aircraft.t_s)
+                    self.map._due = False
+                    self.map._trigger = None
+                    self.map._ta_open = False
+                    self.mode = _Mode.ADAPTED
+                else:
+                    self.adapted.state = self._suppressed(before, after)
+            elif new.shape[0] and self.map._near_path_ahead(self.map.spec.centers_enu_m(new)):
+                self.map._note_trigger(sample, aircraft)
+
+    @staticmethod
+    def _suppressed(before: AvoidanceState, after: AvoidanceState) -> AvoidanceState:
+        """``after`` without its new lateral decision: the tracks and the TA / PULL_UP
+        advisories stay, the drift, its RA and its detection go."""
+        new_events = after.pending_events[len(before.pending_events) :]
+        keep = tuple(
+            e for e in new_events if isinstance(e, Advisory) and e.level is not AdvisoryLevel.RA
+        )
+        return replace(
+            before,
+            tracks=after.tracks,
+            next_track_id=after.next_track_id,
+            original_hint=after.original_hint,
+            altitude_target_m=after.altitude_target_m,
+            last_warning_s=after.last_warning_s,
+            climb_start_s=after.climb_start_s,
+            pending_events=before.pending_events + keep,
+        )
+
+    def _handover(self, aircraft: AircraftState) -> BezierPath | None:
+        """While the adapted manager drifts: replan as soon as the map conflicts with the
+        reference path ahead (rate-limited)."""
+        m = self.map
+        st = self.adapted.state
+        if st.phase is not Phase.DRIFT or aircraft.t_s < m._next_replan_s:
+            return None
+        cp = m.reference.closest_point((aircraft.east_m, aircraft.north_m), m._ref_hint)
+        m._ref_hint = cp
+        if m.path_conflict(m.reference, cp.s_m, m.config.conflict_horizon_m) is None:
+            return None  # the map does not hold the obstacle (yet)
+        m._next_replan_s = aircraft.t_s + m.config.min_replan_interval_s
+        result = m._replan_now(aircraft)
+        if not result.found:
+            m.replan_failures += 1
+            return None
+        # close the drift record, hand the lateral control to the map
+        events = list(st.pending_events)
+        if not math.isnan(st.record_start_s) and st.category is not None and st.side is not None:
+            events.append(
+                Manoeuvre(
+                    st.record_start_s,
+                    aircraft.t_s,
+                    ManoeuvreKind.DRIFT,
+                    st.category,
+                    st.side,
+                    math.degrees(st.drift_rad),
+                )
+            )
+        path = m._accept(result, aircraft, detection=False)
+        self.adapted.state = replace(
+            st,
+            phase=Phase.NOMINAL,
+            path=path,
+            path_hint=None,
+            manoeuvre_tracks=frozenset(),
+            category=None,
+            side=None,
+            record_start_s=math.nan,
+            junction_s_m=math.nan,
+            pending_path=None,
+            pending_events=tuple(events),
+        )
+        self.mode = _Mode.MAP
+        self.handovers += 1
+        return path
+
+    def update(self, aircraft: AircraftState) -> Decision:
+        """The adapted manager's decision (drift, rejoin, climb), overridden by a handover to
+        the replanned path or by a map replan while the map is in charge."""
+        m = self.map
+        path = self._pending_path
+        self._pending_path = None
+        if self.mode is _Mode.ADAPTED:
+            new = self._handover(aircraft)
+            out = self.adapted.update(aircraft)
+            if new is not None:
+                path = new
+            elif out.path is not None:
+                path = out.path
+                m._set_path(out.path)
+            m._track(aircraft)
+        else:
+            out = self.adapted.update(aircraft)
+            m._track(aircraft)
+            new = m._due_replan(aircraft)
+            if new is not None:
+                path = new
+            elif m._record is None:
+                # the replanned detour is passed: the adapted manager flies the rest
+                self.mode = _Mode.ADAPTED
+        events = out.events + tuple(m._pending_events)
+        m._pending_events.clear()
+        return Decision(path, out.altitude_offset_m, events)
+
+    def finish(self, t_s: float) -> tuple[Event, ...]:
+        """Close the open records of both parts at ``t_s``."""
+        return self.adapted.finish(t_s) + self.map.finish(t_s)
