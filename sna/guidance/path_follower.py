@@ -354,7 +354,11 @@ def _as_state(raw: tuple[Any, ...]) -> FollowerState:
 
 
 class PathFollower:
-    """A thin mutable shell around :func:`follower_step` for the simulation loop."""
+    """A thin mutable shell around :func:`follower_step` for the simulation loop.
+
+    It keeps the state as the plain tuple of :func:`_step` (``state`` builds the
+    :class:`FollowerState` when asked), which spares two NamedTuple constructions per step.
+    """
 
     __slots__ = ("_constants", "_params", "_raw")
 
