@@ -14,7 +14,9 @@
     follower: what a campaign pays per run); ``run_ratio_loop_only`` subtracts the start-up,
     timed separately as the same calls ``run_scenario`` makes before its loop (fastest of
     ``RUN_REPEATS`` each, so the difference is an estimate). Wall time per simulated second
-    of the run (``RunResult.sim_time_s``).
+    of the run (``RunResult.sim_time_s``). The process is warm: the one-time numba
+    compilation of the kernels a run uses (closest point, world; about 1 s each per process,
+    see ``compile_kernels()`` in their modules) happens in the recording flights first.
 
 ``floor_step_us`` is the cheapest conceivable Python step (a method that integrates nothing and
 only builds and keeps the fresh :class:`~sna.dynamics.interface.AircraftState` a step must
