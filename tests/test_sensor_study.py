@@ -104,12 +104,20 @@ def test_outputs_are_written(study: ModuleType, small, tmp_path: Path) -> None:
     )
     assert periods[0].period_s == 5.0 and set(periods[0].cells) == set(config.rates_hz)
     assert periods[0].cells[10.0].trials[0].along_m <= 2 * 20.0 * 5.0 * 2 + 400.0
-    study.write_markdown(result, md, periods)
+    winds = study.run_wind_sweep(
+        replace(config, n_per_cell=6), crosswinds_mps=(4.0,), amplitudes_deg=(8.0,)
+    )
+    row = winds[0]
+    assert math.degrees(row.crab_rad) == pytest.approx(11.537, abs=1e-3)
+    assert row.compensated.amplitude_deg == pytest.approx(8.0 + 11.537, abs=1e-3)
+    # crabbed upwind, the plain weave misses what the widened one sees
+    assert row.compensated.detected > row.cells[8.0].detected
+    study.write_markdown(result, md, periods, winds)
     study.write_png(result, png)
     text = md.read_text(encoding="utf-8")
     rows = [line for line in text.splitlines() if line.startswith("| 5 m |")]
     assert len(rows) == 3 * len(config.rates_hz)  # p, first seen >= 300 m, median range
-    assert "±8°" in text and "Headline" in text and "| 5 s |" in text
+    assert "±8°" in text and "Headline" in text and "| 5 s |" in text and "## Crosswind" in text
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 

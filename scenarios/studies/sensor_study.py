@@ -42,7 +42,11 @@ flying the aircraft again with the obstacle in the world.
 Also measured per scan setting: the corridor coverage (:class:`~sna.sensing.coverage.
 CoverageTracker`, 60 m at 150-360 m, last 10 s) of a laser over the bare ground, averaged over
 the steady part of the flight, and the cost of the weave (realized heading amplitude, peak bank,
-cross-track excursion, extra path length).
+cross-track excursion, extra path length). Two side sweeps: the weave period at the default
+amplitude (2 m radius), and a steady crosswind (5 m radius, 50 Hz), in which the follower holds
+the path's course while the nose -- and the body-fixed beam -- crabs ``asin(w / V)`` upwind,
+with the default weave widened by the crab angle (:func:`~sna.guidance.scan.crab_compensated`)
+as the remedy.
 
 Run: ``.venv/bin/python scenarios/studies/sensor_study.py`` writes ``sensor_study.md`` and
 ``sensor_study.png`` next to this file (about 2 minutes on one core); ``--n`` sets N.
@@ -64,7 +68,12 @@ from sna.campaign.stats import wilson_interval
 from sna.dynamics.interface import AircraftState
 from sna.dynamics.kinematic import KinematicAircraft, KinematicCommand, KinematicParams
 from sna.guidance.path_follower import FollowerParams, PathFollower, bank_from_course
-from sna.guidance.scan import ScanParams, scan_course_offset_rad, weave_heading_gain
+from sna.guidance.scan import (
+    ScanParams,
+    crab_compensated,
+    scan_course_offset_rad,
+    weave_heading_gain,
+)
 from sna.paths.bezier import BezierPath
 from sna.randomness import stream
 from sna.sensing.coverage import CoverageTracker
@@ -80,14 +89,18 @@ __all__ = [
     "StudyResult",
     "Trial",
     "WeaveCost",
+    "WindRow",
     "coverage_along",
     "detect",
     "fly",
+    "headline",
     "main",
     "placements",
     "run_period_sweep",
     "run_study",
+    "run_wind_sweep",
     "weave_cost",
+    "wind_headline",
     "write_markdown",
     "write_png",
 ]
@@ -115,6 +128,14 @@ class StudyConfig:
     cylinder_height_m: float = 150.0
     dt_s: float = 0.01
     coverage_every_s: float = 0.5
+    crosswind_mps: float = 0.0
+    """Wind blowing toward east, across the north-going path (m/s); the aircraft crabs into it
+    by ``asin(w / V)`` and the body-fixed beam with it."""
+
+    @property
+    def groundspeed_mps(self) -> float:
+        """Speed along the path in the crosswind, ``sqrt(V^2 - w^2)``."""
+        return math.sqrt(self.airspeed_mps**2 - self.crosswind_mps**2)
 
     @property
     def along_span_m(self) -> float:
@@ -131,7 +152,7 @@ class StudyConfig:
     def flight_duration_s(self) -> float:
         """Long enough to pass the farthest placement's 150 m point, plus 2 s."""
         end_m = self.along_min_m + self.along_span_m - self.min_useful_range_m
-        return end_m / self.airspeed_mps + 2.0
+        return end_m / self.groundspeed_mps + 2.0
 
 
 class Flight:
@@ -160,8 +181,9 @@ def fly(config: StudyConfig, scan: ScanParams) -> Flight:
         east_m=0.0,
         north_m=0.0,
         alt_msl_m=config.alt_msl_m,
-        heading_rad=0.0,
+        heading_rad=-math.asin(config.crosswind_mps / config.airspeed_mps),
         airspeed_mps=config.airspeed_mps,
+        wind_enu_mps=(config.crosswind_mps, 0.0, 0.0),
     )
     follower = PathFollower(
         path, FollowerParams(), alt_cmd_msl_m=config.alt_msl_m, airspeed_cmd_mps=config.airspeed_mps
@@ -419,6 +441,53 @@ def run_period_sweep(
     return rows
 
 
+@dataclass(frozen=True, slots=True)
+class WindRow:
+    """One crosswind of the wind sweep: the crab angle, the cells by amplitude and the cell of
+    the default weave widened by the crab (:func:`~sna.guidance.scan.crab_compensated`)."""
+
+    crosswind_mps: float
+    crab_rad: float
+    cells: dict[float, CellResult]
+    compensated: CellResult
+
+
+def run_wind_sweep(
+    config: StudyConfig,
+    crosswinds_mps: Sequence[float] = (0.0, 2.0, 4.0, 6.0),
+    amplitudes_deg: Sequence[float] = (0.0, 8.0, 15.0, 20.0, 30.0),
+    radius_m: float = 5.0,
+    rate_hz: float = 50.0,
+    progress: Callable[[str], None] | None = None,
+) -> list[WindRow]:
+    """The study in a steady crosswind: the follower holds the path's course, so the nose (and
+    the beam) points ``asin(w / V)`` upwind of the path. Besides ``amplitudes_deg`` each wind
+    flies the default weave widened by its crab angle."""
+    rows = []
+    for wind in crosswinds_mps:
+        crab = math.asin(wind / config.airspeed_mps)
+        widened = crab_compensated(ScanParams(enabled=True), crab)
+        widened_deg = round(math.degrees(widened.amplitude_rad), 6)
+        amps = tuple(dict.fromkeys((*amplitudes_deg, widened_deg)))
+        cfg = replace(
+            config,
+            crosswind_mps=wind,
+            amplitudes_deg=amps,
+            radii_m=(radius_m,),
+            rates_hz=(rate_hz,),
+        )
+        res = run_study(cfg, progress)
+        rows.append(
+            WindRow(
+                wind,
+                crab,
+                {a: res.cells[(radius_m, rate_hz, a)] for a in amplitudes_deg},
+                res.cells[(radius_m, rate_hz, widened_deg)],
+            )
+        )
+    return rows
+
+
 # --------------------------------------------------------------------------------- outputs
 
 
@@ -477,9 +546,29 @@ def headline(result: StudyResult, radius_m: float = 5.0, rate_hz: float = 50.0) 
     return text
 
 
-def write_markdown(result: StudyResult, path: Path, periods: Sequence[PeriodRow] = ()) -> None:
+def wind_headline(winds: Sequence[WindRow], crosswind_mps: float = 4.0) -> str:
+    """One sentence on the crosswind: the default weave plain and widened by the crab."""
+    default_deg = round(math.degrees(ScanParams().amplitude_rad), 6)
+    for row in winds:
+        if row.crosswind_mps == crosswind_mps and default_deg in row.cells:
+            c, comp = row.cells[default_deg], row.compensated
+            return (
+                f"In a {crosswind_mps:g} m/s crosswind (crab {math.degrees(row.crab_rad):.1f}°, "
+                f"radius {c.radius_m:g} m, {c.rate_hz:g} Hz) the default weave sees it with "
+                f"p = {_cell_text(c)} only; widened by the crab to ±{comp.amplitude_deg:.1f}° "
+                f"p = {_cell_text(comp)}."
+            )
+    return ""
+
+
+def write_markdown(
+    result: StudyResult,
+    path: Path,
+    periods: Sequence[PeriodRow] = (),
+    winds: Sequence[WindRow] = (),
+) -> None:
     """The table (rows radius x rate, columns amplitude, entries p [lo, hi]), the cost and
-    coverage table and (if given) the period sweep, as markdown."""
+    coverage table and (if given) the period and crosswind sweeps, as markdown."""
     cfg = result.config
     amps = cfg.amplitudes_deg
     lines = [
@@ -589,8 +678,49 @@ def write_markdown(result: StudyResult, path: Path, periods: Sequence[PeriodRow]
                 f"{math.degrees(c.peak_bank_rad):.1f}° | {c.max_cross_track_m:.1f} m | "
                 f"{100.0 * c.extra_path_fraction:.2f} % |"
             )
+    if winds:
+        c0 = next(iter(winds[0].cells.values()))
+        w_amps = list(winds[0].cells)
+        lines += [
+            "",
+            f"## Crosswind (radius {c0.radius_m:g} m, {c0.rate_hz:g} Hz)",
+            "",
+            "A steady wind across the path: the follower holds the path's course, the nose and "
+            "the body-fixed beam point upwind by the crab angle asin(w / V). Entries: a return "
+            f"at >= {cfg.min_useful_range_m:g} m / first return at >= {cfg.early_range_m:g} m.",
+            "",
+            "| crosswind | crab | "
+            + " | ".join(f"±{a:g}°" for a in w_amps)
+            + " | default + crab |",
+            "|---|---|" + "---|" * (len(w_amps) + 1),
+        ]
+        for row in winds:
+            entries = [
+                f"{_cell_text(row.cells[a])} / {_early_text(row.cells[a], cfg.early_range_m)}"
+                for a in w_amps
+            ]
+            comp = row.compensated
+            entries.append(
+                f"±{comp.amplitude_deg:.1f}°: {_cell_text(comp)} / "
+                f"{_early_text(comp, cfg.early_range_m)}"
+            )
+            lines.append(
+                f"| {row.crosswind_mps:g} m/s | {math.degrees(row.crab_rad):.1f}° | "
+                + " | ".join(entries)
+                + " |"
+            )
     text = headline(result)
-    lines += ["", "## Headline", "", text, "", f"Wall time: {result.wall_s:.0f} s.", ""]
+    if winds:
+        text += " " + wind_headline(winds)
+    lines += [
+        "",
+        "## Headline",
+        "",
+        text,
+        "",
+        f"Wall time of the main grid: {result.wall_s:.0f} s on one core.",
+        "",
+    ]
     path.write_text("\n".join(lines), encoding="utf-8")
 
 
@@ -658,10 +788,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     result = run_study(config, progress=say)
     periods = run_period_sweep(config, progress=say)
+    winds = run_wind_sweep(config, progress=say)
     args.out_dir.mkdir(parents=True, exist_ok=True)
-    write_markdown(result, args.out_dir / "sensor_study.md", periods)
+    write_markdown(result, args.out_dir / "sensor_study.md", periods, winds)
     write_png(result, args.out_dir / "sensor_study.png")
-    print(headline(result))
+    print(headline(result), wind_headline(winds))
     return 0
 
 

@@ -51,6 +51,12 @@ amplitude ``A`` becomes a heading weave of ``a = G A`` (``G`` = :func:`weave_hea
 - Off by default (``enabled = False``): the ``paper_fig*`` scenarios follow their original path
   until they detect, as in the paper's Fig. 7.
 
+Crosswind. The follower holds the path's COURSE; in a crosswind ``w`` the nose, and with it the
+body-fixed beam, points ``asin(w / V)`` upwind of the path (5.7 deg at 2 m/s, 11.5 deg at
+4 m/s, 17.5 deg at 6 m/s for 20 m/s), so a weave about the course sweeps a corridor shifted
+upwind. :func:`crab_compensated` widens the weave by the crab angle so that the beam still
+reaches the downwind side; the sensor study measures both (``## Crosswind``).
+
 Realized heading amplitude: the offset is a command; the aircraft's heading follows it through
 the follower's course law and vector field. Linearized about a straight path (course gain
 ``k_chi``, vector-field slope ``c = chi_inf (2/pi) k_e``, groundspeed ``V``, bank time constant
@@ -79,6 +85,8 @@ __all__ = [
     "ScanConfigError",
     "ScanParams",
     "ScanWeave",
+    "crab_angle_rad",
+    "crab_compensated",
     "extra_path_fraction",
     "lateral_excursion_m",
     "peak_bank_rad",
@@ -183,6 +191,26 @@ class ScanWeave:
         k = max(0, math.ceil((t_s - self.start_s) / half - 1e-9))
         stop = self.start_s + k * half
         return ScanWeave(self.params, self.start_s, min(stop, self.stop_s))
+
+
+def crab_angle_rad(heading_rad: float, course_rad: float) -> float:
+    """Heading minus course over ground, wrapped to (-pi, pi] (rad; < 0 = nose left of the
+    track, into a wind from the left)."""
+    d = math.remainder(heading_rad - course_rad, 2.0 * math.pi)
+    return math.pi if d == -math.pi else d
+
+
+def crab_compensated(params: ScanParams, crab_rad: float) -> ScanParams:
+    """``params`` with the amplitude widened by ``|crab_rad|`` (capped at
+    :data:`AMPLITUDE_MAX_RAD`), period and ``enabled`` kept: the beam, which points ``crab``
+    off the track, then still swings ``A`` past the track on the downwind side. Change a running
+    weave's parameters only at a zero of its offset (:meth:`ScanWeave.stopped_at`, then a new
+    :class:`ScanWeave` from that time) so the offset stays continuous. At the default period
+    the wider weave breaks the 10 Hz spacing rule of the module docstring (fine at >= 50 Hz)."""
+    if not math.isfinite(crab_rad):
+        raise ScanConfigError(f"crab_rad: must be finite, got {crab_rad!r}")
+    amp = min(params.amplitude_rad + abs(crab_rad), AMPLITUDE_MAX_RAD)
+    return ScanParams(amp, params.period_s, params.enabled)
 
 
 # ------------------------------------------------------------------------- geometry and cost

@@ -19,6 +19,8 @@ from sna.guidance.scan import (
     ScanConfigError,
     ScanParams,
     ScanWeave,
+    crab_angle_rad,
+    crab_compensated,
     extra_path_fraction,
     lateral_excursion_m,
     peak_bank_rad,
@@ -195,8 +197,16 @@ def test_heading_gain_is_a_band_pass() -> None:
 # ------------------------------------------------------------------------- flown with the twin
 
 
-def fly(scan: ScanParams, seconds: float, laser_rate_hz: float | None = None):
-    """Straight north path from the origin; returns arrays and (optionally) a coverage log."""
+def fly(
+    scan: ScanParams,
+    seconds: float,
+    laser_rate_hz: float | None = None,
+    crosswind_mps: float = 0.0,
+    compensate: bool = False,
+):
+    """Straight north path from the origin (wind blowing east); returns arrays (t, east, north,
+    heading, roll, bank command, course) and (optionally) the mean coverage. ``compensate``
+    widens the weave by the measured crab angle at the first zero after 10 s."""
     path = BezierPath.from_points([(0.0, -100.0), (0.0, 3000.0)])
     aircraft = KinematicAircraft(
         KinematicParams(dt_s=DT_S),
@@ -205,8 +215,13 @@ def fly(scan: ScanParams, seconds: float, laser_rate_hz: float | None = None):
         alt_msl_m=100.0,
         heading_rad=0.0,
         airspeed_mps=20.0,
+        wind_enu_mps=(crosswind_mps, 0.0, 0.0),
     )
     follower = PathFollower(path, FollowerParams(), alt_cmd_msl_m=100.0, airspeed_cmd_mps=20.0)
+    weave = ScanWeave(scan, 0.0)
+    switch_s = weave.stopped_at(10.0).stop_s if compensate else math.inf
+    if compensate:
+        weave = weave.stopped_at(10.0)
     laser = tracker = None
     if laser_rate_hz is not None:
         world = World(obstacles=(), ground=GroundPlane())
@@ -217,7 +232,11 @@ def fly(scan: ScanParams, seconds: float, laser_rate_hz: float | None = None):
     s = aircraft.state()
     rows, coverage = [], []
     for _ in range(round(seconds / DT_S)):
-        g = follower.step(s, DT_S, course_offset_rad=scan_course_offset_rad(s.t_s, scan))
+        if s.t_s >= switch_s:  # at a zero of the offset: restart wider, continuously
+            wider = crab_compensated(scan, crab_angle_rad(s.heading_rad, s.course_rad))
+            weave = ScanWeave(wider, switch_s)
+            switch_s = math.inf
+        g = follower.step(s, DT_S, course_offset_rad=weave.offset_rad(s.t_s))
         bank = bank_from_course(
             g.course_cmd_rad, s.course_rad, g.bank_ff_rad, s.groundspeed_mps, follower.params
         )
@@ -228,14 +247,14 @@ def fly(scan: ScanParams, seconds: float, laser_rate_hz: float | None = None):
             if new.t_s > 20.0 and round(new.t_s / DT_S) % 25 == 0:
                 coverage.append(tracker.coverage(new.t_s, (new.east_m, new.north_m), 0.0))
         s = new
-        rows.append((s.t_s, s.east_m, s.north_m, s.heading_rad, s.roll_rad, bank))
+        rows.append((s.t_s, s.east_m, s.north_m, s.heading_rad, s.roll_rad, bank, s.course_rad))
     return np.array(rows), (float(np.mean(coverage)) if coverage else math.nan)
 
 
 def test_flown_weave_matches_the_linear_response_and_its_costs() -> None:
     log, _ = fly(ON, 50.0)
     steady = log[:, 0] > 20.0  # more than two periods
-    _, east, north, heading, roll, bank_cmd = log[steady].T
+    _, east, north, heading, roll, bank_cmd, _ = log[steady].T
     gain = weave_heading_gain(ON)
     realized = float(np.max(np.abs(heading)))
     assert realized == pytest.approx(gain * ON.amplitude_rad, rel=0.01)
@@ -265,3 +284,42 @@ def test_the_weave_sweeps_the_corridor() -> None:
     # a fixed beam sweeps one cell column of 20; the weave most of the corridor
     assert still == pytest.approx(1.0 / 20.0, abs=0.01)
     assert weaving > 0.7
+
+
+# -------------------------------------------------------------------------------- crosswind
+
+
+def test_crab_helpers() -> None:
+    assert crab_angle_rad(-0.2, 0.1) == pytest.approx(-0.3)
+    assert crab_angle_rad(3.1, -3.1) == pytest.approx(6.2 - 2 * math.pi)
+    assert crab_angle_rad(math.pi, 0.0) == math.pi
+    wide = crab_compensated(ON, -math.radians(11.5))
+    assert wide.amplitude_rad == pytest.approx(math.radians(19.5))
+    assert wide.period_s == ON.period_s and wide.enabled
+    assert crab_compensated(ON, math.radians(11.5)) == wide
+    assert crab_compensated(ON, 1.0).amplitude_rad == AMPLITUDE_MAX_RAD
+    assert not crab_compensated(ScanParams(), 0.2).active
+    with pytest.raises(ScanConfigError, match=r"^crab_rad:"):
+        crab_compensated(ON, math.nan)
+
+
+def test_in_a_crosswind_the_beam_crabs_upwind_and_the_wider_weave_reaches_back() -> None:
+    wind, crab = 4.0, math.asin(4.0 / 20.0)  # blowing east: the nose points west of north
+    plain, _ = fly(ON, 45.0, crosswind_mps=wind)
+    wide, _ = fly(ON, 45.0, crosswind_mps=wind, compensate=True)
+
+    def periods(log: np.ndarray, t0: float) -> np.ndarray:  # two whole periods from t0
+        return log[(log[:, 0] > t0) & (log[:, 0] <= t0 + 2 * ON.period_s)]
+
+    p = periods(plain, 3 * ON.period_s)
+    # the follower holds the path; the heading weaves about -crab and never looks east of it
+    assert abs(float(np.mean(p[:, 1]))) < 0.3 and float(np.max(np.abs(p[:, 1]))) < 4.0
+    assert float(np.mean(p[:, 6])) == pytest.approx(0.0, abs=0.003)
+    assert float(np.mean(p[:, 3])) == pytest.approx(-crab, abs=0.01)
+    assert float(np.max(p[:, 3])) < 0.0
+    # widened by the crab (restarted at 11.25 s), the beam swings about as far past the track
+    # as in still air, and the aircraft still keeps the path
+    w = periods(wide, 11.25 + 2 * ON.period_s)
+    still = ON.amplitude_rad * weave_heading_gain(ON)
+    assert float(np.max(w[:, 3])) == pytest.approx(still, abs=math.radians(1.5))
+    assert abs(float(np.mean(w[:, 1]))) < 1.0 and float(np.max(np.abs(w[:, 1]))) < 10.0
