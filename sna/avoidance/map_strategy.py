@@ -31,7 +31,8 @@
 :class:`CombinedStrategy` (``combined``): the immediate Table 2 drift of
 :class:`~sna.avoidance.strategy.AdaptedPathStrategy` on detection, handing over to the replanned
 path once the map holds the obstacle: while the adapted manager drifts, the map part replans
-(rate-limited) as soon as the map shows a conflict with the ORIGINAL path ahead; a found path
+(rate-limited, and no earlier than ``handover_delay_s`` after the drift started) as soon as the
+map shows a conflict with the ORIGINAL path ahead; a found path
 closes the drift record, is swapped in and the adapted manager goes back to nominal (it keeps
 its tracks, its advisories and its vertical avoidance). While the replanned path is flown, a new
 drift of the adapted manager is let through only for a return that threatens the flown path (its
@@ -110,7 +111,13 @@ class MapStrategyConfig:
     (500 m): how far ahead the current path is checked; ``conflict_m`` (None: ``clearance_m -
     cell_m``): centre distance below which an occupied cell conflicts with the path;
     ``offline_back_m`` (150 m): offline, a detour starts this far before a conflict;
-    ``max_offline_detours`` (32): bound of the offline loop.
+    ``max_offline_detours`` (32): bound of the offline loop; ``handover_delay_s`` (2 s, combined
+    strategy only): the first replan of a drift comes this long after the drift started (the
+    drift is the immediate answer, the planner's path the considered one);
+    ``side_by_curvature`` (True): a replan passes the obstacle on the side of section IV.A's rule
+    (the outside of the planned turn: κ > 0 → right, κ < 0 → left, ``|κ| <
+    kappa_threshold_1pm`` (1e-5 1/m) → ``default_side``, right) when it can, on either side
+    otherwise; False: either side, whichever the search finds cheaper.
     """
 
     replan: ReplanParams = field(default_factory=ReplanParams)
@@ -122,9 +129,21 @@ class MapStrategyConfig:
     conflict_m: float | None = None
     offline_back_m: float = 150.0
     max_offline_detours: int = 32
+    handover_delay_s: float = 2.0
+    side_by_curvature: bool = True
+    kappa_threshold_1pm: float = 1e-5
+    default_side: Direction = Direction.RIGHT
 
     def __post_init__(self) -> None:
-        for name in ("min_replan_interval_s", "conflict_horizon_m", "offline_back_m"):
+        object.__setattr__(self, "default_side", Direction(self.default_side))
+        if self.default_side is Direction.UP:
+            raise InputError("default_side: must be 'left' or 'right'")
+        for name in (
+            "min_replan_interval_s",
+            "conflict_horizon_m",
+            "offline_back_m",
+            "handover_delay_s",
+        ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise InputError(f"{name}: must be finite and >= 0, got {value!r}")
@@ -342,7 +361,19 @@ class DistanceTransformStrategy:
         self._record = None
         self._junction_s_m = math.nan
 
-    def _replan_now(self, aircraft: AircraftState) -> ReplanResult:
+    def _side(self, aircraft: AircraftState) -> str | None:
+        """The preferred side of a replan by the curvature rule (None: either side)."""
+        cfg = self.config
+        if not cfg.side_by_curvature:
+            return None
+        cp = self.reference.closest_point((aircraft.east_m, aircraft.north_m), self._ref_hint)
+        self._ref_hint = cp
+        kappa = cp.curvature_1pm
+        if abs(kappa) < cfg.kappa_threshold_1pm:
+            return cfg.default_side.value
+        return Direction.RIGHT.value if kappa > 0.0 else Direction.LEFT.value
+
+    def _replan_now(self, aircraft: AircraftState, side: str | None) -> ReplanResult:
         t0 = time.perf_counter()
         result = replan(
             self.edt.distance_cells(),
@@ -350,20 +381,28 @@ class DistanceTransformStrategy:
             aircraft,
             self.reference,
             params=self.config.replan,
+            prefer_side=side,
         )
         self.replan_cost_s.append(time.perf_counter() - t0)
         self.last_replan = result
         return result
 
     def _accept(
-        self, result: ReplanResult, aircraft: AircraftState, *, detection: bool
+        self,
+        result: ReplanResult,
+        aircraft: AircraftState,
+        *,
+        detection: bool,
+        distance_m: float = math.nan,
+        category: Category | None = None,
     ) -> BezierPath:
         """Install a found replan: events, record, the new current path."""
         assert result.path is not None
         t = aircraft.t_s
         side = Direction.LEFT if result.max_offset_m > 0.0 else Direction.RIGHT
         trig = self._trigger
-        category = None if trig is None else self.config.table.classify(trig.distance_m)
+        if trig is not None:
+            category = self.config.table.classify(trig.distance_m)
         self._close_record(t)
         if detection and trig is not None and category is not None:
             self._pending_events.append(
@@ -381,7 +420,7 @@ class DistanceTransformStrategy:
                 )
             )
             self._detections += 1
-        distance = trig.distance_m if trig is not None else math.nan
+        distance = trig.distance_m if trig is not None else distance_m
         self._pending_events.append(Advisory(t, AdvisoryLevel.RA, distance))
         # the record's angle: that of a symmetric detour with the same offset and length
         drift_deg = math.degrees(math.atan2(abs(result.max_offset_m), result.junction_s_m / 2.0))
@@ -432,7 +471,12 @@ class DistanceTransformStrategy:
                 s_start = max(s_conf - factor * self.config.offline_back_m, 0.0)
                 state = _state_at(path, s_start, 0.0, speed)
                 result = replan(
-                    self.edt.distance_cells(), self.spec, state, path, params=self.config.replan
+                    self.edt.distance_cells(),
+                    self.spec,
+                    state,
+                    path,
+                    params=self.config.replan,
+                    prefer_side=self._side(state),
                 )
                 if result.found or s_start == 0.0:
                     break
@@ -486,7 +530,7 @@ class DistanceTransformStrategy:
             self._ta_open = False
             return None
         self._next_replan_s = aircraft.t_s + self.config.min_replan_interval_s
-        result = self._replan_now(aircraft)
+        result = self._replan_now(aircraft, self._side(aircraft))
         if not result.found:
             self.replan_failures += 1
             _log.debug("replan at t = %.2f s failed: %s", aircraft.t_s, result.status.value)
@@ -611,12 +655,16 @@ class CombinedStrategy:
         st = self.adapted.state
         if st.phase is not Phase.DRIFT or aircraft.t_s < m._next_replan_s:
             return None
+        if aircraft.t_s < st.record_start_s + m.config.handover_delay_s:
+            return None
         cp = m.reference.closest_point((aircraft.east_m, aircraft.north_m), m._ref_hint)
         m._ref_hint = cp
-        if m.path_conflict(m.reference, cp.s_m, m.config.conflict_horizon_m) is None:
+        s_conf = m.path_conflict(m.reference, cp.s_m, m.config.conflict_horizon_m)
+        if s_conf is None:
             return None  # the map does not hold the obstacle (yet)
         m._next_replan_s = aircraft.t_s + m.config.min_replan_interval_s
-        result = m._replan_now(aircraft)
+        side = None if st.side is None else st.side.value
+        result = m._replan_now(aircraft, side if m.config.side_by_curvature else None)
         if not result.found:
             m.replan_failures += 1
             return None
@@ -633,7 +681,9 @@ class CombinedStrategy:
                     math.degrees(st.drift_rad),
                 )
             )
-        path = m._accept(result, aircraft, detection=False)
+        path = m._accept(
+            result, aircraft, detection=False, distance_m=s_conf - cp.s_m, category=st.category
+        )
         self.adapted.state = replace(
             st,
             phase=Phase.NOMINAL,

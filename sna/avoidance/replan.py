@@ -36,6 +36,10 @@ aircraft back onto the ORIGINAL path, in four steps:
    the next candidate goal, then with the next planning margin (``plan_margins_m``): a bounded
    number of attempts. The first candidate that passes is returned.
 
+An aircraft already closer than the planning clearance to a mapped obstacle (one seen late)
+gets an ESCAPE: the same planning with the clearance reduced to what its position allows (not
+below ``escape_clearance_m``); the result's ``clearance_m`` says which clearance was kept.
+
 Never raises for an impossible geometry: :class:`ReplanStatus` says why there is no path.
 Occupied cells are the cells where ``distance_cells == 0``. Pure: arrays in, a
 :class:`ReplanResult` out; no clock, no randomness.
@@ -45,7 +49,7 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from enum import StrEnum
 
 import numpy as np
@@ -55,7 +59,7 @@ from numpy.typing import NDArray
 from sna.avoidance.grid_search import GridPath, GridSearchParams, SearchStatus, plan_path
 from sna.dynamics.interface import AircraftState
 from sna.errors import InputError
-from sna.mapping.occupancy import GridSpec
+from sna.mapping.occupancy import GridSpec, traverse_cells
 from sna.paths.bezier import BezierPath
 
 __all__ = [
@@ -102,7 +106,8 @@ class ReplanParams:
     ``rejoin_step_m`` (60 m) and ``rejoin_candidates`` (4): the further goals tried;
     ``plan_margins_m`` (4, 10, 18 m): extra A* clearance for the smoothing, tried in turn;
     ``min_lead_m`` (20 m): shortest lead along the aircraft's course; ``check_step_m`` (1 m):
-    spacing of the dense clearance check.
+    spacing of the dense clearance check; ``escape_clearance_m`` (5 m): the least clearance of an
+    escape (see :func:`replan`).
     """
 
     clearance_m: float = 20.0
@@ -119,6 +124,7 @@ class ReplanParams:
     plan_margins_m: tuple[float, ...] = (4.0, 10.0, 18.0)
     min_lead_m: float = 20.0
     check_step_m: float = 1.0
+    escape_clearance_m: float = 5.0
 
     def __post_init__(self) -> None:
         for name in (
@@ -133,6 +139,7 @@ class ReplanParams:
             "rejoin_step_m",
             "min_lead_m",
             "check_step_m",
+            "escape_clearance_m",
         ):
             value = getattr(self, name)
             if isinstance(value, bool) or not (math.isfinite(value) and value >= 0.0):
@@ -182,7 +189,9 @@ class ReplanResult:
     length on the original; ``min_clearance_m``: least distance of the checked polyline from
     an occupied cell's square (inf with no obstacle near); ``max_curvature_1pm``: the detour's
     largest |κ|; ``max_offset_m``: its largest signed cross-track from the original (> 0 left);
-    ``search``: the accepted A* result (or the last one tried); ``attempts``: candidates built.
+    ``search``: the accepted A* result (or the last one tried); ``attempts``: candidates built;
+    ``clearance_m``: the clearance the path was planned and checked for (the configured one, or
+    less for an escape).
     """
 
     status: ReplanStatus
@@ -194,6 +203,7 @@ class ReplanResult:
     max_offset_m: float = 0.0
     search: GridPath | None = None
     attempts: int = 0
+    clearance_m: float = math.nan
 
     @property
     def found(self) -> bool:
@@ -392,12 +402,13 @@ def _goal_candidates(
     spec: GridSpec,
     clearance_plan_m: float,
     params: ReplanParams,
-) -> list[tuple[float, float]]:
-    """Candidate ``(s_goal, lead ℓ)`` on the original (step 1 of the module docstring)."""
+) -> tuple[list[tuple[float, float]], float | None]:
+    """Candidate ``(s_goal, lead ℓ)`` on the original (step 1 of the module docstring), and the
+    arc length of the first blocked sample ahead (None when there is none)."""
     step = 0.5 * spec.cell_m
     s_end = min(s_a + params.horizon_m, original.length_m)
     if s_end <= s_a:
-        return []
+        return [], None
     s = np.arange(s_a, s_end + 0.5 * step, step)
     s = np.minimum(s, original.length_m)
     free = _free_samples(original, s, distance_cells, spec, clearance_plan_m)
@@ -412,11 +423,13 @@ def _goal_candidates(
     )
     s_min = s_a + params.look_ahead_m
     blocked_idx = np.flatnonzero(~free)
+    s_block = None
     if blocked_idx.shape[0]:
         first = blocked_idx[0]
+        s_block = float(s[first])
         after = np.flatnonzero(free[first:])
         if after.shape[0] == 0:
-            return []
+            return [], s_block
         s_min = max(s_min, float(s[first + after[0]]))
     out: list[tuple[float, float]] = []
     target = s_min
@@ -429,7 +442,42 @@ def _goal_candidates(
             break
         out.append((sg, params.rejoin_lead_m))
         target = sg + params.rejoin_step_m
-    return out
+    return out, s_block
+
+
+def _side_wall(
+    original: BezierPath,
+    s_block: float,
+    occupied: NDArray[np.bool_],
+    spec: GridSpec,
+    reach_m: float,
+    side: str,
+) -> NDArray[np.int64] | None:
+    """Cells of a one-cell "virtual wall" that makes the search pass the first blocked stretch
+    on ``side`` ("left"/"right" of the original's direction): from the occupied cell nearest
+    to the original's first blocked point, perpendicular to the original, away from ``side``,
+    to the grid's edge. None when no occupied cell is within ``reach_m``."""
+    p0 = original.position(s_block)
+    t = original.tangent(s_block)
+    left = np.array((-t[1], t[0]))
+    away = -left if side == "left" else left
+    c = spec.cell_m
+    x0, y0 = spec.origin_enu_m
+    ny, nx = spec.shape
+    ix0 = max(math.floor((p0[0] - reach_m - x0) / c), 0)
+    ix1 = min(math.floor((p0[0] + reach_m - x0) / c) + 1, nx)
+    iy0 = max(math.floor((p0[1] - reach_m - y0) / c), 0)
+    iy1 = min(math.floor((p0[1] + reach_m - y0) / c) + 1, ny)
+    if ix0 >= ix1 or iy0 >= iy1:
+        return None
+    oy, ox = np.nonzero(occupied[iy0:iy1, ix0:ix1])
+    if oy.shape[0] == 0:
+        return None
+    centres = spec.centers_enu_m(np.stack([oy + iy0, ox + ix0], axis=1))
+    o = centres[int(np.argmin(np.hypot(*(centres - p0).T)))]
+    length = math.hypot(nx * c, ny * c)
+    cells = traverse_cells(spec, o, o + length * away)
+    return cells[spec.inside(cells)]
 
 
 def _course(aircraft: AircraftState) -> float:
@@ -460,6 +508,7 @@ def replan(
     original_path: BezierPath,
     *,
     params: ReplanParams | None = None,
+    prefer_side: str | None = None,
 ) -> ReplanResult:
     """A flyable detour from the aircraft around the mapped obstacles back onto
     ``original_path`` (see the module docstring for the rules and the checks).
@@ -468,13 +517,18 @@ def replan(
     at least the largest planning clearance (e.g. :meth:`IncrementalEDT.distance_cells` with
     ``saturation_m >= clearance_m + sqrt(2) cell_m + max(plan_margins_m)``); occupied cells are
     its zeros. ``aircraft_state``: position (ENU m) and course (from the velocity, the heading
-    when slower than 0.5 m/s). Returns a :class:`ReplanResult`; never raises for a geometry
+    when slower than 0.5 m/s). ``prefer_side`` ("left"/"right" of the original's direction, None
+    for either): the first blocked stretch ahead is passed on that side if any candidate passes
+    (a virtual one-cell wall from the obstacle outwards on the other side, seen by the search
+    only), else on either side. Returns a :class:`ReplanResult`; never raises for a geometry
     without a path.
     """
     p_ = ReplanParams() if params is None else params
     d = np.asarray(distance_cells, dtype=np.float64)
     if d.shape != spec.shape:
         raise ValueError(f"distance map shape {d.shape} differs from the grid's {spec.shape}")
+    if prefer_side not in (None, "left", "right"):
+        raise ValueError(f"prefer_side must be None, 'left' or 'right', got {prefer_side!r}")
     occupied = d <= 0.0
     p = np.array((aircraft_state.east_m, aircraft_state.north_m), dtype=np.float64)
     if not spec.inside(spec.cells_of(p)).all():
@@ -486,72 +540,136 @@ def replan(
     attempts = 0
     last_search: GridPath | None = None
     status = ReplanStatus.NO_REJOIN
-    for margin in p_.plan_margins_m:
-        clear_plan = p_.clearance_m + _SQRT2 * c + margin
-        search_params = GridSearchParams(
-            clearance_m=clear_plan,
-            saturation_m=max(p_.saturation_m, clear_plan),
-            danger_weight=p_.danger_weight,
-        )
-        goals = _goal_candidates(original_path, s_a, d, spec, clear_plan, p_)
-        if not goals:
-            continue
-        if status is ReplanStatus.NO_REJOIN:
-            status = ReplanStatus.NO_PATH
-        for s_goal, lead_min in goals:
-            goal = original_path.position(s_goal)
-            search = plan_path(d, spec, p, goal, search_params)
-            last_search = search
-            if search.status is SearchStatus.START_BLOCKED:
-                # a larger margin cannot unblock the start
-                return ReplanResult(ReplanStatus.START_BLOCKED, search=search, attempts=attempts)
-            if search.status is SearchStatus.OUTSIDE_GRID:
-                return ReplanResult(ReplanStatus.OUTSIDE_GRID, search=search, attempts=attempts)
-            if not search.found:
+    sides = (prefer_side, None) if prefer_side is not None else (None,)
+    for side in sides:
+        for k, margin in enumerate(p_.plan_margins_m):
+            start_blocked = False
+            clear_plan = p_.clearance_m + _SQRT2 * c + margin
+            search_params = GridSearchParams(
+                clearance_m=clear_plan,
+                saturation_m=max(p_.saturation_m, clear_plan),
+                danger_weight=p_.danger_weight,
+            )
+            goals, s_block = _goal_candidates(original_path, s_a, d, spec, clear_plan, p_)
+            if not goals:
                 continue
-            status = ReplanStatus.NOT_FLYABLE
-            way = search.waypoints_enu_m
-            interior = way[1:-1]
-            approach_from = interior[-1] if interior.shape[0] else p
-            for kappa_scale in _KAPPA_SCALES:
-                kappa_target = kappa_scale * kappa_max
-                t_goal = original_path.tangent(s_goal)
-                theta_q = _turn(approach_from, goal, goal + t_goal)
-                lead_e = min(max(lead_min, _shoulder_m(theta_q, kappa_target)), 3.0 * lead_min)
-                s_e = min(s_goal + lead_e, original_path.length_m)
-                e = original_path.position(s_e)
-                t_e = original_path.tangent(s_e)
-                q = e - (s_e - s_goal) * t_e
-                variants = [interior]
-                dropped = _drop_shortest(interior, p, q)
-                if dropped is not None:
-                    variants.append(dropped)
-                for pts in variants:
-                    attempts += 1
-                    result = _candidate(
-                        (p, course, pts, q, e, s_e),
-                        kappa_target,
-                        kappa_max,
-                        occupied,
-                        spec,
-                        original_path,
-                        p_,
+            d_search = d
+            if side is not None:
+                if s_block is None:
+                    break  # nothing to pass: no side to prefer
+                wall = _side_wall(original_path, s_block, occupied, spec, clear_plan + 2 * c, side)
+                if wall is None:
+                    break
+                d_search = d.copy()
+                d_search[wall[:, 0], wall[:, 1]] = 0.0
+            if status is ReplanStatus.NO_REJOIN:
+                status = ReplanStatus.NO_PATH
+            for s_goal, lead_min in goals:
+                goal = original_path.position(s_goal)
+                search = plan_path(d_search, spec, p, goal, search_params)
+                last_search = search
+                if search.status is SearchStatus.START_BLOCKED:
+                    start_blocked = True
+                    break
+                if search.status is SearchStatus.OUTSIDE_GRID:
+                    return ReplanResult(ReplanStatus.OUTSIDE_GRID, search=search, attempts=attempts)
+                if not search.found:
+                    continue
+                status = ReplanStatus.NOT_FLYABLE
+                found = _smooth_and_check(
+                    search, p, course, goal, s_goal, lead_min, kappa_max, occupied, spec,
+                    original_path, p_,
+                )  # fmt: skip
+                attempts += found[1]
+                if found[0] is not None:
+                    path, detour, clearance, kmax, s_e = found[0]
+                    return ReplanResult(
+                        ReplanStatus.FOUND,
+                        path,
+                        detour.length_m,
+                        s_e,
+                        clearance,
+                        kmax,
+                        _max_offset_m(detour, original_path),
+                        search,
+                        attempts,
+                        p_.clearance_m,
                     )
-                    if result is not None:
-                        path, detour, clearance, kmax = result
-                        return ReplanResult(
-                            ReplanStatus.FOUND,
-                            path,
-                            detour.length_m,
-                            s_e,
-                            clearance,
-                            kmax,
-                            _max_offset_m(detour, original_path),
-                            search,
-                            attempts,
-                        )
+            if start_blocked:
+                # a larger margin cannot unblock the start; the side wall may block it: try
+                # without the wall; with neither at the first margin: an escape
+                if side is None and k == 0:
+                    return _escape(d, spec, aircraft_state, original_path, p_, prefer_side)
+                break
     _log.debug("replan failed: %s after %d attempts", status.value, attempts)
     return ReplanResult(status, search=last_search, attempts=attempts)
+
+
+def _escape(
+    d: NDArray[np.float64],
+    spec: GridSpec,
+    aircraft_state: AircraftState,
+    original_path: BezierPath,
+    params: ReplanParams,
+    prefer_side: str | None,
+) -> ReplanResult:
+    """The aircraft is already closer to a mapped obstacle than the planning clearance (an
+    obstacle seen late): plan once more with the clearance the start allows, ``centre distance
+    - sqrt(2) cell - first margin - cell``, if that is at least ``escape_clearance_m``;
+    otherwise START_BLOCKED."""
+    c = spec.cell_m
+    iy, ix = spec.cells_of(np.array([[aircraft_state.east_m, aircraft_state.north_m]]))[0]
+    reduced = float(d[iy, ix]) * c - _SQRT2 * c - params.plan_margins_m[0] - c
+    if reduced < params.escape_clearance_m or reduced >= params.clearance_m:
+        return ReplanResult(ReplanStatus.START_BLOCKED)
+    escape = replace(params, clearance_m=reduced, plan_margins_m=params.plan_margins_m[:1])
+    result = replan(d, spec, aircraft_state, original_path, params=escape, prefer_side=prefer_side)
+    if result.status is ReplanStatus.START_BLOCKED:
+        return ReplanResult(ReplanStatus.START_BLOCKED, attempts=result.attempts)
+    return result
+
+
+def _smooth_and_check(
+    search: GridPath,
+    p: NDArray[np.float64],
+    course: float,
+    goal: NDArray[np.float64],
+    s_goal: float,
+    lead_min: float,
+    kappa_max: float,
+    occupied: NDArray[np.bool_],
+    spec: GridSpec,
+    original: BezierPath,
+    params: ReplanParams,
+) -> tuple[tuple[BezierPath, BezierPath, float, float, float] | None, int]:
+    """Steps 3 and 4 for one search result: the curvature targets, each with the waypoints as
+    found and without the one of the shortest leg. Returns ((path, detour, clearance, largest
+    |κ|, arc length of E on the original) or None, candidates built)."""
+    interior = search.waypoints_enu_m[1:-1]
+    approach_from = interior[-1] if interior.shape[0] else p
+    t_goal = original.tangent(s_goal)
+    theta_q = _turn(approach_from, goal, goal + t_goal)
+    attempts = 0
+    for kappa_scale in _KAPPA_SCALES:
+        kappa_target = kappa_scale * kappa_max
+        lead_e = min(max(lead_min, _shoulder_m(theta_q, kappa_target)), 3.0 * lead_min)
+        s_e = min(s_goal + lead_e, original.length_m)
+        e = original.position(s_e)
+        t_e = original.tangent(s_e)
+        q = e - (s_e - s_goal) * t_e
+        variants = [interior]
+        dropped = _drop_shortest(interior, p, q)
+        if dropped is not None:
+            variants.append(dropped)
+        for pts in variants:
+            attempts += 1
+            result = _candidate(
+                (p, course, pts, q, e, s_e), kappa_target, kappa_max, occupied, spec, original,
+                params,
+            )  # fmt: skip
+            if result is not None:
+                return (*result, s_e), attempts
+    return None, attempts
 
 
 def _candidate(
