@@ -98,7 +98,13 @@ class SimSection(_Section):
 
     duration_s: float = Field(600.0, gt=0.0, le=36000.0, description="simulated time limit")
     fdm_rate_hz: float = Field(
-        120.0, ge=60.0, le=1000.0, description="dynamics integration rate (JSBSim and kinematic)"
+        120.0, ge=60.0, le=1000.0, description="JSBSim integration rate (a multiple of 60 Hz)"
+    )
+    kinematic_rate_hz: float = Field(
+        20.0,
+        ge=10.0,
+        le=240.0,
+        description="the kinematic twin's step and guidance rate (its turns are exact arcs)",
     )
 
 
@@ -317,11 +323,12 @@ class SensorSection(_Section):
 
 
 class ScanSection(_Section):
-    """The steady-drift scan: a periodic heading weave about the path that sweeps the beam."""
+    """The steady-drift scan (section III): a periodic heading weave about the path that
+    sweeps the beam across the corridor ahead (defaults justified in sna/guidance/scan.py)."""
 
     enabled: bool = Field(False, description="off in the paper_fig scenarios")
-    amplitude_deg: float = Field(10.0, gt=0.0, le=45.0, description="course offset amplitude")
-    period_s: float = Field(8.0, gt=0.0, le=120.0, description="weave period")
+    amplitude_deg: float = Field(8.0, ge=0.0, le=30.0, description="course offset amplitude")
+    period_s: float = Field(7.5, gt=0.0, le=120.0, description="weave period")
 
 
 class CoverageSection(_Section):

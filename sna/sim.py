@@ -37,6 +37,7 @@ from sna.avoidance.strategy import (
 from sna.dynamics.interface import AircraftState, SurfaceCommand
 from sna.errors import ScenarioError, SimulationDiverged
 from sna.guidance.path_follower import FollowerParams, PathFollower
+from sna.guidance.scan import ScanParams, ScanWeave
 from sna.paths.bezier import BezierPath
 from sna.randomness import stream
 from sna.scenario import LoadedScenario, Scenario
@@ -184,7 +185,7 @@ def build_backend(
     if dynamics == "kinematic":
         from sna.dynamics.kinematic import KinematicAircraft, KinematicParams
 
-        params = KinematicParams(dt_s=1.0 / scenario.sim.fdm_rate_hz, **load_kinematic_twin())
+        params = KinematicParams(dt_s=1.0 / scenario.sim.kinematic_rate_hz, **load_kinematic_twin())
         aircraft = KinematicAircraft(
             params,
             east_m=init.position_m[0],
@@ -416,7 +417,9 @@ def run_scenario(
     log only observes, the flight is the same without it. A diverging model ends the run with
     outcome ``diverged``; what happens in flight never raises.
 
-    Per dynamics step: step the backend; every ``divider``-th step run guidance and the pilot;
+    Per dynamics step (``sim.fdm_rate_hz`` for JSBSim, ``sim.kinematic_rate_hz`` for the twin):
+    step the backend; every ``divider``-th step run guidance (with the scan weave's course
+    offset) and the pilot (the autopilot's 60 Hz for JSBSim, every step for the twin);
     take the laser samples due since the last step (exact sensor times, interpolated poses);
     check contact with the truth world (obstacles within ``AIRCRAFT_RADIUS_M``: collision;
     ground or terrain within ``GROUND_CONTACT_HEIGHT_M``: ground impact) and the goal.
@@ -426,9 +429,18 @@ def run_scenario(
     duration_s = scenario.sim.duration_s if duration_s is None else duration_s
     dynamics = scenario.dynamics if dynamics is None else dynamics
     gains = load_gains()
-    divider = _control_divider(loaded, gains)
+    if dynamics == "kinematic":  # guidance and the twin's pilot at the twin's own step
+        divider, control_dt_s = 1, 1.0 / scenario.sim.kinematic_rate_hz
+    else:
+        divider, control_dt_s = _control_divider(loaded, gains), 1.0 / gains.control_rate_hz
     world = build_world(loaded, seed)
-    control_dt_s = 1.0 / gains.control_rate_hz
+    weave = ScanWeave(
+        ScanParams(
+            math.radians(scenario.scan.amplitude_deg),
+            scenario.scan.period_s,
+            scenario.scan.enabled,
+        )
+    )
     goal_e, goal_n = scenario.path.waypoints_m[-1]
     goal_radius_m = scenario.path.goal_radius_m
 
@@ -462,7 +474,7 @@ def run_scenario(
     logger = _open_log(loaded, seed, log_path, path, world) if log_path is not None else None
     moving = any(o.motion is not STATIC for o in world.obstacles)
     state = backend.state()
-    guidance = follower.step(state, control_dt_s)
+    guidance = follower.step(state, control_dt_s, course_offset_rad=weave.offset_rad(0.0))
     pilot.engage(state, guidance)
     command = pilot.command(state, guidance)
     n_steps = round(duration_s / backend.dt_s)
@@ -488,7 +500,9 @@ def run_scenario(
                 alt_offset_m = decision.altitude_offset_m
                 if decision.events:
                     _take_events(decision.events, events, metrics, path, state, logger)
-                guidance = follower.step(state, control_dt_s)
+                guidance = follower.step(
+                    state, control_dt_s, course_offset_rad=weave.offset_rad(t_s)
+                )
                 command = pilot.command(state, guidance, alt_offset_m)
                 if t_s >= TRACKING_SETTLE_S - 1e-9:
                     metrics.track(guidance.cross_track_m, guidance.alt_cmd_msl_m - state.alt_msl_m)

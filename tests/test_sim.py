@@ -73,7 +73,7 @@ def track(loaded: LoadedScenario, dynamics: str, tmp_path: Path, node_check: Any
     report = node_check(log)
     assert report["returncode"] == 0 and report["decode_errors"] == 0, report
     t = read_run_track(log)
-    return np.column_stack([t.east_m, t.north_m])
+    return np.column_stack([t.t_s, t.east_m, t.north_m])
 
 
 def test_the_kinematic_twin_flies_fig4_within_10_m_of_jsbsim(
@@ -82,10 +82,13 @@ def test_the_kinematic_twin_flies_fig4_within_10_m_of_jsbsim(
     loaded = load_scenario(FIG4)
     six_dof = track(loaded, "jsbsim", tmp_path, node_check)
     twin = track(loaded, "kinematic", tmp_path, node_check)
-    n = min(len(six_dof), len(twin))
-    assert n > 1000  # 25 Hz over about a minute
-    # same sim times (the log's state topic is at a fixed rate): compare point by point
-    gap = np.hypot(*(six_dof[:n] - twin[:n]).T)
+    assert len(six_dof) > 1000 and len(twin) > 1000  # 25 and 20 Hz over about a minute
+    # the twin steps at 20 Hz, JSBSim at 120 Hz: compare at the JSBSim log's times
+    t = six_dof[:, 0][six_dof[:, 0] <= twin[-1, 0]]
+    east = np.interp(t, twin[:, 0], twin[:, 1])
+    north = np.interp(t, twin[:, 0], twin[:, 2])
+    gap = np.hypot(six_dof[: len(t), 1] - east, six_dof[: len(t), 2] - north)
+    assert t[-1] > 60.0
     assert gap.max() <= 10.0
 
 
