@@ -79,6 +79,9 @@ GRAVITY_MPS2 = 9.80665
 _SQRT2 = math.sqrt(2.0)
 _KAPPA_SCALES = (0.8, 0.55, 0.4)
 """Curvature targets tried, as fractions of 1 / R_min (asymmetric corners curve more)."""
+_KAPPA_GUARD = 0.995
+"""Accepted largest |κ| of the sampled detour, as a fraction of 1 / R_min (room for a peak
+between the 128 samples per segment)."""
 
 
 def min_turn_radius_m(speed_mps: float, bank_limit_rad: float) -> float:
@@ -689,8 +692,8 @@ def _candidate(
         detour = _smooth(p, course, interior, q, e, kappa_target, params.min_lead_m)
     except InputError:
         return None
-    kmax = detour.max_abs_curvature(64)
-    if kmax > kappa_max:
+    kmax = detour.max_abs_curvature(128)
+    if kmax > _KAPPA_GUARD * kappa_max:
         return None
     step = min(params.check_step_m, 0.5 * spec.cell_m)
     dense = detour.polyline(step)
