@@ -38,7 +38,36 @@ def _build_parser() -> argparse.ArgumentParser:
         "--dynamics", choices=("jsbsim", "kinematic"), help="override the scenario's backend"
     )
     run.add_argument("--no-log", action="store_true", help="do not write DIR/run.mcap")
+    run.add_argument(
+        "--campaign-run",
+        type=_non_negative_int,
+        metavar="I",
+        help="replay run I of the scenario's [campaign] exactly (its seed and overrides)",
+    )
+    run.add_argument(
+        "--strategy", help="with --campaign-run: the strategy (default: the scenario's)"
+    )
     run.set_defaults(handler=_cmd_run)
+
+    campaign = commands.add_parser("campaign", help="Monte Carlo campaign over a scenario")
+    campaign.add_argument("scenario", type=Path, help="scenario TOML with a [campaign] section")
+    campaign.add_argument("--runs", type=_positive_int, metavar="N", help="number of runs")
+    campaign.add_argument(
+        "--workers", type=_positive_int, metavar="K", help="local processes (default: cores)"
+    )
+    campaign.add_argument(
+        "--strategies",
+        metavar="a,b,...",
+        help="strategies flown on every run (default: [campaign])",
+    )
+    campaign.add_argument("--out", type=Path, help="folder (default logs/<stem>-campaign/)")
+    campaign.add_argument("--resume", action="store_true", help="finish a campaign in --out")
+    campaign.add_argument("--keep-logs", action="store_true", help="keep every run's run.mcap")
+    campaign.add_argument(
+        "--scheduler", metavar="ADDRESS", help="a Dask scheduler, e.g. tcp://host:8786"
+    )
+    campaign.add_argument("--no-progress", action="store_true", help="no progress bar")
+    campaign.set_defaults(handler=_cmd_campaign)
 
     validate = commands.add_parser("validate", help="check scenario files without flying them")
     validate.add_argument("files", type=Path, nargs="+", metavar="FILE")
@@ -75,6 +104,13 @@ def _non_negative_int(text: str) -> int:
     return value
 
 
+def _positive_int(text: str) -> int:
+    value = _non_negative_int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
 def _positive_float(text: str) -> float:
     try:
         value = float(text)
@@ -98,20 +134,84 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from sna.summary import format_run_summary
 
     loaded = load_scenario(args.scenario)
-    prepare(loaded, args.seed)  # every check before anything is written
+    seed = args.seed
+    if args.campaign_run is not None:
+        from sna.campaign.flights import loaded_for_task, task_for_run
+
+        if args.seed is not None:
+            raise InputError("--seed and --campaign-run exclude each other (the run has a seed)")
+        task = task_for_run(loaded, args.campaign_run, args.strategy)
+        loaded = loaded_for_task(loaded.text, str(loaded.path), task)
+        seed = task.seed
+    elif args.strategy is not None:
+        raise InputError("--strategy goes with --campaign-run")
+    prepare(loaded, seed)  # every check before anything is written
     out_dir = args.out if args.out is not None else Path("logs") / loaded.stem
     if out_dir.exists() and not out_dir.is_dir():
         raise InputError(f"{out_dir}: --out must be a folder, and this is a file")
     out_dir.mkdir(parents=True, exist_ok=True)
     result = run_scenario(
         loaded,
-        seed=args.seed,
+        seed=seed,
         duration_s=args.duration,
         dynamics=args.dynamics,
         log_path=None if args.no_log else out_dir / "run.mcap",
     )
     _write_atomic(out_dir / "result.json", result.to_json_text())
     print(format_run_summary(result, out_dir))
+    return EXIT_OK
+
+
+def _cmd_campaign(args: argparse.Namespace) -> int:
+    import functools
+
+    from sna.campaign import run_campaign
+    from sna.campaign.flights import campaign_definition, campaign_run
+    from sna.campaign.report import format_summary
+    from sna.errors import CampaignError
+    from sna.scenario import load_scenario
+    from sna.sim import prepare
+
+    loaded = load_scenario(args.scenario)
+    prepare(loaded)
+    definition = campaign_definition(loaded)
+    runs = args.runs if args.runs is not None else definition.runs
+    if runs is None:
+        raise CampaignError(f"{loaded.path}: give --runs N (the [campaign] section has no runs)")
+    if args.strategies is not None:
+        strategies = tuple(s.strip() for s in args.strategies.split(",") if s.strip())
+    else:
+        strategies = definition.strategies or (loaded.scenario.avoidance.strategy,)
+    from sna.campaign.flights import STRATEGIES
+
+    unknown = [s for s in strategies if s not in STRATEGIES]
+    if unknown or not strategies:
+        raise CampaignError(
+            f"--strategies: must be among {', '.join(STRATEGIES)}, got {args.strategies!r}"
+        )
+    out_dir = args.out if args.out is not None else Path("logs") / f"{loaded.stem}-campaign"
+    result = run_campaign(
+        definition.spec,
+        functools.partial(campaign_run, loaded.text, str(loaded.path)),
+        out_dir,
+        runs=runs,
+        strategies=strategies,
+        scenario_text=loaded.text,
+        workers=args.workers,
+        resume=args.resume,
+        scheduler=args.scheduler,
+        keep_logs=args.keep_logs,
+        progress=not args.no_progress,
+        fields=(
+            ("min_separation_m", "minimum separation [m]"),
+            ("detection_range_m", "first detection range [m]"),
+            ("extra_path_m", "extra path length [m]"),
+        ),
+        title=f"Campaign: {loaded.scenario.name} ({runs} runs)",
+    )
+    print(format_summary(result.summary))
+    print(f"results   {out_dir / 'results.jsonl'}")
+    print(f"report    {out_dir / 'report.md'}")
     return EXIT_OK
 
 

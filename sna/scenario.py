@@ -39,6 +39,7 @@ __all__ = [
     "CoverageSection",
     "CylinderObstacle",
     "EnvironmentSection",
+    "ForestSection",
     "InitialSection",
     "LoadedScenario",
     "OriginSection",
@@ -261,6 +262,32 @@ Obstacle = Annotated[
 ]
 
 
+class ForestSection(_Section):
+    """Trees (vertical cylinders) scattered over an area at random from the seed (the named
+    stream ``"forest"``), in addition to ``[[obstacles]]``: what campaigns vary."""
+
+    count: int = Field(ge=0, le=100000, description="how many trees")
+    area_min_en_m: Vec2 = Field(description="ENU (east, north) corner of the area")
+    area_max_en_m: Vec2 = Field(description="opposite corner")
+    radius_min_m: float = Field(2.0, gt=0.0, le=100.0)
+    radius_max_m: float = Field(6.0, gt=0.0, le=100.0)
+    height_m: float = Field(150.0, gt=0.0, le=2000.0, description="taller than the flight")
+    keep_clear_m: float = Field(
+        100.0, ge=0.0, le=10000.0, description="no tree this close to the initial position"
+    )
+    first_id: int = Field(1000, ge=0, description="ids first_id, first_id + 1, ...")
+    known: bool = Field(False, description="known before take-off")
+
+    @pydantic.model_validator(mode="after")
+    def _ordered(self) -> ForestSection:
+        (x0, y0), (x1, y1) = self.area_min_en_m, self.area_max_en_m
+        if not (x0 < x1 and y0 < y1):
+            raise ValueError("area_min_en_m must be south-west of area_max_en_m")
+        if self.radius_max_m < self.radius_min_m:
+            raise ValueError("radius_max_m must be >= radius_min_m")
+        return self
+
+
 class TerrainSection(_Section):
     """A terrain heightfield over the mission area (node heights in metres above the datum)."""
 
@@ -387,12 +414,18 @@ class Scenario(_Section):
     path: PathSection
     environment: EnvironmentSection = EnvironmentSection()
     obstacles: list[Obstacle] = Field(default_factory=list, max_length=100000)
+    forest: ForestSection | None = None
     terrain: TerrainSection | None = None
     ground: bool = Field(True, description="a ground plane at the origin's height")
     sensor: SensorSection | None = Field(None, description="without it the laser is off")
     scan: ScanSection = ScanSection()
     coverage: CoverageSection = CoverageSection()
     avoidance: AvoidanceSection = AvoidanceSection()
+    campaign: dict[str, Any] | None = Field(
+        None,
+        description="Monte Carlo campaign: seed, runs, strategies and [campaign.vary] "
+        "(dotted scenario path = {dist = uniform|normal|choice|int_range|constant, ...})",
+    )
 
     @pydantic.field_validator("obstacles")
     @classmethod
@@ -452,10 +485,19 @@ def parse_scenario(
     for dotted, value in sorted((overrides or {}).items()):
         _apply_override(data, dotted, value)
     try:
-        return Scenario.model_validate(data)
+        scenario = Scenario.model_validate(data)
     except pydantic.ValidationError as error:
         problems = [f"{source}: {_describe(item)}" for item in error.errors()]
         raise ScenarioError(problems) from None
+    if scenario.campaign is not None:
+        from sna.campaign.distributions import campaign_from_table
+        from sna.errors import CampaignError
+
+        try:
+            campaign_from_table(scenario.campaign)
+        except CampaignError as error:
+            raise ScenarioError(f"{source}: {error}") from None
+    return scenario
 
 
 def _apply_override(data: dict[str, Any], dotted: str, value: Any) -> None:

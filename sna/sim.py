@@ -669,7 +669,9 @@ def _result(
         sim_time_s=state.t_s if state is not None else 0.0,
         path_length_m=metrics.path_length_m,
         energy_used_wh=state.energy_used_wh if finite else math.nan,
-        min_separation_m=metrics.min_separation_m if loaded.scenario.obstacles else None,
+        min_separation_m=(
+            metrics.min_separation_m if math.isfinite(metrics.min_separation_m) else None
+        ),
         min_terrain_clearance_m=metrics.min_clearance_m,
         mean_scan_coverage=(
             metrics.coverage_sum / metrics.coverage_n if metrics.coverage_n else None

@@ -13,6 +13,7 @@ from sna.randomness import stream
 from sna.scenario import (
     BoxObstacle,
     CylinderObstacle,
+    ForestSection,
     LoadedScenario,
     SphereObstacle,
     TerrainSection,
@@ -105,11 +106,39 @@ def _terrain(spec: TerrainSection, scenario_dir: Path, seed: int) -> Terrain:
     )
 
 
+def _forest(
+    spec: ForestSection, start_en_m: tuple[float, float], seed: int
+) -> list[VerticalCylinder]:
+    """``spec.count`` trees uniform over the area (rejection outside ``keep_clear_m`` of the
+    start), radii uniform in [min, max], from the named stream ``"forest"``."""
+    rng = stream(seed, "forest")
+    (x0, y0), (x1, y1) = spec.area_min_en_m, spec.area_max_en_m
+    trees: list[VerticalCylinder] = []
+    attempts = 0
+    while len(trees) < spec.count:
+        attempts += 1
+        if attempts > 100 * spec.count + 1000:
+            raise ScenarioError(
+                f"forest.keep_clear_m: no room for {spec.count} trees outside "
+                f"{spec.keep_clear_m} m of the start"
+            )
+        east, north = float(rng.uniform(x0, x1)), float(rng.uniform(y0, y1))
+        radius = float(rng.uniform(spec.radius_min_m, spec.radius_max_m))
+        if math.hypot(east - start_en_m[0], north - start_en_m[1]) < spec.keep_clear_m + radius:
+            continue
+        trees.append(
+            VerticalCylinder(
+                spec.first_id + len(trees), (east, north), radius, spec.height_m, 0.0, spec.known
+            )
+        )
+    return trees
+
+
 def build_world(loaded: LoadedScenario, seed: int | None = None) -> World:
     """The truth :class:`World` of ``loaded`` (heights relative to the ENU origin's ground).
 
-    ``seed`` (default: the scenario's) seeds generated terrain through the named stream
-    ``"terrain"``. Raises :class:`ScenarioError` naming the file and field.
+    ``seed`` (default: the scenario's) seeds the generated terrain and forest through the named
+    streams ``"terrain"`` and ``"forest"``. Raises :class:`ScenarioError` naming the file and field.
     """
     scenario = loaded.scenario
     seed = scenario.seed if seed is None else seed
@@ -120,6 +149,11 @@ def build_world(loaded: LoadedScenario, seed: int | None = None) -> World:
             obstacles.append(_obstacle(spec))
         except InputError as error:
             raise ScenarioError(f"{source}: obstacles[{k}].{error}") from None
+    if scenario.forest is not None:
+        try:
+            obstacles.extend(_forest(scenario.forest, scenario.initial.position_m, seed))
+        except ScenarioError as error:
+            raise ScenarioError(f"{source}: {error}") from None
     terrain = None
     if scenario.terrain is not None:
         try:
