@@ -123,6 +123,11 @@ class AircraftSection(_Section):
     """The airframe and its loading."""
 
     model: Literal["p200"] = Field("p200", description="aircraft model under aircraft/")
+    root: str | None = Field(
+        None,
+        description="folder holding the aircraft model folders (relative to the scenario "
+        "file); default: the repository's aircraft/",
+    )
     payload_kg: float = Field(0.5, ge=0.0, le=1.0, description="payload point mass (P 200: 0-1 kg)")
     battery_soc: float = Field(1.0, gt=0.0, le=1.0, description="initial battery state of charge")
 

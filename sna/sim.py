@@ -54,6 +54,7 @@ __all__ = [
     "TRACKING_SETTLE_S",
     "Outcome",
     "RunResult",
+    "aircraft_root",
     "build_backend",
     "build_strategy",
     "prepare",
@@ -175,8 +176,34 @@ def _wind_enu_mps(scenario: Scenario) -> tuple[float, float, float]:
     )
 
 
+def aircraft_root(loaded: LoadedScenario) -> Path | None:
+    """The scenario's ``aircraft.root`` (resolved against the scenario file), or None."""
+    root = loaded.scenario.aircraft.root
+    if root is None:
+        return None
+    path = Path(root)
+    return path if path.is_absolute() else loaded.path.parent / path
+
+
+def _gains(loaded: LoadedScenario) -> AutopilotGains:
+    root = aircraft_root(loaded)
+    model = loaded.scenario.aircraft.model
+    return load_gains(None if root is None else root / model / "autopilot_gains.json")
+
+
+def _twin(loaded: LoadedScenario) -> dict[str, float]:
+    root = aircraft_root(loaded)
+    model = loaded.scenario.aircraft.model
+    return load_kinematic_twin(None if root is None else root / model / "autopilot_gains.json")
+
+
 def build_backend(
-    scenario: Scenario, seed: int, dynamics: str, gains: AutopilotGains
+    scenario: Scenario,
+    seed: int,
+    dynamics: str,
+    gains: AutopilotGains,
+    root: Path | None = None,
+    twin: dict[str, float] | None = None,
 ) -> tuple[Any, Pilot]:
     """The dynamics backend, trimmed (JSBSim) or set (kinematic) at the initial state, and the
     pilot that flies it from guidance commands."""
@@ -185,7 +212,10 @@ def build_backend(
     if dynamics == "kinematic":
         from sna.dynamics.kinematic import KinematicAircraft, KinematicParams
 
-        params = KinematicParams(dt_s=1.0 / scenario.sim.kinematic_rate_hz, **load_kinematic_twin())
+        params = KinematicParams(
+            dt_s=1.0 / scenario.sim.kinematic_rate_hz,
+            **(load_kinematic_twin() if twin is None else twin),
+        )
         aircraft = KinematicAircraft(
             params,
             east_m=init.position_m[0],
@@ -203,6 +233,7 @@ def build_backend(
 
     config = FdmConfig(
         model=scenario.aircraft.model,
+        aircraft_root=root,
         rate_hz=scenario.sim.fdm_rate_hz,
         payload_kg=scenario.aircraft.payload_kg,
         origin_lat_deg=scenario.origin.lat_deg,
@@ -392,8 +423,17 @@ def build_strategy(scenario: Scenario, path: BezierPath) -> Strategy:
 def prepare(loaded: LoadedScenario, seed: int | None = None) -> World:
     """Every check a run makes before it flies (rates, the world's geometry and files), so the
     command line can refuse bad input before it writes anything. Returns the world."""
-    _control_divider(loaded, load_gains())
+    gains = _gains(loaded)
+    _control_divider(loaded, gains)
     scenario = loaded.scenario
+    if scenario.dynamics == "jsbsim":  # the aircraft files load (one-line errors naming them)
+        from sna.dynamics.jsbsim_fdm import FdmConfig, JSBSimFDM
+
+        JSBSimFDM(
+            FdmConfig(model=scenario.aircraft.model, aircraft_root=aircraft_root(loaded))
+        ).close()
+    else:
+        _twin(loaded)
     if scenario.avoidance.strategy != "none" and scenario.sensor is None:
         raise ScenarioError(
             f"{loaded.path}: avoidance.strategy: {scenario.avoidance.strategy!r} needs a "
@@ -428,7 +468,7 @@ def run_scenario(
     seed = scenario.seed if seed is None else seed
     duration_s = scenario.sim.duration_s if duration_s is None else duration_s
     dynamics = scenario.dynamics if dynamics is None else dynamics
-    gains = load_gains()
+    gains = _gains(loaded)
     if dynamics == "kinematic":  # guidance and the twin's pilot at the twin's own step
         divider, control_dt_s = 1, 1.0 / scenario.sim.kinematic_rate_hz
     else:
@@ -460,7 +500,14 @@ def run_scenario(
     return_ids: dict[float, int | None] = {}  # truth, for evaluation: sample time -> obstacle id
     alt_offset_m = 0.0
     try:
-        backend, pilot = build_backend(scenario, seed, dynamics, gains)
+        backend, pilot = build_backend(
+            scenario,
+            seed,
+            dynamics,
+            gains,
+            aircraft_root(loaded),
+            _twin(loaded) if dynamics == "kinematic" else None,
+        )
     except SimulationDiverged as error:
         return _result(loaded, seed, dynamics, Outcome.DIVERGED, None, metrics, str(error))
 

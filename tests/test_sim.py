@@ -240,3 +240,25 @@ def test_avoidance_without_a_sensor_is_refused_before_flying() -> None:
         ScenarioError, match=r"avoidance\.strategy: 'adapted_path' needs a \[sensor\]"
     ):
         prepare(loaded_from(text, "fig7_blind.toml"))
+
+
+def test_a_diverging_model_ends_the_run_with_outcome_diverged(monkeypatch, tmp_path: Path) -> None:
+    """A NaN reaching JSBSim (here: a NaN elevator command after 5 s, which the real adapter
+    detects and turns into SimulationDiverged) ends the run as ``diverged``, with finite
+    result fields and a finished log."""
+    from sna.autopilot.pilots import AutopilotPilot
+
+    real_command = AutopilotPilot.command
+
+    def failing(self, aircraft, guidance, alt_offset_m=0.0):
+        command = real_command(self, aircraft, guidance, alt_offset_m)
+        return command._replace(elevator_norm=math.nan) if aircraft.t_s > 5.0 else command
+
+    monkeypatch.setattr(AutopilotPilot, "command", failing)
+    result = run_scenario(load_scenario(FIG4), log_path=tmp_path / "run.mcap")
+    assert result.outcome is Outcome.DIVERGED
+    assert "non-finite" in result.message
+    assert 5.0 < result.sim_time_s < 6.0
+    text = result.to_json_text()  # allow_nan=False: no NaN may reach result.json
+    assert json.loads(text)["outcome"] == "diverged"
+    assert (tmp_path / "run.mcap").exists()
