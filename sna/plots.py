@@ -176,6 +176,35 @@ def read_run_track(log_path: str | Path) -> RunTrack:
     )
 
 
+_CATEGORY_COLOURS = {"I": "tab:red", "II": "tab:orange", "III": "gold"}
+
+
+def _draw_detections(ax: Any, result_json: Path) -> None:
+    """Detections from the run's result.json: the aircraft's position (triangle, coloured by
+    Table 2 category and labelled with category, D and side) joined to the return's hit point."""
+    if not result_json.exists():
+        return
+    import json
+
+    detections = json.loads(result_json.read_text(encoding="utf-8")).get("detections") or []
+    labelled: set[str] = set()
+    for d in detections:
+        (ax_e, ax_n, _), (hit_e, hit_n, _) = d["position_enu_m"], d["hit_enu_m"]
+        colour = _CATEGORY_COLOURS.get(d["category"], "black")
+        label = f"detection {d['category']}" if d["category"] not in labelled else None
+        labelled.add(d["category"])
+        ax.plot([ax_e, hit_e], [ax_n, hit_n], ":", color=colour, linewidth=0.9)
+        ax.plot(ax_e, ax_n, "^", color=colour, markeredgecolor="black", markersize=8, label=label)
+        ax.plot(hit_e, hit_n, "x", color=colour, markersize=7)
+        ax.annotate(
+            f"{d['category']} {d['range_m']:.0f} m {d['direction']}",
+            (ax_e, ax_n),
+            textcoords="offset points",
+            xytext=(4, -12),
+            fontsize=7,
+        )
+
+
 def plot_run(log_path: str | Path, out_png: str | Path, *, dpi: int = 110) -> Path:
     """A flown run: top view (planned path dashed, flown track solid, obstacles, the paper's
     Fig. 7 style) beside time histories of altitude, airspeed, bank, cross-track error and
@@ -195,6 +224,7 @@ def plot_run(log_path: str | Path, out_png: str | Path, *, dpi: int = 110) -> Pa
     top.plot(track.east_m, track.north_m, "-", color="tab:blue", linewidth=1.6, label="flown")
     waypoints = np.asarray(scenario.path.waypoints_m, dtype=float)
     top.plot(waypoints[:, 0], waypoints[:, 1], "o", mfc="none", mec="tab:orange", label="d_k")
+    _draw_detections(top, Path(log_path).with_name("result.json"))
     top.set_aspect("equal", adjustable="datalim")
     top.set_xlabel("east x [m]")
     top.set_ylabel("north y [m]")

@@ -170,3 +170,15 @@ def test_the_log_does_not_change_the_flight(tmp_path: Path) -> None:
     without = run_scenario(loaded, duration_s=20.0)
     assert with_log.to_json_text() == without.to_json_text()
     assert with_log.final_state == without.final_state
+
+
+def test_another_seed_changes_the_noisy_laser_in_the_log(tmp_path: Path) -> None:
+    loaded = load_scenario(REPO / "scenarios" / "forest_ridge.toml")
+    ranges = {}
+    for seed in (11, 12):
+        log = tmp_path / f"run{seed}.mcap"
+        run_scenario(loaded, seed=seed, duration_s=30.0, log_path=log)
+        ranges[seed] = [m.decoded.range_m for m in read_messages(log, ["/laser/range"])]
+        assert any(r > 0 for r in ranges[seed])
+    assert len(ranges[11]) == len(ranges[12])
+    assert ranges[11] != ranges[12]
