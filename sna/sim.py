@@ -517,6 +517,7 @@ def run_scenario(
     sensing = _laser(scenario, seed, world)
     laser, coverage = sensing if sensing is not None else (None, None)
     next_coverage_s = scenario.coverage.window_s if coverage is not None else math.inf
+    scan_coverage = math.nan
 
     logger = _open_log(loaded, seed, log_path, path, world) if log_path is not None else None
     moving = any(o.motion is not STATIC for o in world.obstacles)
@@ -570,13 +571,20 @@ def run_scenario(
                         )
                 if t_s >= next_coverage_s:
                     next_coverage_s += 1.0 / COVERAGE_SAMPLE_HZ
-                    metrics.coverage(
-                        coverage.coverage(
-                            t_s, (state.east_m, state.north_m), guidance.path_course_rad
-                        )
+                    scan_coverage = coverage.coverage(
+                        t_s, (state.east_m, state.north_m), guidance.path_course_rad
                     )
+                    metrics.coverage(scan_coverage)
             if logger is not None:
-                _log_step(logger, state, guidance, pilot)
+                _log_step(
+                    logger,
+                    state,
+                    guidance,
+                    pilot,
+                    weave.offset_rad(t_s),
+                    alt_offset_m,
+                    scan_coverage,
+                )
                 if moving and logger.due("moving", t_s):
                     logger.log_obstacles(t_s, scene_obstacles(world.obstacles, t_s))
             separation_m = min_separation(position, t_s)[0] if min_separation else math.inf
@@ -683,7 +691,15 @@ def _event_time(events: list[Any], rounded_t_s: float | None) -> float | None:
     return None
 
 
-def _log_step(logger: Any, state: AircraftState, guidance: Any, pilot: Pilot) -> None:
+def _log_step(
+    logger: Any,
+    state: AircraftState,
+    guidance: Any,
+    pilot: Pilot,
+    course_offset_rad: float,
+    alt_offset_m: float,
+    scan_coverage: float,
+) -> None:
     logger.log_state(
         state,
         cmd_roll_rad=pilot.bank_cmd_rad,
@@ -695,6 +711,9 @@ def _log_step(logger: Any, state: AircraftState, guidance: Any, pilot: Pilot) ->
         alt_error_m=state.alt_msl_m - guidance.alt_cmd_msl_m,
         airspeed_error_mps=state.airspeed_mps - guidance.airspeed_cmd_mps,
         along_track_m=guidance.along_track_m,
+        course_offset_rad=course_offset_rad,
+        alt_offset_m=alt_offset_m,
+        scan_coverage=scan_coverage,
     )
 
 

@@ -119,6 +119,9 @@ STATE_EXTRA_FIELDS: tuple[str, ...] = (
     "alt_error_m",
     "airspeed_error_mps",
     "along_track_m",
+    "course_offset_rad",
+    "alt_offset_m",
+    "scan_coverage",
 )
 """Guidance and autopilot values the loop may add to each state sample (NaN when not given)."""
 
