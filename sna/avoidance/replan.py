@@ -28,17 +28,20 @@ aircraft back onto the ORIGINAL path, in four steps:
    the detour's control points followed by the original path's remaining control points (split
    exactly at ``E`` by de Casteljau), G1 at the junction.
 4. **Checks**, on every candidate: the detour's largest |κ| (eq. (3), dense parameter sampling)
-   must not exceed ``1 / R_min`` with ``R_min = V² / (g tan(bank_limit))`` (20 m/s and 35°:
-   58.3 m), and every point of a dense polyline of the detour (``check_step_m`` apart) plus the
-   original's next ``rejoin_free_m`` past ``E`` must keep ``clearance_m`` from every occupied
-   cell's SQUARE (not only its centre). Failing candidates are retried with a lower curvature
+   must not exceed ``curvature_fraction / R_min`` (0.7 / R_min by default) with ``R_min = V² /
+   (g tan(bank_limit))`` (20 m/s and 35°: 58.3 m), and every point of a dense polyline of the
+   detour (``check_step_m`` apart) plus the original's next ``rejoin_free_m`` past ``E`` must
+   keep ``clearance_m`` from every occupied cell's SQUARE (not only its centre). Failing candidates are retried with a lower curvature
    target (longer shoulders and lead), then without the waypoint of the shortest leg, then with
    the next candidate goal, then with the next planning margin (``plan_margins_m``): a bounded
    number of attempts. The first candidate that passes is returned.
 
 An aircraft already closer than the planning clearance to a mapped obstacle (one seen late)
 gets an ESCAPE: the same planning with the clearance reduced to what its position allows (not
-below ``escape_clearance_m``); the result's ``clearance_m`` says which clearance was kept.
+below ``escape_clearance_m``). When no candidate passes at the configured clearance (an
+obstacle seen too late to keep it), the planning is repeated with 3/4 and 1/2 of it and finally
+``escape_clearance_m``: less clearance rather than none. The result's ``clearance_m`` says
+which clearance was planned and checked.
 
 Never raises for an impossible geometry: :class:`ReplanStatus` says why there is no path.
 Occupied cells are the cells where ``distance_cells == 0``. Pure: arrays in, a
@@ -110,7 +113,9 @@ class ReplanParams:
     ``plan_margins_m`` (4, 10, 18 m): extra A* clearance for the smoothing, tried in turn;
     ``min_lead_m`` (20 m): shortest lead along the aircraft's course; ``check_step_m`` (1 m):
     spacing of the dense clearance check; ``escape_clearance_m`` (5 m): the least clearance of an
-    escape (see :func:`replan`).
+    escape (see :func:`replan`); ``curvature_fraction`` (0.7): the detour's |κ| is kept below
+    this fraction of ``1 / R_min`` (0.7: radius >= 83 m, about 26° of bank at 20 m/s), leaving the
+    path follower bank for its corrections and for the blend of a path swap.
     """
 
     clearance_m: float = 20.0
@@ -128,6 +133,7 @@ class ReplanParams:
     min_lead_m: float = 20.0
     check_step_m: float = 1.0
     escape_clearance_m: float = 5.0
+    curvature_fraction: float = 0.7
 
     def __post_init__(self) -> None:
         for name in (
@@ -150,6 +156,10 @@ class ReplanParams:
         for name in ("saturation_m", "speed_mps", "rejoin_lead_m", "rejoin_step_m"):
             if getattr(self, name) <= 0.0:
                 raise InputError(f"{name}: must be > 0, got {getattr(self, name)!r}")
+        if not 0.0 < self.curvature_fraction <= 1.0:
+            raise InputError(
+                f"curvature_fraction: must be in (0, 1], got {self.curvature_fraction!r}"
+            )
         if not 0.0 < self.check_step_m <= 5.0:
             raise InputError(f"check_step_m: must be in (0, 5], got {self.check_step_m!r}")
         if not 0.0 < self.bank_limit_rad < math.radians(80.0):
@@ -527,6 +537,40 @@ def replan(
     without a path.
     """
     p_ = ReplanParams() if params is None else params
+    result = _replan(distance_cells, spec, aircraft_state, original_path, p_, prefer_side)
+    if result.status not in (ReplanStatus.NOT_FLYABLE, ReplanStatus.NO_PATH):
+        return result
+    # graceful degradation: less clearance rather than none
+    attempts = result.attempts
+    for reduced in _degraded_clearances(p_):
+        less = replace(p_, clearance_m=reduced, plan_margins_m=p_.plan_margins_m[:1])
+        again = _replan(distance_cells, spec, aircraft_state, original_path, less, prefer_side)
+        attempts += again.attempts
+        if again.found:
+            return replace(again, attempts=attempts)
+    return replace(result, attempts=attempts)
+
+
+def _degraded_clearances(params: ReplanParams) -> list[float]:
+    """The clearances tried after a failure at the configured one: 3/4 and 1/2 of it, then
+    ``escape_clearance_m`` (only those above ``escape_clearance_m`` and below the configured)."""
+    c = params.clearance_m
+    lo = params.escape_clearance_m
+    out = [v for v in (0.75 * c, 0.5 * c) if lo < v < c]
+    if lo < c:
+        out.append(lo)
+    return out
+
+
+def _replan(
+    distance_cells: NDArray[np.float64],
+    spec: GridSpec,
+    aircraft_state: AircraftState,
+    original_path: BezierPath,
+    p_: ReplanParams,
+    prefer_side: str | None,
+) -> ReplanResult:
+    """:func:`replan` at one clearance (with the escape for a blocked start)."""
     d = np.asarray(distance_cells, dtype=np.float64)
     if d.shape != spec.shape:
         raise ValueError(f"distance map shape {d.shape} differs from the grid's {spec.shape}")
@@ -537,7 +581,7 @@ def replan(
     if not spec.inside(spec.cells_of(p)).all():
         return ReplanResult(ReplanStatus.OUTSIDE_GRID)
     course = _course(aircraft_state)
-    kappa_max = 1.0 / p_.min_turn_radius_m
+    kappa_max = p_.curvature_fraction / p_.min_turn_radius_m
     s_a = original_path.closest_point((float(p[0]), float(p[1]))).s_m
     c = spec.cell_m
     attempts = 0
@@ -626,7 +670,7 @@ def _escape(
     if reduced < params.escape_clearance_m or reduced >= params.clearance_m:
         return ReplanResult(ReplanStatus.START_BLOCKED)
     escape = replace(params, clearance_m=reduced, plan_margins_m=params.plan_margins_m[:1])
-    result = replan(d, spec, aircraft_state, original_path, params=escape, prefer_side=prefer_side)
+    result = _replan(d, spec, aircraft_state, original_path, escape, prefer_side)
     if result.status is ReplanStatus.START_BLOCKED:
         return ReplanResult(ReplanStatus.START_BLOCKED, attempts=result.attempts)
     return result

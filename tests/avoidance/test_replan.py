@@ -97,7 +97,8 @@ def check_flyable(
     # curvature within 1/R_min everywhere on the detour (eq. (3), dense in the parameter)
     u = np.linspace(0.0, detour.segment_count, detour.segment_count * 2000 + 1)
     kappa = np.abs(detour.curvature_at_parameter(u))
-    assert float(kappa.max()) <= 1.0 / params.min_turn_radius_m
+    assert float(kappa.max()) <= params.curvature_fraction / params.min_turn_radius_m
+    assert params.curvature_fraction <= 1.0  # so never beyond 1 / R_min
     # clearance from every mapped cell (0.25 m polyline against every occupied square)
     dense = detour.polyline(0.25)
     assert brute_clearance_m(dense, occupied, SPEC) >= result.clearance_m
