@@ -242,7 +242,9 @@ def test_avoidance_without_a_sensor_is_refused_before_flying() -> None:
         prepare(loaded_from(text, "fig7_blind.toml"))
 
 
-def test_a_diverging_model_ends_the_run_with_outcome_diverged(monkeypatch, tmp_path: Path) -> None:
+def test_a_diverging_model_ends_the_run_with_outcome_diverged(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path, node_check: Any
+) -> None:
     """A NaN reaching JSBSim (here: a NaN elevator command after 5 s, which the real adapter
     detects and turns into SimulationDiverged) ends the run as ``diverged``, with finite
     result fields and a finished log."""
@@ -261,4 +263,5 @@ def test_a_diverging_model_ends_the_run_with_outcome_diverged(monkeypatch, tmp_p
     assert 5.0 < result.sim_time_s < 6.0
     text = result.to_json_text()  # allow_nan=False: no NaN may reach result.json
     assert json.loads(text)["outcome"] == "diverged"
-    assert (tmp_path / "run.mcap").exists()
+    report = node_check(tmp_path / "run.mcap")
+    assert report["returncode"] == 0 and report["decode_errors"] == 0, report

@@ -79,8 +79,11 @@ def test_a_campaign_runs_every_strategy_on_the_same_worlds_and_replays_exactly(
     assert all(row[k] == v for k, v in result.items() if k in row), "the replay differs"
     kept = out / "logs" / "run-00002-adapted_path.mcap"
     assert kept.read_bytes() == (replay / "run.mcap").read_bytes()  # log included
-    report = node_check(kept)
-    assert report["returncode"] == 0 and report["decode_errors"] == 0, report
+    logs = sorted((out / "logs").glob("*.mcap"))
+    assert len(logs) == 6
+    for log in logs:  # every log the campaign wrote opens in Foxglove's reader
+        report = node_check(log)
+        assert report["returncode"] == 0 and report["decode_errors"] == 0, (log, report)
 
 
 def test_the_run_function_is_deterministic_per_task(tmp_path: Path) -> None:

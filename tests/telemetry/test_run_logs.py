@@ -22,6 +22,13 @@ SCENARIOS = sorted((REPO / "scenarios").glob("*.toml"))
 NodeCheck = Callable[..., dict[str, Any]]
 
 
+def assert_foxglove_reads(node_check: NodeCheck, *logs: Path) -> None:
+    """Every log a test writes is read by Foxglove's TypeScript reader with no decode error."""
+    for log in logs:
+        report = node_check(log)
+        assert report["returncode"] == 0 and report["decode_errors"] == 0, (log, report)
+
+
 def _sna(*args: str, cwd: Path, **kwargs: Any) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
         [sys.executable, "-m", "sna", *args],
@@ -69,6 +76,7 @@ def test_a_run_killed_with_sigkill_leaves_a_readable_log_that_recovers(
     done = _sna("run", str(scenario), "--out", str(complete_dir), cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     complete = complete_dir / "run.mcap"
+    assert_foxglove_reads(node_check, complete)
 
     child = subprocess.Popen(
         [sys.executable, "-m", "sna", "run", str(scenario), "--out", str(killed_dir)],
@@ -110,12 +118,13 @@ def test_a_run_killed_with_sigkill_leaves_a_readable_log_that_recovers(
     assert report["returncode"] == 0 and report["decode_errors"] == 0, report
 
 
-def test_inspect_and_plot_a_finished_run(tmp_path: Path) -> None:
+def test_inspect_and_plot_a_finished_run(tmp_path: Path, node_check: NodeCheck) -> None:
     out = tmp_path / "run"
     done = _sna(
         "run", str(REPO / "scenarios" / "forest_ridge.toml"), "--out", str(out), cwd=tmp_path
     )
     assert done.returncode == 0, done.stderr
+    assert_foxglove_reads(node_check, out / "run.mcap")
     inspected = _sna("inspect", str(out / "run.mcap"), cwd=tmp_path)
     assert inspected.returncode == 0, inspected.stderr
     for word in ("/aircraft/state", "/laser/range", "/scene/obstacles", "reached_goal"):
@@ -164,15 +173,18 @@ def test_no_log_writes_no_mcap(tmp_path: Path) -> None:
     assert not list(out.glob("*.mcap*"))
 
 
-def test_the_log_does_not_change_the_flight(tmp_path: Path) -> None:
+def test_the_log_does_not_change_the_flight(tmp_path: Path, node_check: NodeCheck) -> None:
     loaded: LoadedScenario = load_scenario(REPO / "scenarios" / "forest_ridge.toml")
     with_log = run_scenario(loaded, duration_s=20.0, log_path=tmp_path / "run.mcap")
     without = run_scenario(loaded, duration_s=20.0)
+    assert_foxglove_reads(node_check, tmp_path / "run.mcap")
     assert with_log.to_json_text() == without.to_json_text()
     assert with_log.final_state == without.final_state
 
 
-def test_another_seed_changes_the_noisy_laser_in_the_log(tmp_path: Path) -> None:
+def test_another_seed_changes_the_noisy_laser_in_the_log(
+    tmp_path: Path, node_check: NodeCheck
+) -> None:
     loaded = load_scenario(REPO / "scenarios" / "forest_ridge.toml")
     ranges = {}
     for seed in (11, 12):
@@ -180,5 +192,6 @@ def test_another_seed_changes_the_noisy_laser_in_the_log(tmp_path: Path) -> None
         run_scenario(loaded, seed=seed, duration_s=30.0, log_path=log)
         ranges[seed] = [m.decoded.range_m for m in read_messages(log, ["/laser/range"])]
         assert any(r > 0 for r in ranges[seed])
+        assert_foxglove_reads(node_check, log)
     assert len(ranges[11]) == len(ranges[12])
     assert ranges[11] != ranges[12]
