@@ -28,13 +28,13 @@ aircraft back onto the ORIGINAL path, in four steps:
    the detour's control points followed by the original path's remaining control points (split
    exactly at ``E`` by de Casteljau), G1 at the junction.
 4. **Checks**, on every candidate: the detour's largest |κ| (eq. (3), dense parameter sampling)
-   must not exceed ``curvature_fraction / R_min`` (0.7 / R_min by default) with ``R_min = V² /
-   (g tan(bank_limit))`` (20 m/s and 35°: 58.3 m), and every point of a dense polyline of the
-   detour (``check_step_m`` apart) plus the original's next ``rejoin_free_m`` past ``E`` must
-   keep ``clearance_m`` from every occupied cell's SQUARE (not only its centre). Failing candidates are retried with a lower curvature
-   target (longer shoulders and lead), then without the waypoint of the shortest leg, then with
-   the next candidate goal, then with the next planning margin (``plan_margins_m``): a bounded
-   number of attempts. The first candidate that passes is returned.
+   must not exceed ``curvature_fraction / R_min`` (0.7 / R_min by default) with ``R_min = V² / (g
+   tan(bank_limit))`` (20 m/s and 35°: 58.3 m), and every point of a dense polyline of the detour
+   (``check_step_m`` apart) plus the original's next ``rejoin_free_m`` past ``E`` must keep
+   ``clearance_m`` from every occupied cell's SQUARE (not only its centre). Failing candidates are
+   retried with a lower curvature target (longer shoulders and lead), then without the waypoint of
+   the shortest leg, then with the next candidate goal, then with the next planning margin
+   (``plan_margins_m``): a bounded number of attempts. The first candidate that passes is returned.
 
 An aircraft already closer than the planning clearance to a mapped obstacle (one seen late)
 gets an ESCAPE: the same planning with the clearance reduced to what its position allows (not
