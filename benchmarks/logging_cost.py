@@ -9,7 +9,8 @@ file, interleaved with 5 baseline measurements).
 
 Baseline, same process: ``sna.dynamics.jsbsim_fdm.bare_step_seconds(n_steps, 120.0) * 120``,
 the bare FDM's wall time per simulated second. Goal: logging is no dearer than the bare FDM
-(ratio <= 1). Measured on the 2-core machines it is not met: the pure-python ``mcap`` writer
+(ratio <= 1): the closed-loop goals (benchmarks/closed_loop.py: <= 3.0 with the log, <= 2.0
+without) leave the log one bare FDM's worth per simulated second. Measured on the 2-core machines it is not met: the pure-python ``mcap`` writer
 alone costs about 8 µs per message (~97 messages per simulated second at default rates) while
 the P 200's bare JSBSim step costs only about 5 µs (0.6 ms per simulated second).
 
@@ -96,7 +97,7 @@ def main() -> None:
         for k in range(5):
             path = Path(tmp) / f"run{k}.mcap"
             log_times.append(log_once(flight, path, states, laser, danger, obstacles))
-            fdm_steps.append(bare_step_seconds(n_steps=n_fdm, rate_hz=120.0, repeats=2))
+            fdm_steps.append(bare_step_seconds(n_steps=n_fdm, rate_hz=120.0))
         size_bytes = path.stat().st_size
     log_s_per_sim_s = min(log_times) / duration_s
     fdm_s_per_sim_s = min(fdm_steps) * 120.0
