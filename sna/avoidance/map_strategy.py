@@ -30,9 +30,9 @@
 
 :class:`CombinedStrategy` (``combined``): the immediate Table 2 drift of
 :class:`~sna.avoidance.strategy.AdaptedPathStrategy` on detection, handing over to the replanned
-path once the map holds the obstacle: while the adapted manager drifts, the map part replans
-(rate-limited, and no earlier than ``handover_delay_s`` after the drift started) as soon as the
-map shows a conflict with the ORIGINAL path ahead; a found path
+path once the map holds the obstacle: once a drift episode of the adapted manager is
+``handover_delay_s`` old (its further turns out and escalations do not restart the clock), the
+map part replans (rate-limited) around everything the map holds; a found path
 closes the drift record, is swapped in and the adapted manager goes back to nominal (it keeps
 its tracks, its advisories and its vertical avoidance). While the replanned path is flown, a new
 drift of the adapted manager is let through only for a return that threatens the flown path (its
@@ -583,6 +583,7 @@ class CombinedStrategy:
         self.adapted = AdaptedPathStrategy(self.map.reference, adapted_config)
         self.mode = _Mode.ADAPTED
         self.handovers = 0
+        self._drift_since_s = math.nan
         self._pending_path: BezierPath | None = self.map._pending_path
         self.map._pending_path = None
 
@@ -649,19 +650,24 @@ class CombinedStrategy:
         )
 
     def _handover(self, aircraft: AircraftState) -> BezierPath | None:
-        """While the adapted manager drifts: replan as soon as the map conflicts with the
-        reference path ahead (rate-limited)."""
+        """While the adapted manager drifts: replan (rate-limited) once the drift episode is
+        ``handover_delay_s`` old. The episode starts with the first drift from nominal flight or
+        a rejoin; the further turns out and escalations within it do not restart it."""
         m = self.map
         st = self.adapted.state
-        if st.phase is not Phase.DRIFT or aircraft.t_s < m._next_replan_s:
+        if st.phase is not Phase.DRIFT:
+            self._drift_since_s = math.nan
             return None
-        if aircraft.t_s < st.record_start_s + m.config.handover_delay_s:
+        if math.isnan(self._drift_since_s):
+            self._drift_since_s = st.record_start_s
+        if aircraft.t_s < m._next_replan_s:
+            return None
+        if aircraft.t_s < self._drift_since_s + m.config.handover_delay_s:
             return None
         cp = m.reference.closest_point((aircraft.east_m, aircraft.north_m), m._ref_hint)
         m._ref_hint = cp
         s_conf = m.path_conflict(m.reference, cp.s_m, m.config.conflict_horizon_m)
-        if s_conf is None:
-            return None  # the map does not hold the obstacle (yet)
+        distance = math.nan if s_conf is None else s_conf - cp.s_m
         m._next_replan_s = aircraft.t_s + m.config.min_replan_interval_s
         side = None if st.side is None else st.side.value
         result = m._replan_now(aircraft, side if m.config.side_by_curvature else None)
@@ -682,7 +688,7 @@ class CombinedStrategy:
                 )
             )
         path = m._accept(
-            result, aircraft, detection=False, distance_m=s_conf - cp.s_m, category=st.category
+            result, aircraft, detection=False, distance_m=distance, category=st.category
         )
         self.adapted.state = replace(
             st,
@@ -699,6 +705,7 @@ class CombinedStrategy:
         )
         self.mode = _Mode.MAP
         self.handovers += 1
+        self._drift_since_s = math.nan
         return path
 
     def update(self, aircraft: AircraftState) -> Decision:
