@@ -272,12 +272,14 @@ def _cmd_plot(args: argparse.Namespace) -> int:
         scenario = loaded.scenario
         path = BezierPath.from_points(scenario.path.waypoints_m, scenario.path.construction)
         out = args.out if args.out is not None else Path("logs") / loaded.stem / "scenario.png"
+        proposals = plots.proposed_curves(scenario) if scenario.avoidance.strategy != "none" else ()
         written = plots.plot_path(
             path,
             scenario.path.waypoints_m,
             out,
             obstacles=scenario.obstacles,
             title=scenario.name,
+            proposals=proposals,
         )
     print(f"wrote {written}")
     return EXIT_OK

@@ -77,6 +77,7 @@ def plot_path(
     obstacles: Iterable[Any] = (),
     title: str | None = None,
     flown_enu_m: np.ndarray | None = None,
+    proposals: Sequence[tuple[str, np.ndarray]] = (),
     size_in: tuple[float, float] = (8.0, 6.0),
     dpi: int = 120,
 ) -> Path:
@@ -101,6 +102,10 @@ def plot_path(
     if flown_enu_m is not None:
         flown = np.asarray(flown_enu_m, dtype=float)
         ax.plot(flown[:, 0], flown[:, 1], "--", color="tab:red", linewidth=1.2, label="flown")
+    for label, curve in proposals:
+        colour = _CATEGORY_COLOURS.get(label.split()[0], "tab:purple")
+        ax.plot(curve[:, 0], curve[:, 1], "-.", color=colour, linewidth=1.4)
+        ax.annotate(label, tuple(curve[-1]), fontsize=8, color="black")
     if points.size:
         ax.plot(
             points[:, 0],
@@ -203,6 +208,52 @@ def _draw_detections(ax: Any, result_json: Path) -> None:
             xytext=(4, -12),
             fontsize=7,
         )
+
+
+def proposed_curves(scenario: Any, ahead_m: float = 360.0) -> list[tuple[str, np.ndarray]]:
+    """The paper's Fig. 5: the adapted curve Table 2 proposes for each obstacle as if it alone
+    were sensed from the initial position (category by its distance D, side by the planned
+    path's curvature there), for obstacles within the laser's range ahead (±45°)."""
+    from sna.avoidance.adapted_path import (
+        AdaptedPathConfig,
+        drift_course_rad,
+        drift_path,
+        side_from_curvature,
+    )
+    from sna.avoidance.categories import CategoryTable, Direction
+
+    spec = scenario.avoidance
+    table = CategoryTable.from_degrees(
+        near_m=spec.near_m,
+        far_m=spec.far_m,
+        drift_i_deg=spec.drift_i_deg,
+        drift_ii_deg=spec.drift_ii_deg,
+        drift_iii_deg=spec.drift_iii_deg,
+    )
+    config = AdaptedPathConfig(
+        table=table,
+        kappa_threshold_1pm=spec.kappa_threshold_1pm,
+        default_side=Direction(spec.default_side),
+    )
+    path = BezierPath.from_points(scenario.path.waypoints_m, scenario.path.construction)
+    start = scenario.initial.position_m
+    heading = scenario.initial.heading_rad
+    kappa = float(path.curvature(path.closest_point(start).s_m))
+    side = side_from_curvature(kappa, config)
+    curves = []
+    for obstacle in scenario.obstacles:
+        centre = getattr(obstacle, "centre_en_m", None) or obstacle.centre_enu_m[:2]
+        d_e, d_n = centre[0] - start[0], centre[1] - start[1]
+        distance = math.hypot(d_e, d_n) - getattr(obstacle, "radius_m", 0.0)
+        bearing = math.remainder(math.atan2(d_e, d_n) - heading, 2 * math.pi)
+        if distance > ahead_m or abs(bearing) > math.pi / 4:
+            continue
+        category = table.classify(distance)
+        target = drift_course_rad(heading, side, table.drift_rad(category))
+        curve = drift_path(start, heading, target, distance + 100.0, config)
+        label = f"{category.value} (D {distance:.0f} m, {side.value})"
+        curves.append((label, curve.polyline(step_m=5.0)))
+    return curves
 
 
 def plot_run(log_path: str | Path, out_png: str | Path, *, dpi: int = 110) -> Path:

@@ -265,3 +265,51 @@ def test_a_diverging_model_ends_the_run_with_outcome_diverged(
     assert json.loads(text)["outcome"] == "diverged"
     report = node_check(tmp_path / "run.mcap")
     assert report["returncode"] == 0 and report["decode_errors"] == 0, report
+
+
+FIG5 = REPO / "scenarios" / "paper_fig5.toml"
+
+
+def _fig5_alone(keep_id: int) -> LoadedScenario:
+    """paper_fig5 with only the tower ``keep_id`` (the others' tables dropped)."""
+    head, *towers = FIG5.read_text().split("[[obstacles]]")
+    kept = [t for t in towers if f"id = {keep_id}\n" in t]
+    assert len(kept) == 1
+    return loaded_from(head + "[[obstacles]]" + kept[0], f"fig5_{keep_id}.toml")
+
+
+@pytest.mark.parametrize("dynamics", ["kinematic", "jsbsim"])
+@pytest.mark.parametrize(
+    ("tower", "category", "drift_deg", "band_m"),
+    [
+        (1, "I", 15.0, (0.0, 150.0)),
+        (2, "II", 10.0, (150.0, 300.0)),
+        (3, "III", 5.0, (300.0, 360.0)),
+    ],
+)
+def test_fig5_each_distance_gives_its_table_2_curve(
+    dynamics: str, tower: int, category: str, drift_deg: float, band_m: tuple[float, float]
+) -> None:
+    result = run_scenario(_fig5_alone(tower), dynamics=dynamics)
+    assert result.outcome is Outcome.REACHED_GOAL
+    first = result.detections[0]
+    assert first["obstacle_id"] == tower
+    assert band_m[0] <= first["range_m"] < band_m[1]
+    assert (first["category"], first["direction"]) == (category, "right")  # straight: default
+    drift = result.manoeuvres[0]
+    assert (drift["kind"], drift["category"]) == ("drift", category)
+    assert drift["drift_deg"] == pytest.approx(drift_deg)
+    assert result.min_separation_m > 5.0
+
+
+def test_fig5_plot_draws_the_three_proposed_curves(tmp_path: Path) -> None:
+    from sna.plots import proposed_curves
+
+    curves = proposed_curves(load_scenario(FIG5).scenario)
+    labels = sorted(label.split()[0] for label, _ in curves)
+    assert labels == ["I", "II", "III"]
+    for label, curve in curves:
+        start, end = curve[0], curve[-1]
+        assert np.allclose(start, (200.0, 200.0))
+        turn = math.degrees(math.atan2(-(end[1] - curve[-2][1]), end[0] - curve[-2][0]))
+        assert turn == pytest.approx({"I": 15.0, "II": 10.0, "III": 5.0}[label.split()[0]], abs=0.1)
