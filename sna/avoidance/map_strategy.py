@@ -36,8 +36,8 @@ map part replans (rate-limited) around everything the map holds; a found path
 closes the drift record, is swapped in and the adapted manager goes back to nominal (it keeps
 its tracks, its advisories and its vertical avoidance). While the replanned path is flown, a new
 drift of the adapted manager is let through only for a return that threatens the flown path (its
-hit point within ``conflict_m`` of the path ahead); returns of obstacles the path already clears
-give no drift.
+hit point within ``threat_m`` of the path ahead); the other returns give no drift (the map
+replans when their cells come within ``conflict_m`` of the path).
 
 Cost statistic: :attr:`DistanceTransformStrategy.update_cost_s` holds the wall time
 (``time.perf_counter``) of every map update (occupancy + EDT, one entry per laser sample) and
@@ -87,11 +87,23 @@ __all__ = [
     "DistanceTransformStrategy",
     "MapManoeuvreKind",
     "MapStrategyConfig",
+    "mission_grid",
 ]
 
 _log = logging.getLogger(__name__)
 
 _POLYLINE_STEP_M = 2.0
+
+
+def mission_grid(path: BezierPath, cell_m: float = 2.0, margin_m: float = 400.0) -> GridSpec:
+    """A map over the mission: the bounding box of ``path`` (its polyline every 5 m) grown by
+    ``margin_m`` on every side (room for detours and the laser's 360 m), ``cell_m`` cells."""
+    if not (math.isfinite(margin_m) and margin_m >= 0.0):
+        raise InputError(f"margin_m: must be finite and >= 0, got {margin_m!r}")
+    pts = path.polyline(5.0)
+    lo = pts.min(axis=0) - margin_m
+    hi = pts.max(axis=0) + margin_m
+    return GridSpec.from_area(float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1]), cell_m)
 
 
 class MapManoeuvreKind(StrEnum):
@@ -117,7 +129,10 @@ class MapStrategyConfig:
     ``side_by_curvature`` (True): a replan passes the obstacle on the side of section IV.A's rule
     (the outside of the planned turn: κ > 0 → right, κ < 0 → left, ``|κ| <
     kappa_threshold_1pm`` (1e-5 1/m) → ``default_side``, right) when it can, on either side
-    otherwise; False: either side, whichever the search finds cheaper.
+    otherwise; False: either side, whichever the search finds cheaper; ``threat_m`` (10 m,
+    combined only): while the replanned path is flown, a return whose hit point lies within this
+    of the path ahead is a threat and gets the immediate drift (a farther one is the map's
+    business: a replan if its cells come within ``conflict_m``).
     """
 
     replan: ReplanParams = field(default_factory=ReplanParams)
@@ -133,6 +148,7 @@ class MapStrategyConfig:
     side_by_curvature: bool = True
     kappa_threshold_1pm: float = 1e-5
     default_side: Direction = Direction.RIGHT
+    threat_m: float = 10.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "default_side", Direction(self.default_side))
@@ -143,6 +159,7 @@ class MapStrategyConfig:
             "conflict_horizon_m",
             "offline_back_m",
             "handover_delay_s",
+            "threat_m",
         ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
@@ -286,8 +303,11 @@ class DistanceTransformStrategy:
         self._poly_s = np.linspace(0.0, path.length_m, count + 1)
         self._poly = path.position(self._poly_s)
 
-    def _near_path_ahead(self, points_en_m: NDArray[np.float64]) -> bool:
-        """True when a point lies within ``conflict_m`` of the current path ahead."""
+    def _near_path_ahead(
+        self, points_en_m: NDArray[np.float64], within_m: float | None = None
+    ) -> bool:
+        """True when a point lies within ``within_m`` (default ``conflict_m``) of the current
+        path ahead."""
         s0 = self._s_a
         lo = int(np.searchsorted(self._poly_s, s0))
         hi = int(np.searchsorted(self._poly_s, s0 + self.config.conflict_horizon_m))
@@ -297,7 +317,8 @@ class DistanceTransformStrategy:
         d2 = (seg[None, :, 0] - points_en_m[:, None, 0]) ** 2 + (
             seg[None, :, 1] - points_en_m[:, None, 1]
         ) ** 2
-        return bool(d2.min() < self._conflict_m**2)
+        limit = self._conflict_m if within_m is None else within_m
+        return bool(d2.min() < limit * limit)
 
     def path_conflict(
         self, path: BezierPath, s_from_m: float, length_m: float | None = None
@@ -618,7 +639,7 @@ class CombinedStrategy:
             if drift:
                 ret = perceive_return(sample, self.map.config.detection)
                 hit = None if ret is None else np.array([ret.hit_enu_m[:2]])
-                if hit is not None and self.map._near_path_ahead(hit):
+                if hit is not None and self.map._near_path_ahead(hit, self.map.config.threat_m):
                     # a threat to the flown path: the immediate drift takes over again
                     self.map._close_record(aircraft.t_s)
                     self.map._due = False

@@ -20,6 +20,7 @@ from sna.avoidance.map_strategy import (
     DistanceTransformStrategy,
     MapManoeuvreKind,
     MapStrategyConfig,
+    mission_grid,
 )
 from sna.avoidance.replan import ReplanParams
 from sna.avoidance.strategy import Advisory, Strategy, events_to_json
@@ -27,7 +28,7 @@ from sna.dynamics.interface import AircraftState
 from sna.mapping.occupancy import GridSpec
 from sna.paths.bezier import BezierPath
 from sna.randomness import stream
-from sna.sensing.laser import LaserConfig, LaserRangeFinder
+from sna.sensing.laser import LaserConfig, LaserRangeFinder, PerceivedSample
 from sna.world.raycast import Raycaster
 from sna.world.shapes import VerticalCylinder, World
 
@@ -65,9 +66,17 @@ class Flight:
         return [e for e in self.events if isinstance(e, Manoeuvre) and e.kind == kind]
 
 
-def fly(world: World, strategy: Strategy, *, t_end_s: float = 70.0, rate_hz: float = 10.0):
+def fly(
+    world: World,
+    strategy: Strategy,
+    *,
+    t_end_s: float = 70.0,
+    rate_hz: float = 10.0,
+    finish: bool = True,
+) -> Flight:
     """Stand-in flight along the current path at 20 m/s (the beam along the path tangent, as a
-    perfect follower would fly), one laser sample and one update per sensor period."""
+    perfect follower would fly), one laser sample and one update per sensor period; the
+    strategy's ``finish`` at the end unless ``finish`` is False."""
     laser = LaserRangeFinder(LaserConfig(rate_hz=rate_hz), Raycaster(world), stream(7, "laser"))
     path, s = ORIGINAL, 0.0
     flight = Flight(np.empty((0, 3)))
@@ -91,7 +100,8 @@ def fly(world: World, strategy: Strategy, *, t_end_s: float = 70.0, rate_hz: flo
         if math.dist((e, n), ORIGINAL.end_m) <= 10.0:
             break
         s += 20.0 / rate_hz
-    flight.events.extend(strategy.finish(rows[-1][0]))
+    if finish:
+        flight.events.extend(strategy.finish(rows[-1][0]))
     flight.track = np.array(rows)
     return flight
 
@@ -190,10 +200,43 @@ def test_combined_drifts_first_and_hands_over_to_the_replanned_path() -> None:
     assert drifts[0].t_end_s == pytest.approx(replans[0].t_start_s)
     assert replans[0].direction is drifts[0].direction  # the side is kept
     assert not flight.manoeuvres("rejoin")  # the replanned path rejoined, not the drift
+    assert len(drifts) == 1
     assert strategy.handovers == 1
     d = np.hypot(flight.track[:, 1] - TREE[0], flight.track[:, 2] - TREE[1]) - 5.0
     assert float(d.min()) > CLEARANCE_M - 2.0
     assert ORIGINAL.closest_point(flight.track[-1, 1:]).distance_m < 1e-6
+
+
+def test_combined_after_the_handover_drifts_only_for_a_threat_to_the_flown_path() -> None:
+    strategy = CombinedStrategy(ORIGINAL, SPEC)
+    flight = fly(tree_world(TREE), strategy, t_end_s=20.0, finish=False)
+    assert strategy.handovers == 1 and strategy.mode == "map"
+    path = flight.paths[-1][1]
+    state = flight.samples[-1][1]
+    t = state.t_s + 0.1
+    here = np.array((state.east_m, state.north_m))
+    # a return of the mapped tree (the flown path clears it): no drift
+    to_tree = np.array(TREE) - here
+    rng = float(np.hypot(*to_tree)) - 5.0
+    u = to_tree / np.hypot(*to_tree)
+    seen = PerceivedSample(t, (*here, 50.0), (float(u[0]), float(u[1]), 0.0), rng)
+    strategy.on_sample(seen, state._replace(t_s=t))
+    decision = strategy.update(state._replace(t_s=t))
+    assert decision.path is None and strategy.mode == "map"
+    assert not [e for e in decision.events if isinstance(e, (Detection, Manoeuvre))]
+    # a return from right on the flown path ahead: the immediate drift takes over again
+    s_here = path.closest_point(here).s_m
+    ahead = path.position(s_here + 200.0)
+    to_hit = ahead - here
+    u = to_hit / np.hypot(*to_hit)
+    t += 0.1
+    threat = PerceivedSample(t, (*here, 50.0), (float(u[0]), float(u[1]), 0.0), 200.0)
+    strategy.on_sample(threat, state._replace(t_s=t))
+    decision = strategy.update(state._replace(t_s=t))
+    assert decision.path is not None and strategy.mode == "adapted"
+    kinds = [e.kind for e in decision.events if isinstance(e, Manoeuvre)]
+    assert kinds == ["replan"]  # the replan record closed where the drift begins
+    assert [e for e in decision.events if isinstance(e, Detection)]
 
 
 @pytest.mark.parametrize("kind", ["distance_transform", "combined"])
@@ -308,3 +351,11 @@ def test_with_the_kinematic_twin_and_the_path_follower() -> None:
         cx, cy = obstacle.centre_en_m
         assert float(np.min(np.hypot(track[:, 0] - cx, track[:, 1] - cy))) - 5.0 > 15.0
     assert ORIGINAL.closest_point(xy[-1]).distance_m < 3.0  # back on the original
+
+
+def test_mission_grid_covers_the_path_with_its_margin() -> None:
+    spec = mission_grid(ORIGINAL, cell_m=2.0, margin_m=300.0)
+    x0, x1, y0, y1 = spec.extent_enu_m
+    assert (x0, y0) == (-300.0, -200.0) and x1 >= 1500.0 and y1 >= 400.0
+    assert x1 - 1500.0 < 2.0 and y1 - 400.0 < 2.0 and spec.cell_m == 2.0
+    assert spec.inside(spec.cells_of(ORIGINAL.polyline(1.0))).all()
