@@ -10,9 +10,10 @@ file, interleaved with 5 baseline measurements).
 Baseline, same process: ``sna.dynamics.jsbsim_fdm.bare_step_seconds(n_steps, 120.0) * 120``,
 the bare FDM's wall time per simulated second. Goal: logging is no dearer than the bare FDM
 (ratio <= 1): the closed-loop goals (benchmarks/closed_loop.py: <= 3.0 with the log, <= 2.0
-without) leave the log one bare FDM's worth per simulated second. Measured on the 2-core machines it is not met: the pure-python ``mcap`` writer
-alone costs about 8 µs per message (~97 messages per simulated second at default rates) while
-the P 200's bare JSBSim step costs only about 5 µs (0.6 ms per simulated second).
+without) leave the log one bare FDM's worth per simulated second. Measured on the 2-core
+machines it is not met: the pure-python ``mcap`` writer alone costs about 8 µs per message
+(~97 messages per simulated second at default rates), while the P 200's bare JSBSim step costs
+only about 5 µs (0.6 ms per simulated second).
 
 Last line: one JSON object. Run: ``.venv/bin/python benchmarks/logging_cost.py [--quick]``.
 """
