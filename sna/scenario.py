@@ -42,6 +42,7 @@ __all__ = [
     "ForestSection",
     "InitialSection",
     "LoadedScenario",
+    "MapSection",
     "OriginSection",
     "PathSection",
     "ScanSection",
@@ -402,6 +403,28 @@ class AvoidanceSection(_Section):
         return self
 
 
+class MapSection(_Section):
+    """The occupancy map and distance transform of section IV.B (strategies
+    ``distance_transform`` and ``combined``), and the known map for offline planning."""
+
+    cell_m: float = Field(2.0, gt=0.0, le=50.0, description="grid cell size")
+    margin_m: float = Field(
+        400.0, ge=0.0, le=5000.0, description="the grid: the planned path's box grown by this"
+    )
+    saturation_m: float = Field(
+        40.0, gt=0.0, le=1000.0, description="danger map: 1 at and beyond this distance"
+    )
+    danger_weight: float = Field(1.0, ge=0.0, le=100.0, description="A* cost: length x (1+w d)")
+    obstacle_matrix: str | None = Field(
+        None,
+        description="a .npy bool/0-1 matrix [row=north, col=east] of known obstacle cells "
+        "(the paper's Fig. 2 offline map), relative to the scenario file; it defines the grid",
+    )
+    matrix_origin_en_m: Vec2 = Field(
+        (0.0, 0.0), description="ENU of the matrix's south-west corner"
+    )
+
+
 class Scenario(_Section):
     """One scenario file: the whole description of a run (the seed included)."""
 
@@ -426,6 +449,7 @@ class Scenario(_Section):
     scan: ScanSection = ScanSection()
     coverage: CoverageSection = CoverageSection()
     avoidance: AvoidanceSection = AvoidanceSection()
+    map: MapSection = MapSection()
     campaign: dict[str, Any] | None = Field(
         None,
         description="Monte Carlo campaign: seed, runs, strategies and [campaign.vary] "

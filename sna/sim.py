@@ -35,7 +35,7 @@ from sna.avoidance.strategy import (
     events_to_json,
 )
 from sna.dynamics.interface import AircraftState, SurfaceCommand
-from sna.errors import ScenarioError, SimulationDiverged
+from sna.errors import InputError, ScenarioError, SimulationDiverged
 from sna.guidance.path_follower import FollowerParams, PathFollower
 from sna.guidance.scan import ScanParams, ScanWeave
 from sna.paths.bezier import BezierPath
@@ -392,8 +392,58 @@ def _laser(scenario: Scenario, seed: int, world: World) -> tuple[Any, Any] | Non
     return laser, coverage
 
 
-def build_strategy(scenario: Scenario, path: BezierPath) -> Strategy:
-    """The scenario's avoidance strategy around the planned ``path``."""
+def _map_grid(loaded: LoadedScenario, path: BezierPath, world: World) -> tuple[Any, Any]:
+    """The mission grid and the known-obstacle cells for offline planning (the loaded
+    obstacle matrix, or the obstacles flagged ``known`` rasterized; None when there are none)."""
+    from sna.mapping.occupancy import GridSpec, load_obstacle_matrix
+
+    spec = loaded.scenario.map
+    if spec.obstacle_matrix is not None:
+        matrix_path = Path(spec.obstacle_matrix)
+        if not matrix_path.is_absolute():
+            matrix_path = loaded.path.parent / matrix_path
+        try:
+            prior = load_obstacle_matrix(matrix_path)
+        except InputError as error:
+            raise ScenarioError(f"{loaded.path}: map.obstacle_matrix: {error}") from None
+        ny, nx = prior.shape
+        x0, y0 = spec.matrix_origin_en_m
+        grid = GridSpec.from_area(x0, y0, x0 + nx * spec.cell_m, y0 + ny * spec.cell_m, spec.cell_m)
+        return grid, prior
+    from sna.avoidance.map_strategy import mission_grid
+
+    grid = mission_grid(path, spec.cell_m, spec.margin_m)
+    known = [o for o in world.obstacles if o.known]
+    if not known:
+        return grid, None
+    return grid, _rasterize(known, grid)
+
+
+def _rasterize(obstacles: list[Any], grid: Any) -> np.ndarray:
+    """Cells whose centre lies within half a cell of an obstacle (at t = 0, at 1 m height):
+    the known map of offline planning. Only each obstacle's footprint window is visited."""
+    separation = Separation(World(tuple(obstacles), None, None))
+    cells = np.zeros(grid.shape, dtype=bool)
+    (x0, y0), cell = grid.origin_enu_m[:2], grid.cell_m
+    ny, nx = grid.shape
+    for obstacle in obstacles:
+        e0, n0, e1, n1 = obstacle.xy_bounds_m(0.0)
+        ix0, ix1 = max(0, int((e0 - x0) // cell) - 1), min(nx, int((e1 - x0) // cell) + 2)
+        iy0, iy1 = max(0, int((n0 - y0) // cell) - 1), min(ny, int((n1 - y0) // cell) + 2)
+        for iy in range(iy0, iy1):
+            for ix in range(ix0, ix1):
+                centre = (x0 + (ix + 0.5) * cell, y0 + (iy + 0.5) * cell, 1.0)
+                if separation.min_separation(centre, 0.0)[0] <= 0.5 * cell:
+                    cells[iy, ix] = True
+    return cells
+
+
+def build_strategy(
+    scenario: Scenario, path: BezierPath, loaded: LoadedScenario | None = None,
+    world: World | None = None,
+) -> Strategy:  # fmt: skip
+    """The scenario's avoidance strategy around the planned ``path`` (the map strategies need
+    ``loaded`` and ``world`` for their grid and the known obstacles)."""
     spec = scenario.avoidance
     if spec.strategy == "none":
         return NoAvoidance()
@@ -417,7 +467,31 @@ def build_strategy(scenario: Scenario, path: BezierPath) -> Strategy:
     )
     if spec.strategy == "adapted_path":
         return AdaptedPathStrategy(path, adapted)
-    raise ScenarioError(f"avoidance.strategy: {spec.strategy!r} is not available in this version")
+    from sna.avoidance.map_strategy import (
+        CombinedStrategy,
+        DistanceTransformStrategy,
+        MapStrategyConfig,
+    )
+    from sna.avoidance.replan import ReplanParams
+
+    if loaded is None or world is None:
+        raise ValueError(f"strategy {spec.strategy!r} needs the loaded scenario and the world")
+    grid, prior = _map_grid(loaded, path, world)
+    map_config = MapStrategyConfig(
+        replan=ReplanParams(
+            clearance_m=spec.clearance_m,
+            saturation_m=scenario.map.saturation_m,
+            danger_weight=scenario.map.danger_weight,
+            speed_mps=scenario.path.airspeed_mps,
+            bank_limit_rad=scenario.autopilot.bank_limit_rad,
+        ),
+        table=table,
+        kappa_threshold_1pm=spec.kappa_threshold_1pm,
+        default_side=Direction(spec.default_side),
+    )
+    if spec.strategy == "distance_transform":
+        return DistanceTransformStrategy(path, grid, map_config, prior_occupied=prior)
+    return CombinedStrategy(path, grid, adapted, map_config, prior_occupied=prior)
 
 
 def prepare(loaded: LoadedScenario, seed: int | None = None) -> World:
@@ -439,7 +513,11 @@ def prepare(loaded: LoadedScenario, seed: int | None = None) -> World:
             f"{loaded.path}: avoidance.strategy: {scenario.avoidance.strategy!r} needs a "
             "[sensor] (the laser is what avoidance sees)"
         )
-    return build_world(loaded, scenario.seed if seed is None else seed)
+    world = build_world(loaded, scenario.seed if seed is None else seed)
+    if scenario.avoidance.strategy in ("distance_transform", "combined"):
+        path = BezierPath.from_points(scenario.path.waypoints_m, scenario.path.construction)
+        _map_grid(loaded, path, world)  # the obstacle matrix loads
+    return world
 
 
 def run_scenario(
@@ -492,10 +570,10 @@ def run_scenario(
         airspeed_cmd_mps=scenario.path.airspeed_mps,
     )
     metrics = _Metrics()
-    try:
-        strategy = build_strategy(scenario, path)
-    except ScenarioError as error:
-        raise ScenarioError(f"{loaded.path}: {error}") from None
+    strategy = build_strategy(scenario, path, loaded, world)
+    initial_path = getattr(strategy, "initial_path", path)  # the offline plan, if any
+    if initial_path is not path:
+        follower.swap(initial_path)
     events: list[Any] = []
     return_ids: dict[float, int | None] = {}  # truth, for evaluation: sample time -> obstacle id
     alt_offset_m = 0.0
@@ -521,6 +599,7 @@ def run_scenario(
 
     logger = _open_log(loaded, seed, log_path, path, world) if log_path is not None else None
     moving = any(o.motion is not STATIC for o in world.obstacles)
+    danger_map = getattr(strategy, "danger_map", None)
     state = backend.state()
     guidance = follower.step(state, control_dt_s, course_offset_rad=weave.offset_rad(0.0))
     pilot.engage(state, guidance)
@@ -575,6 +654,10 @@ def run_scenario(
                         t_s, (state.east_m, state.north_m), guidance.path_course_rad
                     )
                     metrics.coverage(scan_coverage)
+            if logger is not None and danger_map is not None and logger.due("grid", t_s):
+                grid_now = danger_map()
+                if grid_now is not None:
+                    logger.log_danger_map(t_s, grid_now[0], grid_now[1], grid_now[2])
             if logger is not None:
                 _log_step(
                     logger,
@@ -669,11 +752,9 @@ def _with_avoidance(
     grouped = events_to_json(events)
     for detection in grouped["detections"]:
         detection["obstacle_id"] = return_ids.get(_event_time(events, detection["t_s"]))
-    flown_on_original_m = (
-        original.length_m
-        if result.outcome is Outcome.REACHED_GOAL
-        else original.closest_point((state.east_m, state.north_m)).s_m
-    )
+    # the part of the original path the flight covered: up to the final position's closest
+    # point (a run ends within the goal radius, short of the path's end)
+    flown_on_original_m = original.closest_point((state.east_m, state.north_m)).s_m
     return dataclasses.replace(
         result,
         detections=tuple(grouped["detections"]),

@@ -313,3 +313,41 @@ def test_fig5_plot_draws_the_three_proposed_curves(tmp_path: Path) -> None:
         assert np.allclose(start, (200.0, 200.0))
         turn = math.degrees(math.atan2(-(end[1] - curve[-2][1]), end[0] - curve[-2][0]))
         assert turn == pytest.approx({"I": 15.0, "II": 10.0, "III": 5.0}[label.split()[0]], abs=0.1)
+
+
+FOREST_50 = REPO / "scenarios" / "forest.toml"
+
+
+def _forest_with(strategy: str) -> LoadedScenario:
+    text = FOREST_50.read_text().replace('strategy = "combined"', f'strategy = "{strategy}"')
+    return loaded_from(text, f"forest_{strategy}.toml")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("strategy", ["none", "adapted_path", "distance_transform", "combined"])
+def test_the_four_strategies_fly_the_same_forest(strategy: str) -> None:
+    result = run_scenario(_forest_with(strategy))
+    assert result.outcome in (Outcome.REACHED_GOAL, Outcome.COLLISION, Outcome.TIMEOUT)
+    kinds = {m["kind"] for m in result.manoeuvres}
+    if strategy == "none":
+        assert result.detections == () and kinds == set()
+    else:
+        assert result.detections, "the laser saw no tree in a 50-tree forest"
+        assert result.outcome is Outcome.REACHED_GOAL
+        assert result.min_separation_m > 2.0
+    if strategy in ("distance_transform", "combined"):
+        assert "replan" in kinds
+    if strategy == "adapted_path":
+        assert "drift" in kinds and "replan" not in kinds
+
+
+def test_the_danger_map_is_logged_as_a_foxglove_grid(tmp_path: Path, node_check: Any) -> None:
+    from sna.telemetry.mcap_log import read_messages
+
+    log = tmp_path / "run.mcap"
+    run_scenario(_forest_with("combined"), duration_s=40.0, log_path=log)
+    grids = [m.decoded for m in read_messages(log, ["/map/danger"])]
+    assert len(grids) >= 15  # 0.5 Hz
+    assert grids[-1].cell_size.x > 0 and len(grids[-1].data) > 0
+    report = node_check(log)
+    assert report["returncode"] == 0 and report["decode_errors"] == 0, report
