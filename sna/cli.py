@@ -281,6 +281,17 @@ def _cmd_plot(args: argparse.Namespace) -> int:
             title=scenario.name,
             proposals=proposals,
         )
+        if scenario.map.obstacle_matrix is not None:  # the paper's Fig. 9 of the known map
+            from sna.mapping.figures import plot_fig9
+            from sna.mapping.occupancy import load_obstacle_matrix
+
+            matrix = Path(scenario.map.obstacle_matrix)
+            matrix = matrix if matrix.is_absolute() else loaded.path.parent / matrix
+            fig9 = out.with_name(out.stem + "_fig9.png")
+            plot_fig9(
+                load_obstacle_matrix(matrix), scenario.map.cell_m, scenario.map.saturation_m, fig9
+            )
+            print(f"wrote {fig9}")
     print(f"wrote {written}")
     return EXIT_OK
 

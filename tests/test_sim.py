@@ -351,3 +351,41 @@ def test_the_danger_map_is_logged_as_a_foxglove_grid(tmp_path: Path, node_check:
     assert grids[-1].cell_size.x > 0 and len(grids[-1].data) > 0
     report = node_check(log)
     assert report["returncode"] == 0 and report["decode_errors"] == 0, report
+
+
+FIG9 = REPO / "scenarios" / "paper_fig9.toml"
+
+
+def test_fig9_known_matrix_is_planned_around_before_take_off(tmp_path: Path) -> None:
+    from sna.paths.bezier import BezierPath
+    from sna.plots import read_run_track
+
+    loaded = load_scenario(FIG9)
+    matrix = np.load(REPO / "scenarios" / "paper_fig9_obstacles.npy")
+    cell = loaded.scenario.map.cell_m
+    iy, ix = np.nonzero(matrix)
+    occupied = np.column_stack([(ix + 0.5) * cell, (iy + 0.5) * cell])
+
+    def clearance(points: np.ndarray) -> float:
+        return float(np.min(np.hypot(*(points[:, None, :] - occupied[None, :, :]).T)))
+
+    wanted_m = loaded.scenario.avoidance.clearance_m - cell  # 20 m less a cell of the grid
+    straight = BezierPath.from_points(loaded.scenario.path.waypoints_m).polyline(5.0)
+    assert clearance(straight) < wanted_m  # the planned line passes a post too close
+    result = run_scenario(loaded, log_path=tmp_path / "run.mcap")
+    assert result.outcome is Outcome.REACHED_GOAL
+    track = read_run_track(tmp_path / "run.mcap")
+    flown = np.column_stack([track.east_m, track.north_m])
+    assert clearance(flown) >= wanted_m
+
+
+def test_sna_plot_of_fig9_draws_chessboard_beside_euclidean(tmp_path: Path) -> None:
+    done = subprocess.run(
+        [sys.executable, "-m", "sna", "plot", str(FIG9), "--out", str(tmp_path / "s.png")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 0, done.stderr
+    png = (tmp_path / "s_fig9.png").read_bytes()
+    assert png.startswith(b"\x89PNG") and len(png) > 10_000
