@@ -81,12 +81,15 @@ from sna.mapping.incremental import IncrementalEDT
 from sna.mapping.occupancy import GridSpec, OccupancyGrid, OccupancyParams
 from sna.paths.bezier import BezierPath, ClosestPoint
 from sna.sensing.laser import PerceivedSample
+from sna.world.separation import signed_distance_m
+from sna.world.shapes import Box, Sphere, VerticalCylinder, World
 
 __all__ = [
     "CombinedStrategy",
     "DistanceTransformStrategy",
     "MapManoeuvreKind",
     "MapStrategyConfig",
+    "known_obstacle_matrix",
     "mission_grid",
 ]
 
@@ -104,6 +107,42 @@ def mission_grid(path: BezierPath, cell_m: float = 2.0, margin_m: float = 400.0)
     lo = pts.min(axis=0) - margin_m
     hi = pts.max(axis=0) + margin_m
     return GridSpec.from_area(float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1]), cell_m)
+
+
+def known_obstacle_matrix(
+    world: World, spec: GridSpec, up_m: float, t_s: float = 0.0
+) -> NDArray[np.bool_]:
+    """The offline map of the obstacles flagged ``known`` (prior knowledge, the paper's Fig. 2):
+    a bool matrix of ``spec.shape`` ``[row=north, col=east]``, True where a known obstacle comes
+    within half a cell diagonal of the cell centre at height ``up_m`` (ENU m; the flight level)
+    at time ``t_s``. For the scenario builder, before take-off: the strategies themselves never
+    read the world; pass the result as ``prior_occupied``."""
+    out = np.zeros(spec.shape, dtype=bool)
+    c = spec.cell_m
+    reach = c / math.sqrt(2.0)
+    ny, nx = spec.shape
+    for obstacle in world.obstacles:
+        if not obstacle.known:
+            continue
+        dx, dy, _ = obstacle.motion.displacement_enu_m(t_s)
+        if isinstance(obstacle, VerticalCylinder):
+            (cx, cy), half = obstacle.centre_en_m, obstacle.radius_m
+        elif isinstance(obstacle, Sphere):
+            cx, cy, _ = obstacle.centre_enu_m
+            half = obstacle.radius_m
+        elif isinstance(obstacle, Box):
+            cx, cy, _ = obstacle.centre_enu_m
+            half = 0.5 * math.hypot(obstacle.size_m[0], obstacle.size_m[1])
+        else:  # pragma: no cover (World admits only the three shapes)
+            raise TypeError(f"not an obstacle shape: {obstacle!r}")
+        lo = spec.cells_of(np.array([[cx + dx - half - c, cy + dy - half - c]]))[0]
+        hi = spec.cells_of(np.array([[cx + dx + half + c, cy + dy + half + c]]))[0]
+        for iy in range(max(int(lo[0]), 0), min(int(hi[0]) + 1, ny)):
+            for ix in range(max(int(lo[1]), 0), min(int(hi[1]) + 1, nx)):
+                x, y = spec.centers_enu_m(np.array([[iy, ix]]))[0]
+                if signed_distance_m(obstacle, (float(x), float(y), up_m), t_s) <= reach:
+                    out[iy, ix] = True
+    return out
 
 
 class MapManoeuvreKind(StrEnum):

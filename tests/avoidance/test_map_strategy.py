@@ -20,6 +20,7 @@ from sna.avoidance.map_strategy import (
     DistanceTransformStrategy,
     MapManoeuvreKind,
     MapStrategyConfig,
+    known_obstacle_matrix,
     mission_grid,
 )
 from sna.avoidance.replan import ReplanParams
@@ -359,3 +360,24 @@ def test_mission_grid_covers_the_path_with_its_margin() -> None:
     assert (x0, y0) == (-300.0, -200.0) and x1 >= 1500.0 and y1 >= 400.0
     assert x1 - 1500.0 < 2.0 and y1 - 400.0 < 2.0 and spec.cell_m == 2.0
     assert spec.inside(spec.cells_of(ORIGINAL.polyline(1.0))).all()
+
+
+def test_known_obstacle_matrix_rasterizes_only_known_obstacles_at_flight_level() -> None:
+    world = World(
+        obstacles=(
+            VerticalCylinder(1, TREE, 5.0, 120.0, known=True),
+            VerticalCylinder(2, (300.0, 100.0), 5.0, 120.0),  # not known
+            VerticalCylinder(3, (900.0, 100.0), 5.0, 20.0, known=True),  # below 50 m
+        )
+    )
+    known = known_obstacle_matrix(world, SPEC, 50.0)
+    xy = SPEC.centers_enu_m(np.argwhere(known))
+    d = np.hypot(xy[:, 0] - TREE[0], xy[:, 1] - TREE[1])
+    assert known.sum() > 20 and float(d.max()) <= 5.0 + SPEC.cell_m / math.sqrt(2.0)
+    # every cell whose centre is inside the trunk is marked
+    every = SPEC.centers_enu_m(np.argwhere(np.ones(SPEC.shape, dtype=bool)))
+    inside = np.hypot(every[:, 0] - TREE[0], every[:, 1] - TREE[1]) <= 5.0
+    assert known.ravel()[inside].all()
+    strategy = DistanceTransformStrategy(ORIGINAL, SPEC, prior_occupied=known)
+    assert strategy.initial_path is not ORIGINAL  # planned around the known tree only
+    assert brute_clearance_m(strategy.initial_path.polyline(0.5), known) >= CLEARANCE_M
