@@ -51,7 +51,7 @@ def test_a_campaign_runs_every_strategy_on_the_same_worlds_and_replays_exactly(
     out = tmp_path / "out"
     done = _sna(
         "campaign", str(scenario), "--runs", "3", "--workers", "2", "--out", str(out),
-        "--keep-logs", "--no-progress", cwd=tmp_path,
+        "--keep-logs", "--no-progress", "--strategies", "none,adapted_path", cwd=tmp_path,
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
     rows = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
@@ -108,7 +108,7 @@ def test_the_run_function_is_deterministic_per_task(tmp_path: Path) -> None:
             ("low = -18.0, high = -8.0", "low = -8.0, high = -18.0"),
             "low",
         ),
-        (('strategies = ["none", "adapted_path"]', 'strategies = ["none", "magic"]'), "magic"),
+        (('strategies = ["none", "adapted_path",', 'strategies = ["none", "magic",'), "magic"),
     ],
 )
 def test_bad_campaign_definitions_are_one_line_and_exit_2(
