@@ -410,32 +410,13 @@ def _map_grid(loaded: LoadedScenario, path: BezierPath, world: World) -> tuple[A
         x0, y0 = spec.matrix_origin_en_m
         grid = GridSpec.from_area(x0, y0, x0 + nx * spec.cell_m, y0 + ny * spec.cell_m, spec.cell_m)
         return grid, prior
-    from sna.avoidance.map_strategy import mission_grid
+    from sna.avoidance.map_strategy import known_obstacle_matrix, mission_grid
 
     grid = mission_grid(path, spec.cell_m, spec.margin_m)
-    known = [o for o in world.obstacles if o.known]
-    if not known:
+    if not any(o.known for o in world.obstacles):
         return grid, None
-    return grid, _rasterize(known, grid)
-
-
-def _rasterize(obstacles: list[Any], grid: Any) -> np.ndarray:
-    """Cells whose centre lies within half a cell of an obstacle (at t = 0, at 1 m height):
-    the known map of offline planning. Only each obstacle's footprint window is visited."""
-    separation = Separation(World(tuple(obstacles), None, None))
-    cells = np.zeros(grid.shape, dtype=bool)
-    (x0, y0), cell = grid.origin_enu_m[:2], grid.cell_m
-    ny, nx = grid.shape
-    for obstacle in obstacles:
-        e0, n0, e1, n1 = obstacle.xy_bounds_m(0.0)
-        ix0, ix1 = max(0, int((e0 - x0) // cell) - 1), min(nx, int((e1 - x0) // cell) + 2)
-        iy0, iy1 = max(0, int((n0 - y0) // cell) - 1), min(ny, int((n1 - y0) // cell) + 2)
-        for iy in range(iy0, iy1):
-            for ix in range(ix0, ix1):
-                centre = (x0 + (ix + 0.5) * cell, y0 + (iy + 0.5) * cell, 1.0)
-                if separation.min_separation(centre, 0.0)[0] <= 0.5 * cell:
-                    cells[iy, ix] = True
-    return cells
+    flight_up_m = loaded.scenario.path.alt_msl_m - loaded.scenario.origin.alt_msl_m
+    return grid, known_obstacle_matrix(world, grid, flight_up_m)
 
 
 def build_strategy(

@@ -389,3 +389,44 @@ def test_sna_plot_of_fig9_draws_chessboard_beside_euclidean(tmp_path: Path) -> N
     assert done.returncode == 0, done.stderr
     png = (tmp_path / "s_fig9.png").read_bytes()
     assert png.startswith(b"\x89PNG") and len(png) > 10_000
+
+
+KNOWN_TOWER = """
+schema_version = 1
+name = "known_tower"
+seed = 1
+[initial]
+position_m = [0.0, 0.0]
+alt_msl_m = 60.0
+heading_deg = 90.0
+[path]
+waypoints_m = [[0.0, 0.0], [1000.0, 0.0]]
+alt_msl_m = 60.0
+[sensor]
+rate_hz = 20.0
+[avoidance]
+strategy = "distance_transform"
+[[obstacles]]
+kind = "cylinder"
+id = 1
+centre_en_m = [500.0, 5.0]
+radius_m = 8.0
+height_m = 120.0
+known = KNOWN
+"""
+
+
+@pytest.mark.parametrize("dynamics", ["kinematic", "jsbsim"])
+def test_obstacles_flagged_known_are_planned_around_before_take_off(dynamics: str) -> None:
+    planned = run_scenario(
+        loaded_from(KNOWN_TOWER.replace("KNOWN", "true"), "known.toml"), dynamics=dynamics
+    )
+    assert planned.outcome is Outcome.REACHED_GOAL
+    assert planned.min_separation_m >= 20.0 - 2.0  # the clearance, less a 2 m map cell
+    # the detour was planned before take-off: nothing to replan in flight
+    assert not [m for m in planned.manoeuvres if m["kind"] == "replan"]
+    blind = run_scenario(
+        loaded_from(KNOWN_TOWER.replace("KNOWN", "false"), "unknown.toml"), dynamics=dynamics
+    )
+    assert blind.detections and blind.detections[0]["obstacle_id"] == 1
+    assert [m for m in blind.manoeuvres if m["kind"] == "replan"]  # seen, then replanned
