@@ -731,8 +731,9 @@ def _with_avoidance(
     """The result with the avoidance events (detections carry the truth obstacle id of their
     sample, for evaluation) and the path figures against the original path."""
     grouped = events_to_json(events)
-    for detection in grouped["detections"]:
-        detection["obstacle_id"] = return_ids.get(_event_time(events, detection["t_s"]))
+    detection_events = [e for e in events if isinstance(e, Detection)]
+    for detection, event in zip(grouped["detections"], detection_events, strict=True):
+        detection["obstacle_id"] = return_ids.get(event.t_s)
     # the part of the original path the flight covered: up to the final position's closest
     # point (a run ends within the goal radius, short of the path's end)
     flown_on_original_m = original.closest_point((state.east_m, state.north_m)).s_m
@@ -743,14 +744,6 @@ def _with_avoidance(
         manoeuvres=tuple(grouped["manoeuvres"]),
         extra_path_m=result.path_length_m - flown_on_original_m,
     )
-
-
-def _event_time(events: list[Any], rounded_t_s: float | None) -> float | None:
-    """The exact sample time of the detection whose rounded ``t_s`` is given."""
-    for event in events:
-        if isinstance(event, Detection) and round(event.t_s, 6) == rounded_t_s:
-            return event.t_s
-    return None
 
 
 def _log_step(
