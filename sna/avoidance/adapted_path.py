@@ -78,7 +78,7 @@ from sna.avoidance.detection import (
 )
 from sna.dynamics.interface import AircraftState
 from sna.errors import InputError
-from sna.paths.bezier import BezierPath, ClosestPoint
+from sna.paths.bezier import BezierPath, ClosestPoint, tail_control_points
 from sna.sensing.laser import PerceivedSample
 
 __all__ = [
@@ -288,29 +288,6 @@ def drift_path(
     return BezierPath(np.array(rows))
 
 
-def _tail_control_points(path: BezierPath, s_m: float) -> NDArray[np.float64]:
-    """Control points of ``path`` from arc length ``s_m`` to its end (exact de Casteljau split)."""
-    cp = path.control_points
-    m = path.segment_count
-    u = float(path.parameter_at_s(s_m))
-    k = min(math.floor(u), m - 1)
-    v = u - k
-    if v > 1.0 - 1e-6:
-        k, v = k + 1, 0.0
-    if k >= m:
-        return cp[-1:].copy()
-    if v < 1e-9:
-        return cp[3 * k :].copy()
-    q0, q1, q2, q3 = cp[3 * k : 3 * k + 4]
-    a1 = (1 - v) * q0 + v * q1
-    a2 = (1 - v) * q1 + v * q2
-    a3 = (1 - v) * q2 + v * q3
-    c1 = (1 - v) * a1 + v * a2
-    c2 = (1 - v) * a2 + v * a3
-    d = (1 - v) * c1 + v * c2
-    return np.vstack(([d, c2, a3, q3], cp[3 * k + 4 :]))
-
-
 def rejoin_path(
     position_en_m: tuple[float, float],
     course_rad: float,
@@ -327,7 +304,7 @@ def rejoin_path(
     """
     p = np.asarray(position_en_m, dtype=np.float64).reshape(2)
     s_r = min(max(float(rejoin_s_m), 0.0), original.length_m)
-    tail = _tail_control_points(original, s_r)
+    tail = tail_control_points(original, s_r)
     r = tail[0]
     tr = original.tangent(s_r)
     if tail.shape[0] == 1:

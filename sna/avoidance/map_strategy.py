@@ -67,19 +67,14 @@ from sna.avoidance.adapted_path import (
 )
 from sna.avoidance.categories import AdvisoryLevel, Category, CategoryTable, Direction
 from sna.avoidance.detection import Detection, DetectionConfig, perceive_return
-from sna.avoidance.replan import (
-    ReplanParams,
-    ReplanResult,
-    head_control_points,
-    replan,
-)
+from sna.avoidance.replan import ReplanParams, ReplanResult, replan
 from sna.avoidance.strategy import AdaptedPathStrategy, Decision
 from sna.dynamics.interface import AircraftState
 from sna.errors import InputError
 from sna.mapping.distance import normalized_map
 from sna.mapping.incremental import IncrementalEDT
 from sna.mapping.occupancy import GridSpec, OccupancyGrid, OccupancyParams
-from sna.paths.bezier import BezierPath, ClosestPoint
+from sna.paths.bezier import BezierPath, ClosestPoint, head_control_points
 from sna.sensing.laser import PerceivedSample
 from sna.world.separation import signed_distance_m
 from sna.world.shapes import Box, Sphere, VerticalCylinder, World

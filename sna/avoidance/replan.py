@@ -63,17 +63,15 @@ from sna.avoidance.grid_search import GridPath, GridSearchParams, SearchStatus, 
 from sna.dynamics.interface import AircraftState
 from sna.errors import InputError
 from sna.mapping.occupancy import GridSpec, traverse_cells
-from sna.paths.bezier import BezierPath
+from sna.paths.bezier import BezierPath, tail_control_points
 
 __all__ = [
     "ReplanParams",
     "ReplanResult",
     "ReplanStatus",
-    "head_control_points",
     "min_turn_radius_m",
     "occupied_clearance_m",
     "replan",
-    "tail_control_points",
 ]
 
 _log = logging.getLogger(__name__)
@@ -225,52 +223,6 @@ class ReplanResult:
 
 
 # --------------------------------------------------------------------------------- geometry
-
-
-def tail_control_points(path: BezierPath, s_m: float) -> NDArray[np.float64]:
-    """Control points of ``path`` from arc length ``s_m`` to its end: the segment holding
-    ``s_m`` split exactly by de Casteljau, then the later segments unchanged (``(3k+1, 2)``)."""
-    cp = path.control_points
-    m = path.segment_count
-    u = float(path.parameter_at_s(min(max(s_m, 0.0), path.length_m)))
-    k = min(math.floor(u), m - 1)
-    v = u - k
-    if v > 1.0 - 1e-9:
-        k, v = k + 1, 0.0
-    if k >= m:
-        return cp[-1:].copy()
-    if v < 1e-9:
-        return cp[3 * k :].copy()
-    q0, q1, q2, q3 = cp[3 * k : 3 * k + 4]
-    a1 = (1 - v) * q0 + v * q1
-    a2 = (1 - v) * q1 + v * q2
-    a3 = (1 - v) * q2 + v * q3
-    c1 = (1 - v) * a1 + v * a2
-    c2 = (1 - v) * a2 + v * a3
-    d = (1 - v) * c1 + v * c2
-    return np.vstack(([d, c2, a3, q3], cp[3 * k + 4 :]))
-
-
-def head_control_points(path: BezierPath, s_m: float) -> NDArray[np.float64]:
-    """Control points of ``path`` from its start to arc length ``s_m`` (> 0): the earlier
-    segments unchanged, then the segment holding ``s_m`` cut exactly by de Casteljau."""
-    cp = path.control_points
-    m = path.segment_count
-    u = float(path.parameter_at_s(min(max(s_m, 0.0), path.length_m)))
-    k = min(math.floor(u), m - 1)
-    v = u - k
-    if v < 1e-9:
-        if k == 0:
-            raise ValueError("head_control_points needs s_m > 0")
-        return cp[: 3 * k + 1].copy()
-    q0, q1, q2, q3 = cp[3 * k : 3 * k + 4]
-    a1 = (1 - v) * q0 + v * q1
-    a2 = (1 - v) * q1 + v * q2
-    a3 = (1 - v) * q2 + v * q3
-    c1 = (1 - v) * a1 + v * a2
-    c2 = (1 - v) * a2 + v * a3
-    d = (1 - v) * c1 + v * c2
-    return np.vstack((cp[: 3 * k], [q0, a1, c1, d]))
 
 
 def occupied_clearance_m(

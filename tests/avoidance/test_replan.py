@@ -14,16 +14,14 @@ from sna.avoidance.replan import (
     ReplanParams,
     ReplanResult,
     ReplanStatus,
-    head_control_points,
     min_turn_radius_m,
     occupied_clearance_m,
     replan,
-    tail_control_points,
 )
 from sna.dynamics.interface import AircraftState
 from sna.mapping.distance import euclidean_transform
 from sna.mapping.occupancy import GridSpec
-from sna.paths.bezier import BezierPath
+from sna.paths.bezier import BezierPath, head_control_points, tail_control_points
 
 SPEC = GridSpec.from_area(-50.0, -250.0, 1250.0, 450.0, 2.0)
 STRAIGHT = BezierPath.from_points([(0.0, 100.0), (400.0, 100.0), (800.0, 100.0), (1200.0, 100.0)])
