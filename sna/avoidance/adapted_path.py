@@ -120,6 +120,8 @@ class ManoeuvreKind(StrEnum):
     DRIFT = "drift"
     REJOIN = "rejoin"
     CLIMB = "climb"
+    REPLAN = "replan"
+    """A detour replanned on the danger map (the map strategies, :mod:`.map_strategy`)."""
 
 
 @dataclass(frozen=True, slots=True)

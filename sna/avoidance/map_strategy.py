@@ -140,10 +140,8 @@ def known_obstacle_matrix(
     return out
 
 
-class MapManoeuvreKind(StrEnum):
-    """Manoeuvre kinds of the map strategies (``Manoeuvre.kind``; JSON ``"replan"``)."""
-
-    REPLAN = "replan"
+MapManoeuvreKind = ManoeuvreKind
+"""The manoeuvre kinds the map strategies record (``REPLAN``): those of :mod:`.adapted_path`."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -411,7 +409,7 @@ class DistanceTransformStrategy:
             return
         t0, category, side, drift_deg = self._record
         self._pending_events.append(
-            Manoeuvre(t0, t_s, MapManoeuvreKind.REPLAN, category, side, drift_deg)  # type: ignore[arg-type]
+            Manoeuvre(t0, t_s, ManoeuvreKind.REPLAN, category, side, drift_deg)
         )
         self._record = None
         self._junction_s_m = math.nan
