@@ -14,9 +14,11 @@ with the total overhead including it. Also printed: the run phase against the su
 function's own times measured inside the workers (same campaign, so robust to the machine's
 load drifting between the loop and the campaign; the machine is shared, so use ``--repeat``).
 
-THE RUN IS A STAND-IN for now: ``stand_in_cpu_run`` burns ~0.3 s of CPU in pure Python
-(deterministic from the task's seed) instead of flying ``sna.sim``. Switch ``RUN_FN`` to real
-short runs (a picklable ``functools.partial`` of the campaign run function) when it exists.
+The runs are real: ``sna.campaign.flights.campaign_run`` on ``scenarios/campaign_forest.toml``
+shortened to ``--sim-s`` simulated seconds (JSBSim, laser at 50 Hz, strategy adapted_path), each
+run with its own sampled forest. Worker start-up (imports, the numba kernels' compilation: no
+disk cache) is part of the machinery's cost. ``--stand-in`` times the CPU-bound stand-in
+``stand_in_cpu_run`` instead (~0.3 s of pure-Python arithmetic), which isolates the machinery.
 
 Last line: one JSON object. Run: ``.venv/bin/python benchmarks/campaign_scaling.py [--runs N]
 [--task-s S]``.
@@ -71,17 +73,33 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=40)
     parser.add_argument("--task-s", type=float, default=0.3, help="stand-in run length [s]")
+    parser.add_argument("--sim-s", type=float, default=30.0, help="simulated s per real run")
+    parser.add_argument("--stand-in", action="store_true", help="time the CPU stand-in run")
     parser.add_argument(
         "--repeat", type=int, default=1, help="take the fastest of N tries of each (noisy hosts)"
     )
     args = parser.parse_args()
 
     load_before = os.getloadavg()[0]
-    iterations = calibrate(args.task_s)
-    run_fn = functools.partial(stand_in_cpu_run, iterations)
-    spec = CampaignSpec({"gap_m": Uniform(0.0, 10.0)}, seed=1)
-    strategies = ("stand_in",)
-    text = "benchmark stand-in campaign\n"
+    if args.stand_in:
+        iterations = calibrate(args.task_s)
+        run_fn = functools.partial(stand_in_cpu_run, iterations)
+        spec = CampaignSpec({"gap_m": Uniform(0.0, 10.0)}, seed=1)
+        strategies = ("stand_in",)
+        text = "benchmark stand-in campaign\n"
+        run_name = "stand_in_cpu_run (CPU-bound stand-in, not sna.sim)"
+    else:
+        from sna.campaign.flights import campaign_definition, campaign_run
+        from sna.scenario import LoadedScenario, parse_scenario
+
+        source = Path(__file__).resolve().parents[1] / "scenarios" / "campaign_forest.toml"
+        text = source.read_text().replace("duration_s = 150.0", f"duration_s = {args.sim_s}")
+        loaded = LoadedScenario(parse_scenario(text, str(source)), source, text)
+        spec = campaign_definition(loaded).spec
+        run_fn = functools.partial(campaign_run, text, str(source))
+        strategies = ("adapted_path",)
+        run_name = f"campaign_run: campaign_forest, {args.sim_s:g} s simulated (sna.sim)"
+        run_fn(campaign_task(spec, 0, strategies[0]))  # compile this process's kernels
 
     loop_s = math.inf
     walls = {1: math.inf, 2: math.inf}
@@ -120,7 +138,7 @@ def main() -> int:
     # between the loop and the campaign): run phase against the run function's own time
     in_worker_pct = 100.0 * (runs_1_s / in_worker_s[1] - 1.0)
     print(
-        f"stand-in run {loop_s / args.runs:.3f} s x {args.runs}: loop {loop_s:.2f} s, "
+        f"run {loop_s / args.runs:.3f} s x {args.runs}: loop {loop_s:.2f} s, "
         f"1 worker {walls[1]:.2f} s (runs {runs_1_s:.2f} s, report {phases[1]['report']:.2f} s), "
         f"2 workers {walls[2]:.2f} s"
     )
@@ -150,7 +168,7 @@ def main() -> int:
                 "loop_s": round(loop_s, 3),
                 "one_worker_s": round(walls[1], 3),
                 "two_workers_s": round(walls[2], 3),
-                "run_fn": "stand_in_cpu_run (CPU-bound stand-in, not sna.sim)",
+                "run_fn": run_name,
                 "cpus": os.cpu_count(),
                 # other processes on the machine steal cores from the 2-worker campaign
                 "load_avg_1min_before_after": [round(load_before, 2), round(os.getloadavg()[0], 2)],
