@@ -41,7 +41,6 @@ from sna.guidance.scan import ScanParams, ScanWeave
 from sna.paths.bezier import BezierPath
 from sna.randomness import stream
 from sna.scenario import LoadedScenario, Scenario
-from sna.sensing.laser import interpolate_pose
 from sna.telemetry import EventLevel, GeoOrigin, PathKind, RunLogger, scene_obstacles
 from sna.telemetry.frames import laser_mount_flu
 from sna.world.build import build_world
@@ -615,13 +614,11 @@ def run_scenario(
                 if t_s >= TRACKING_SETTLE_S - 1e-9:
                     metrics.track(guidance.cross_track_m, guidance.alt_cmd_msl_m - state.alt_msl_m)
             if laser is not None:
-                for sample in laser.samples_between(previous, state):
+                for sample, pose in laser.samples_with_poses_between(previous, state):
                     coverage.add(sample)
                     if sample.range_m is not None:
                         return_ids[sample.t_s] = sample.truth_obstacle_id
-                    strategy.on_sample(
-                        sample.perceived, interpolate_pose(previous, state, sample.t_s)
-                    )
+                    strategy.on_sample(sample.perceived, pose)
                     if logger is not None:
                         logger.log_laser(
                             sample.t_s,

@@ -254,6 +254,9 @@ def beam_origin_enu_m(pose: AircraftState, config: LaserConfig) -> Vec3:
 
 
 _ANGLE_FIELDS = ("roll_rad", "heading_rad")
+_ANGLE_INDICES = tuple(AircraftState._fields.index(name) for name in _ANGLE_FIELDS)
+_TWO_PI = 2.0 * math.pi
+assert AircraftState._fields[0] == "t_s"
 
 
 def interpolate_pose(a: AircraftState, b: AircraftState, t_s: float) -> AircraftState:
@@ -270,16 +273,13 @@ def interpolate_pose(a: AircraftState, b: AircraftState, t_s: float) -> Aircraft
         return a._replace(t_s=t_s)
     if w == 1.0:
         return b._replace(t_s=t_s)
-    vals = []
-    for name, va, vb in zip(AircraftState._fields, a, b, strict=True):
-        if name == "t_s":
-            vals.append(t_s)
-        elif name in _ANGLE_FIELDS:
-            dv = math.remainder(vb - va, 2.0 * math.pi)
-            v = math.remainder(va + w * dv, 2.0 * math.pi)
-            vals.append(math.pi if v == -math.pi else v)
-        else:
-            vals.append(va + w * (vb - va))
+    vals = [va + w * (vb - va) for va, vb in zip(a, b, strict=True)]
+    vals[0] = t_s
+    for i in _ANGLE_INDICES:
+        va = a[i]
+        dv = math.remainder(b[i] - va, _TWO_PI)
+        v = math.remainder(va + w * dv, _TWO_PI)
+        vals[i] = math.pi if v == -math.pi else v
     return AircraftState(*vals)
 
 
@@ -383,6 +383,13 @@ class LaserRangeFinder:
     def samples_between(self, before: AircraftState, after: AircraftState) -> list[LaserSample]:
         """Every sample due in ``(before.t_s, after.t_s]`` (and at ``before.t_s`` if it is
         still due), each at its exact time from poses interpolated between the two states."""
+        return [sample for sample, _ in self.samples_with_poses_between(before, after)]
+
+    def samples_with_poses_between(
+        self, before: AircraftState, after: AircraftState
+    ) -> list[tuple[LaserSample, AircraftState]]:
+        """As :meth:`samples_between`, each sample with the interpolated pose it was taken
+        from (what a consumer of the sample needs as the aircraft's state at its time)."""
         out = []
         while self.next_sample_time_s <= after.t_s + _TIME_TOL_S:
             t = self.next_sample_time_s
@@ -390,5 +397,6 @@ class LaserRangeFinder:
                 raise ValueError(
                     f"laser sample due at t = {t!r} s was missed (states from {before.t_s!r} s)"
                 )
-            out.append(self.sample(interpolate_pose(before, after, t)))
+            pose = interpolate_pose(before, after, t)
+            out.append((self.sample(pose), pose))
         return out
