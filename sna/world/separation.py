@@ -244,8 +244,8 @@ class Separation:
         """``(distance_m, obstacle_id)``: signed distance to the nearest obstacle surface
         (negative inside; ground and terrain excluded) at sim time ``t_s``; ``(inf,
         NO_HIT_ID)`` without obstacles. The id is ground truth."""
-        x, y, z = (float(c) for c in point_enu_m)
-        return _min_sep_kernel(self._F, self._I, x, y, z, float(t_s))
+        x, y, z = point_enu_m
+        return _min_sep_kernel(self._F, self._I, float(x), float(y), float(z), float(t_s))
 
     def height_above_ground_m(self, point_enu_m: tuple[float, float, float]) -> float:
         """Vertical clearance above the ground plane and the terrain under the point, metres
