@@ -1,10 +1,9 @@
 """Benchmark: the whole closed loop against bare JSBSim stepping of the same model.
 
 300 simulated seconds of the P 200 at 20 m/s on a straight 7 km leg through a seeded forest of
-200 cylinders, FDM at 120 Hz, laser at 200 Hz, an avoidance strategy on (``combined`` once it
-exists in this version, else ``adapted_path``), against bare ``fdm.run()`` of the P 200 at 120 Hz
-for the same simulated time, in the same process. Goals: whole loop / bare FDM <= 3.0 with the
-log at default rates, <= 2.0 with no log.
+200 cylinders, FDM at 120 Hz, laser at 200 Hz, strategy ``combined`` with the map, against
+bare ``fdm.run()`` of the P 200 at 120 Hz for the same simulated time, in the same process.
+Goals: whole loop / bare FDM <= 3.0 with the log at default rates, <= 2.0 with no log.
 
 Also printed: the real-time factor, and the cost per simulated second by part (FDM, guidance
 and autopilot, laser, mapping, avoidance, log, the loop itself), measured in a separate run under
@@ -25,10 +24,8 @@ from pathlib import Path
 import numpy as np
 
 from sna.dynamics.jsbsim_fdm import bare_step_seconds
-from sna.errors import ScenarioError
-from sna.paths.bezier import BezierPath
 from sna.scenario import LoadedScenario, parse_scenario
-from sna.sim import build_strategy, run_scenario
+from sna.sim import run_scenario
 
 SIM_S = 300.0
 N_TREES = 200
@@ -74,17 +71,6 @@ strategy = "{strategy}"
     )
 
 
-def _strategy() -> str:
-    """``combined`` when this version has it, else ``adapted_path``."""
-    probe = forest_scenario("combined").scenario
-    path = BezierPath.from_points(probe.path.waypoints_m, probe.path.construction)
-    try:
-        build_strategy(probe, path)
-    except ScenarioError:
-        return "adapted_path"
-    return "combined"
-
-
 def timed_run(loaded: LoadedScenario, log: bool) -> tuple[float, float]:
     """(wall seconds, simulated seconds) of one run, start-up (trim, kernels) excluded as far
     as a whole run allows: a short warm-up run compiles the kernels first."""
@@ -128,7 +114,7 @@ def breakdown(loaded: LoadedScenario) -> dict[str, float]:
 
 
 def main() -> int:
-    strategy = _strategy()
+    strategy = "combined"
     loaded = forest_scenario(strategy)
     warm = forest_scenario(strategy)
     run_scenario(warm, duration_s=2.0)  # compile the numba kernels outside the timing
