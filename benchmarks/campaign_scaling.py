@@ -76,6 +76,12 @@ def main() -> int:
     parser.add_argument("--sim-s", type=float, default=30.0, help="simulated s per real run")
     parser.add_argument("--stand-in", action="store_true", help="time the CPU stand-in run")
     parser.add_argument(
+        "--mp-context",
+        default="fork",
+        choices=("fork", "spawn", "forkserver"),
+        help="fork (default): workers inherit the parent's compiled kernels",
+    )
+    parser.add_argument(
         "--repeat", type=int, default=1, help="take the fastest of N tries of each (noisy hosts)"
     )
     args = parser.parse_args()
@@ -99,7 +105,7 @@ def main() -> int:
         run_fn = functools.partial(campaign_run, text, str(source))
         strategies = ("adapted_path",)
         run_name = f"campaign_run: campaign_forest, {args.sim_s:g} s simulated (sna.sim)"
-        run_fn(campaign_task(spec, 0, strategies[0]))  # compile this process's kernels
+        run_fn(campaign_task(spec, 0, strategies[0]))  # compile the kernels the workers inherit
 
     loop_s = math.inf
     walls = {1: math.inf, 2: math.inf}
@@ -121,6 +127,7 @@ def main() -> int:
                     strategies=strategies,
                     scenario_text=text,
                     workers=workers,
+                    mp_context=args.mp_context,
                 )
                 wall_s = time.perf_counter() - start
                 assert len(result.rows) == args.runs and result.errors == 0

@@ -190,6 +190,10 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
             f"--strategies: must be among {', '.join(STRATEGIES)}, got {args.strategies!r}"
         )
     out_dir = args.out if args.out is not None else Path("logs") / f"{loaded.stem}-campaign"
+    if args.scheduler is None:  # local workers fork from here with the kernels compiled
+        from sna.campaign.flights import compile_kernels
+
+        compile_kernels()
     result = run_campaign(
         definition.spec,
         functools.partial(campaign_run, loaded.text, str(loaded.path)),
@@ -208,6 +212,7 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
             ("extra_path_m", "extra path length [m]"),
         ),
         title=f"Campaign: {loaded.scenario.name} ({runs} runs)",
+        mp_context="fork",
     )
     print(format_summary(result.summary))
     print(f"results   {out_dir / 'results.jsonl'}")

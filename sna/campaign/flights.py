@@ -24,6 +24,7 @@ __all__ = [
     "STRATEGY_PATH",
     "campaign_definition",
     "campaign_run",
+    "compile_kernels",
     "loaded_for_task",
     "task_for_run",
 ]
@@ -62,6 +63,28 @@ def _check_strategy(loaded: LoadedScenario, strategy: str) -> None:
         raise CampaignError(
             f"{loaded.path}: strategies: must be among {', '.join(STRATEGIES)}, got {strategy!r}"
         )
+
+
+_KERNEL_MODULES = (
+    "sna.paths.bezier",
+    "sna.world.raycast",
+    "sna.world.separation",
+    "sna.sensing.coverage",
+    "sna.mapping.distance",
+    "sna.mapping.occupancy",
+    "sna.mapping.incremental",
+    "sna.avoidance.grid_search",
+)
+
+
+def compile_kernels() -> None:
+    """Compile every numba kernel of a flight now (several seconds, once). Called in the
+    campaign's parent before its workers fork, so that they inherit the compiled code instead
+    of each compiling it again (the kernels keep no disk cache)."""
+    import importlib
+
+    for name in _KERNEL_MODULES:
+        importlib.import_module(name).compile_kernels()
 
 
 def loaded_for_task(text: str, source: str, task: CampaignTask) -> LoadedScenario:
