@@ -580,6 +580,7 @@ def run_scenario(
     logger = _open_log(loaded, seed, log_path, path, world) if log_path is not None else None
     moving = any(o.motion is not STATIC for o in world.obstacles)
     danger_map = getattr(strategy, "danger_map", None)
+    logged_map_version = -1
     state = backend.state()
     guidance = follower.step(state, control_dt_s, course_offset_rad=weave.offset_rad(0.0))
     pilot.engage(state, guidance)
@@ -632,7 +633,13 @@ def run_scenario(
                         t_s, (state.east_m, state.north_m), guidance.path_course_rad
                     )
                     metrics.coverage(scan_coverage)
-            if logger is not None and danger_map is not None and logger.due("grid", t_s):
+            if (
+                logger is not None
+                and danger_map is not None
+                and strategy.map_updates != logged_map_version  # type: ignore[attr-defined]
+                and logger.due("grid", t_s)
+            ):  # the danger map at its log rate, and only when the map changed
+                logged_map_version = strategy.map_updates  # type: ignore[attr-defined]
                 grid_now = danger_map()
                 if grid_now is not None:
                     logger.log_danger_map(t_s, grid_now[0], grid_now[1], grid_now[2])

@@ -346,8 +346,12 @@ def test_the_danger_map_is_logged_as_a_foxglove_grid(tmp_path: Path, node_check:
 
     log = tmp_path / "run.mcap"
     run_scenario(_forest_with("combined"), duration_s=40.0, log_path=log)
-    grids = [m.decoded for m in read_messages(log, ["/map/danger"])]
-    assert len(grids) >= 15  # 0.5 Hz
+    messages = list(read_messages(log, ["/map/danger"]))
+    grids = [m.decoded for m in messages]
+    # in the logger's 0.5 Hz slots, and only when the map changed since the last one
+    assert 5 <= len(grids) <= 21
+    times = [m.log_time_ns for m in messages]
+    assert times == sorted(set(times))
     assert grids[-1].cell_size.x > 0 and len(grids[-1].data) > 0
     report = node_check(log)
     assert report["returncode"] == 0 and report["decode_errors"] == 0, report
