@@ -214,27 +214,11 @@ def proposed_curves(scenario: Any, ahead_m: float = 360.0) -> list[tuple[str, np
     """The paper's Fig. 5: the adapted curve Table 2 proposes for each obstacle as if it alone
     were sensed from the initial position (category by its distance D, side by the planned
     path's curvature there), for obstacles within the laser's range ahead (±45°)."""
-    from sna.avoidance.adapted_path import (
-        AdaptedPathConfig,
-        drift_course_rad,
-        drift_path,
-        side_from_curvature,
-    )
-    from sna.avoidance.categories import CategoryTable, Direction
+    from sna.avoidance.adapted_path import drift_course_rad, drift_path, side_from_curvature
+    from sna.sim import adapted_path_config
 
-    spec = scenario.avoidance
-    table = CategoryTable.from_degrees(
-        near_m=spec.near_m,
-        far_m=spec.far_m,
-        drift_i_deg=spec.drift_i_deg,
-        drift_ii_deg=spec.drift_ii_deg,
-        drift_iii_deg=spec.drift_iii_deg,
-    )
-    config = AdaptedPathConfig(
-        table=table,
-        kappa_threshold_1pm=spec.kappa_threshold_1pm,
-        default_side=Direction(spec.default_side),
-    )
+    config = adapted_path_config(scenario)
+    table = config.table
     path = BezierPath.from_points(scenario.path.waypoints_m, scenario.path.construction)
     start = scenario.initial.position_m
     heading = scenario.initial.heading_rad

@@ -53,6 +53,7 @@ __all__ = [
     "TRACKING_SETTLE_S",
     "Outcome",
     "RunResult",
+    "adapted_path_config",
     "aircraft_root",
     "build_backend",
     "build_strategy",
@@ -418,15 +419,10 @@ def _map_grid(loaded: LoadedScenario, path: BezierPath, world: World) -> tuple[A
     return grid, known_obstacle_matrix(world, grid, flight_up_m)
 
 
-def build_strategy(
-    scenario: Scenario, path: BezierPath, loaded: LoadedScenario | None = None,
-    world: World | None = None,
-) -> Strategy:  # fmt: skip
-    """The scenario's avoidance strategy around the planned ``path`` (the map strategies need
-    ``loaded`` and ``world`` for their grid and the known obstacles)."""
+def adapted_path_config(scenario: Scenario) -> AdaptedPathConfig:
+    """Section IV.A's configuration from the scenario's ``[avoidance]`` (Table 2 in degrees,
+    converted here)."""
     spec = scenario.avoidance
-    if spec.strategy == "none":
-        return NoAvoidance()
     table = CategoryTable.from_degrees(
         near_m=spec.near_m,
         far_m=spec.far_m,
@@ -436,7 +432,7 @@ def build_strategy(
         ra_time_to_go_s=spec.ra_time_to_go_s,
         ta_time_to_go_s=spec.ta_time_to_go_s,
     )
-    adapted = AdaptedPathConfig(
+    return AdaptedPathConfig(
         table=table,
         detection=DetectionConfig(ground_ref_up_m=0.0),
         kappa_threshold_1pm=spec.kappa_threshold_1pm,
@@ -445,6 +441,19 @@ def build_strategy(
         pull_up_time_s=spec.pull_up_time_s,
         climb_rate_mps=spec.climb_rate_mps,
     )
+
+
+def build_strategy(
+    scenario: Scenario, path: BezierPath, loaded: LoadedScenario | None = None,
+    world: World | None = None,
+) -> Strategy:  # fmt: skip
+    """The scenario's avoidance strategy around the planned ``path`` (the map strategies need
+    ``loaded`` and ``world`` for their grid and the known obstacles)."""
+    spec = scenario.avoidance
+    if spec.strategy == "none":
+        return NoAvoidance()
+    adapted = adapted_path_config(scenario)
+    table = adapted.table
     if spec.strategy == "adapted_path":
         return AdaptedPathStrategy(path, adapted)
     from sna.avoidance.map_strategy import (
