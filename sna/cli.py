@@ -24,7 +24,10 @@ EXIT_INPUT = 2
 
 
 def _build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="sna", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="sna",
+        description="sna: a sense-and-avoid testbed for small fixed-wing UAVs (the P 200).",
+    )
     parser.add_argument("--version", action="version", version=f"sna {__version__}")
     parser.add_argument("--debug", action="store_true", help="show tracebacks and debug logs")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
