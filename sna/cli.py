@@ -285,7 +285,7 @@ def _cmd_plot(args: argparse.Namespace) -> int:
             path,
             scenario.path.waypoints_m,
             out,
-            obstacles=scenario.obstacles,
+            obstacles=plots.world_obstacles(loaded),
             title=scenario.name,
             proposals=proposals,
         )

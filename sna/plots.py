@@ -56,6 +56,19 @@ def obstacle_outline(obstacle: Any) -> tuple[str, np.ndarray | tuple[float, floa
     raise TypeError(f"cannot draw obstacle {obstacle!r}")
 
 
+def world_obstacles(loaded: Any, seed: int | None = None) -> tuple[Any, ...]:
+    """The scenario's obstacles as the run saw them, generated ``[forest]`` trees included
+    (the scenario's own ``[[obstacles]]`` when the world cannot be built, e.g. a terrain file
+    that is not next to a run's log)."""
+    from sna.errors import InputError
+    from sna.world.build import build_world
+
+    try:
+        return build_world(loaded, seed).obstacles
+    except InputError:
+        return tuple(loaded.scenario.obstacles)
+
+
 def _draw_obstacles(ax: Any, obstacles: Iterable[Any]) -> None:
     """Obstacles as grey shapes (their position at t = 0)."""
     for obstacle in obstacles:
@@ -149,6 +162,7 @@ class RunTrack:
     laser_range_m: np.ndarray
     scenario_text: str
     outcome: str
+    seed: int | None = None
 
 
 def read_run_track(log_path: str | Path) -> RunTrack:
@@ -178,6 +192,7 @@ def read_run_track(log_path: str | Path) -> RunTrack:
         laser_range_m=laser[:, 1],
         scenario_text=metadata.get("sna.run", {}).get("scenario_text", ""),
         outcome=metadata.get("sna.outcome", {}).get("outcome", "unfinished"),
+        seed=int(metadata["sna.run"]["seed"]) if "seed" in metadata.get("sna.run", {}) else None,
     )
 
 
@@ -244,7 +259,7 @@ def plot_run(log_path: str | Path, out_png: str | Path, *, dpi: int = 110) -> Pa
     """A flown run: top view (planned path dashed, flown track solid, obstacles, the paper's
     Fig. 7 style) beside time histories of altitude, airspeed, bank, cross-track error and
     laser range."""
-    from sna.scenario import parse_scenario
+    from sna.scenario import LoadedScenario, parse_scenario
 
     track = read_run_track(log_path)
     scenario = parse_scenario(track.scenario_text, source=str(log_path))
@@ -253,7 +268,10 @@ def plot_run(log_path: str | Path, out_png: str | Path, *, dpi: int = 110) -> Pa
     FigureCanvasAgg(fig)
     grid = fig.add_gridspec(5, 2, width_ratios=(1.25, 1.0))
     top = fig.add_subplot(grid[:, 0])
-    _draw_obstacles(top, scenario.obstacles)
+    loaded = LoadedScenario(
+        scenario, Path(log_path).with_name("scenario.toml"), track.scenario_text
+    )
+    _draw_obstacles(top, world_obstacles(loaded, track.seed))
     planned = path.polyline(step_m=max(path.length_m / 2000.0, 0.05))
     top.plot(planned[:, 0], planned[:, 1], "--", color="0.35", linewidth=1.2, label="planned")
     top.plot(track.east_m, track.north_m, "-", color="tab:blue", linewidth=1.6, label="flown")

@@ -62,3 +62,16 @@ def test_obstacle_outlines() -> None:
     np.testing.assert_allclose(corners.mean(axis=0), (10.0, 0.0), atol=1e-12)
     with pytest.raises(TypeError):
         obstacle_outline(object())
+
+
+def test_plots_draw_the_generated_forest_as_the_run_saw_it() -> None:
+    from pathlib import Path as _Path
+
+    from sna.plots import world_obstacles
+    from sna.scenario import load_scenario
+
+    repo = _Path(__file__).resolve().parents[1]
+    loaded = load_scenario(repo / "scenarios" / "forest.toml")
+    trees = world_obstacles(loaded)
+    assert len(trees) == 50  # [forest] count, none given as [[obstacles]]
+    assert world_obstacles(loaded, seed=loaded.scenario.seed + 1) != trees  # placement is seeded
