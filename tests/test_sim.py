@@ -434,3 +434,17 @@ def test_obstacles_flagged_known_are_planned_around_before_take_off(dynamics: st
     )
     assert blind.detections and blind.detections[0]["obstacle_id"] == 1
     assert [m for m in blind.manoeuvres if m["kind"] == "replan"]  # seen, then replanned
+
+
+def test_a_drift_that_outlasts_the_original_path_still_heads_for_the_goal() -> None:
+    """Run 4 of the forest campaign: five trees escalate the drift to 30° and a later one to
+    20°; by the time they are passed every rejoin point lies beyond the original path's end.
+    The aircraft must turn back for the goal instead of flying off until the time runs out."""
+    from sna.campaign.flights import loaded_for_task, task_for_run
+
+    base = load_scenario(REPO / "scenarios" / "campaign_forest.toml")
+    task = task_for_run(base, 4, "adapted_path")
+    result = run_scenario(loaded_for_task(base.text, str(base.path), task), seed=task.seed)
+    assert result.outcome is Outcome.REACHED_GOAL
+    assert max(m["drift_deg"] for m in result.manoeuvres) >= 20.0  # the escalations happened
+    assert [m["kind"] for m in result.manoeuvres][-1] == "rejoin"

@@ -667,6 +667,18 @@ def _try_rejoin(
             continue
         if _clear_of_tracks(path, junction + config.rejoin_ahead_m, state, aircraft.t_s, config):
             return path, junction
+    if cp.s_m + base >= state.original.length_m:
+        # Every rejoin point lies beyond the original's end, so all candidates are the same
+        # tangent arrival at the end point, which may need a turn tighter than the aircraft can
+        # fly: head for the end point instead (a path tangent to the course, the end free).
+        end = state.original.end_m
+        if math.hypot(end[0] - aircraft.east_m, end[1] - aircraft.north_m) > 2.0:
+            try:
+                path = BezierPath.from_state((aircraft.east_m, aircraft.north_m), course, [end])
+            except InputError:
+                return None
+            if _clear_of_tracks(path, path.length_m, state, aircraft.t_s, config):
+                return path, path.length_m
     return None
 
 
