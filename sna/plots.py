@@ -8,6 +8,7 @@ same inputs give the same bytes.
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -163,6 +164,7 @@ class RunTrack:
     scenario_text: str
     outcome: str
     seed: int | None = None
+    scenario_overrides: tuple[tuple[str, Any], ...] = ()
 
 
 def read_run_track(log_path: str | Path) -> RunTrack:
@@ -193,6 +195,9 @@ def read_run_track(log_path: str | Path) -> RunTrack:
         scenario_text=metadata.get("sna.run", {}).get("scenario_text", ""),
         outcome=metadata.get("sna.outcome", {}).get("outcome", "unfinished"),
         seed=int(metadata["sna.run"]["seed"]) if "seed" in metadata.get("sna.run", {}) else None,
+        scenario_overrides=tuple(
+            sorted(json.loads(metadata.get("sna.run", {}).get("scenario_overrides", "{}")).items())
+        ),
     )
 
 
@@ -262,7 +267,8 @@ def plot_run(log_path: str | Path, out_png: str | Path, *, dpi: int = 110) -> Pa
     from sna.scenario import LoadedScenario, parse_scenario
 
     track = read_run_track(log_path)
-    scenario = parse_scenario(track.scenario_text, source=str(log_path))
+    overrides = dict(track.scenario_overrides)  # a campaign run's sampled values
+    scenario = parse_scenario(track.scenario_text, source=str(log_path), overrides=overrides)
     path = BezierPath.from_points(scenario.path.waypoints_m, scenario.path.construction)
     fig = Figure(figsize=(13.0, 7.5), dpi=dpi)
     FigureCanvasAgg(fig)

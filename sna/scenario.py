@@ -471,11 +471,15 @@ class Scenario(_Section):
 
 @dataclass(frozen=True, slots=True)
 class LoadedScenario:
-    """A validated scenario together with where it came from (the text is logged verbatim)."""
+    """A validated scenario together with where it came from (the text is logged verbatim).
+
+    ``overrides``: dotted paths applied to the text before validation (a campaign run's sampled
+    values), so that ``text`` plus ``overrides`` always gives back ``scenario``."""
 
     scenario: Scenario
     path: Path
     text: str
+    overrides: tuple[tuple[str, Any], ...] = ()
 
     @property
     def stem(self) -> str:

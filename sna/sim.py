@@ -348,6 +348,11 @@ def _open_log(
         scenario_name=loaded.scenario.name,
         scenario_text=loaded.text,
         scenario_file_name=loaded.path.name,
+        metadata=(
+            {"scenario_overrides": json.dumps(dict(loaded.overrides), sort_keys=True)}
+            if loaded.overrides
+            else None
+        ),
     )
     logger.log_path(0.0, "planned", PathKind.PLANNED, _path_points(path, loaded.scenario))
     if world.obstacles:
@@ -689,7 +694,12 @@ def run_scenario(
         logger.log_outcome(
             result.sim_time_s,
             outcome.value,
-            {k: v for k, v in result.to_json().items() if k not in ("versions", "scenario")},
+            {
+                k: v
+                for k, v in result.to_json().items()
+                # the events are in the log already, one by one
+                if k not in ("versions", "scenario", "detections", "advisories", "manoeuvres")
+            },
             level=EventLevel.INFO if outcome is Outcome.REACHED_GOAL else EventLevel.WARNING,
         )
         logger.close()

@@ -91,7 +91,12 @@ def loaded_for_task(text: str, source: str, task: CampaignTask) -> LoadedScenari
     """The scenario of ``task``: its overrides and strategy applied, then validated."""
     overrides: dict[str, Any] = dict(task.overrides)
     overrides[STRATEGY_PATH] = task.strategy
-    return LoadedScenario(parse_scenario(text, source, overrides), Path(source), text)
+    return LoadedScenario(
+        parse_scenario(text, source, overrides),
+        Path(source),
+        text,
+        tuple(sorted(overrides.items())),
+    )
 
 
 def campaign_run(text: str, source: str, task: CampaignTask) -> dict[str, Any]:

@@ -137,3 +137,20 @@ def test_unknown_strategy_on_the_command_line(tmp_path: Path) -> None:
     assert done.returncode == 2 and "bogus" in done.stderr
     with pytest.raises(ScenarioError):
         load_scenario(_small(tmp_path, **{"seed = 2027": "seed = -1"}))
+
+
+def test_a_campaign_runs_log_records_its_overrides_and_plots_its_own_world(tmp_path: Path) -> None:
+    from sna.plots import read_run_track
+
+    scenario = _small(tmp_path, "campaign_forest.toml")
+    out = tmp_path / "run"
+    done = _sna(
+        "run", str(scenario), "--campaign-run", "1", "--strategy", "none", "--out", str(out),
+        cwd=tmp_path,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    track = read_run_track(out / "run.mcap")
+    overrides = dict(track.scenario_overrides)
+    task = task_for_run(load_scenario(scenario), 1, "none")
+    assert overrides == {**task.overrides, "avoidance.strategy": "none"}
+    assert _sna("plot", str(out), cwd=tmp_path).returncode == 0
