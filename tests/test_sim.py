@@ -222,6 +222,11 @@ def test_fig7_first_detection_is_category_iii_to_the_right_near_b(
     assert drift["drift_deg"] == pytest.approx(5.0)
     assert result.rejoin_error_m is not None and result.rejoin_error_m < 5.0
     assert result.extra_path_m > 0.0
+    # The 5 deg drift from B crosses x = 700 at y ~ 69: between the towers, 14 m from the
+    # second one's surface, which the forward beam never sees (the paper's second detection,
+    # at C (583, 55), needs ~11 deg of mean deviation from B; see test_adapted_path.py).
+    assert all(d["obstacle_id"] == 1 for d in result.detections)
+    assert 10.0 < result.min_separation_m < 20.0
 
 
 def test_without_avoidance_fig7_flies_its_path_and_detects_nothing() -> None:

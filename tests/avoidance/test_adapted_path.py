@@ -260,6 +260,35 @@ def test_escalation_iii_ii_i_keeps_the_side() -> None:
     assert math.degrees(state.drift_rad) == pytest.approx(15.0)
 
 
+def test_the_papers_fig7_states_b_and_c_give_iii_then_i_to_the_right() -> None:
+    """The paper's own Fig. 7 events, replayed at its states (our flight does not reach C: see
+    tests/avoidance/test_strategy.py): at B (349, 100) heading east, O1 (700, 100) at 351 m is
+    category III, 5 deg right; at C (583, 55) the beam on O2 (700, 50) at 117 m is a new
+    obstacle of category I: the drift escalates, still right (kappa > 0), by the Table 2
+    difference (15 - 5 deg) beyond the drift course held since B, so at least 15 deg from the
+    original course (which has turned left by C)."""
+    fig7 = BezierPath.from_points([(100.0, 100.0), (350.0, 97.0), (700.0, 100.0), (1000.0, 700.0)])
+    b = pose(12.5, 349.0, 100.0, math.pi / 2)
+    state = avoidance_start(fig7)
+    state, out_b = step(state, b, 351.0)
+    toward_o2 = math.atan2(700.0 - 583.0, 50.0 - 55.0)  # course (from north) C -> O2
+    c = pose(24.6, 583.0, 55.0, toward_o2)
+    state, out_c = step(state, c, 117.0)
+    det_b, det_c = (events_of(Detection, o.events)[0] for o in (out_b, out_c))
+    assert (det_b.category, det_b.direction) == (Category.III, Direction.RIGHT)
+    assert (det_c.category, det_c.direction) == (Category.I, Direction.RIGHT)
+    assert det_b.kappa_per_m > 0.0 and det_c.kappa_per_m > 0.0
+    assert det_c.range_m == pytest.approx(117.0)
+    assert out_c.path is not None and state.category is Category.I
+    held, escalated = drift_line_course(out_b.path), drift_line_course(out_c.path)
+    ref_b = float(fig7.heading(fig7.closest_point((349.0, 100.0)).s_m))
+    assert math.degrees(held - ref_b) == pytest.approx(5.0)
+    assert math.degrees(escalated - held) == pytest.approx(10.0)
+    ref = float(fig7.heading(fig7.closest_point((583.0, 55.0)).s_m))
+    assert math.degrees(math.remainder(escalated - ref, 2 * math.pi)) >= 15.0
+    assert [e.level for e in events_of(Advisory, out_c.events)][-1] is AdvisoryLevel.RA
+
+
 def test_an_obstacle_on_the_drift_line_turns_further_out_by_its_angle() -> None:
     """A NEW obstacle of no more severe category straight ahead on the drift line: the drift
     turns further out by its own Table 2 angle (a more severe one would escalate instead)."""
