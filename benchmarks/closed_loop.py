@@ -5,7 +5,8 @@
 bare ``fdm.run()`` of the P 200 at 120 Hz for the same simulated time, in the same process.
 Goals: whole loop / bare FDM <= 3.0 with the log at default rates, <= 2.0 with no log.
 
-Also printed: the real-time factor, and the cost per simulated second by part (FDM, guidance
+Also printed: the floor (the same flight without sensor, strategy or log: what the loop costs
+before any sensing), the real-time factor, and the cost per simulated second by part (FDM, guidance
 and autopilot, laser, mapping, avoidance, log, the loop itself), measured in a separate run under
 cProfile and attributed by module (the profiler's overhead inflates every part alike; the
 shares are what count). Prints one JSON line last.
@@ -32,8 +33,9 @@ N_TREES = 200
 GOALS = {"with_log": 3.0, "no_log": 2.0}
 
 
-def forest_scenario(strategy: str) -> LoadedScenario:
-    """The benchmark's world: trees scattered 30-400 m either side of a 7 km leg east."""
+def forest_scenario(strategy: str, sensor: bool = True) -> LoadedScenario:
+    """The benchmark's world: trees scattered 30-400 m either side of a 7 km leg east.
+    ``sensor=False`` drops the ``[sensor]`` section (no laser, so no mapping or avoidance)."""
     rng = np.random.default_rng(2024)
     trees = []
     for k in range(N_TREES):
@@ -45,6 +47,7 @@ def forest_scenario(strategy: str) -> LoadedScenario:
             f"centre_en_m = [{east:.2f}, {north:.2f}]\nradius_m = {radius:.2f}\n"
             f"height_m = 150.0\n"
         )
+    sensor_section = "[sensor]\nrate_hz = 200.0" if sensor else ""
     text = f"""
 schema_version = 1
 name = "closed_loop_benchmark"
@@ -61,8 +64,7 @@ airspeed_mps = 20.0
 [path]
 waypoints_m = [[0.0, 0.0], [7000.0, 0.0]]
 alt_msl_m = 100.0
-[sensor]
-rate_hz = 200.0
+{sensor_section}
 [avoidance]
 strategy = "{strategy}"
 """ + "\n".join(trees)
@@ -121,6 +123,12 @@ def main() -> int:
     bare_per_step_s = bare_step_seconds(20000, rate_hz=120.0)
     bare_per_sim_s = bare_per_step_s * 120.0
     results = {}
+    # The floor: the same flight with no sensor and no strategy, no log (JSBSim through the
+    # adapter, guidance, autopilot and the loop's own checks at 120 Hz). What the no-log goal
+    # leaves for the laser, mapping and avoidance is (goal - floor) x bare.
+    floor_loaded = forest_scenario("none", sensor=False)
+    floor_wall, floor_sim = min(timed_run(floor_loaded, False) for _ in range(2))
+    floor = round(floor_wall / floor_sim / bare_per_sim_s, 3)
     for name, log in (("no_log", False), ("with_log", True)):
         best = min(timed_run(loaded, log) for _ in range(2))
         wall, sim = best
@@ -143,12 +151,17 @@ def main() -> int:
         "no_log": results["no_log"],
         "with_log": results["with_log"],
         "bare_fdm_ms_per_sim_s": round(bare_per_sim_s * 1e3, 4),
+        "floor_no_sensor_no_strategy_no_log": floor,
+        "no_log_budget_left_for_sensing_us_per_laser_sample": round(
+            (GOALS["no_log"] - floor) * bare_per_sim_s / 200.0 * 1e6, 3
+        ),
         "ms_per_sim_s_by_part_profiled": parts,
     }
     for name, r in results.items():
         print(
             f"{name}: {r['ratio']}x bare FDM (goal {r['goal']}), {r['real_time_factor']}x real time"
         )
+    print(f"floor (no sensor, no strategy, no log): {floor}x bare FDM")
     print("profiled ms per simulated second:", parts)
     print(json.dumps(line))
     return 0
