@@ -123,12 +123,14 @@ def main() -> int:
     bare_per_step_s = bare_step_seconds(20000, rate_hz=120.0)
     bare_per_sim_s = bare_per_step_s * 120.0
     results = {}
-    # The floor: the same flight with no sensor and no strategy, no log (JSBSim through the
-    # adapter, guidance, autopilot and the loop's own checks at 120 Hz). What the no-log goal
-    # leaves for the laser, mapping and avoidance is (goal - floor) x bare.
+    # The floor: the same flight with no sensor and no strategy (JSBSim through the adapter,
+    # guidance, autopilot and the loop's own checks at 120 Hz), without and with the log at
+    # default rates. A goal leaves (goal - floor) x bare for the laser, mapping and avoidance.
     floor_loaded = forest_scenario("none", sensor=False)
-    floor_wall, floor_sim = min(timed_run(floor_loaded, False) for _ in range(2))
-    floor = round(floor_wall / floor_sim / bare_per_sim_s, 3)
+    floors = {}
+    for name, log in (("no_log", False), ("with_log", True)):
+        floor_wall, floor_sim = min(timed_run(floor_loaded, log) for _ in range(2))
+        floors[name] = round(floor_wall / floor_sim / bare_per_sim_s, 3)
     for name, log in (("no_log", False), ("with_log", True)):
         best = min(timed_run(loaded, log) for _ in range(2))
         wall, sim = best
@@ -151,17 +153,18 @@ def main() -> int:
         "no_log": results["no_log"],
         "with_log": results["with_log"],
         "bare_fdm_ms_per_sim_s": round(bare_per_sim_s * 1e3, 4),
-        "floor_no_sensor_no_strategy_no_log": floor,
-        "no_log_budget_left_for_sensing_us_per_laser_sample": round(
-            (GOALS["no_log"] - floor) * bare_per_sim_s / 200.0 * 1e6, 3
-        ),
+        "floor_no_sensor_no_strategy": floors,
+        "budget_left_for_sensing_us_per_laser_sample": {
+            name: round((GOALS[name] - floors[name]) * bare_per_sim_s / 200.0 * 1e6, 3)
+            for name in GOALS
+        },
         "ms_per_sim_s_by_part_profiled": parts,
     }
     for name, r in results.items():
         print(
             f"{name}: {r['ratio']}x bare FDM (goal {r['goal']}), {r['real_time_factor']}x real time"
         )
-    print(f"floor (no sensor, no strategy, no log): {floor}x bare FDM")
+    print(f"floor (no sensor, no strategy): {floors} x bare FDM")
     print("profiled ms per simulated second:", parts)
     print(json.dumps(line))
     return 0
