@@ -663,6 +663,8 @@ class CombinedStrategy:
         """Map the sample, then let the adapted manager classify it (a drift on a return that
         the flown replanned path already clears is suppressed)."""
         new = self.map._map_sample(sample)
+        if sample.range_m is None:
+            return  # no return: the manager ignores it, and a miss never occupies a cell
         before = self.adapted.state
         self.adapted.on_sample(sample, aircraft)
         after = self.adapted.state

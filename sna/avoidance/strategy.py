@@ -120,7 +120,8 @@ class AdaptedPathStrategy:
 
     def on_sample(self, sample: PerceivedSample, aircraft: AircraftState) -> None:
         """Classify, track and decide on one perceived return."""
-        self.state = avoidance_on_sample(self.state, sample, aircraft, self.config)
+        if sample.range_m is not None:  # a sample without a return changes nothing
+            self.state = avoidance_on_sample(self.state, sample, aircraft, self.config)
 
     def update(self, aircraft: AircraftState) -> Decision:
         """Hand out the queued decisions; rejoin / climb bookkeeping."""

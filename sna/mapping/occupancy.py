@@ -181,6 +181,12 @@ class CellChanges:
         return self.occupied.shape[0] == 0 and self.freed.shape[0] == 0
 
 
+_EMPTY_CELLS = np.empty((0, 2), dtype=np.int64)
+_EMPTY_CELLS.flags.writeable = False
+_NO_CHANGES = CellChanges(_EMPTY_CELLS, _EMPTY_CELLS)
+"""The (shared, read-only) result of an update that flipped nothing and hit no cell."""
+
+
 @numba.njit(cache=False, nogil=True)
 def _walk(
     gx0: float, gy0: float, gx1: float, gy1: float, out: np.ndarray
@@ -356,6 +362,8 @@ class OccupancyGrid:
 
     def integrate(self, sample: BeamSample, ground_z_m: float = 0.0) -> CellChanges:
         """:meth:`integrate_beam` for one perceived laser sample."""
+        if sample.range_m is None and not self.params.clear_on_no_return:
+            return _NO_CHANGES  # the common case at 200 Hz: nothing to integrate
         return self.integrate_beam(
             np.asarray(sample.origin_enu_m, dtype=np.float64),
             np.asarray(sample.direction_enu, dtype=np.float64),
@@ -389,7 +397,7 @@ class OccupancyGrid:
         d = d / norm
         if range_m is None:
             if not p.clear_on_no_return:
-                return CellChanges()
+                return _NO_CHANGES
             reach_m = p.max_range_m
             end_mode = 0
         else:
@@ -429,7 +437,7 @@ class OccupancyGrid:
             if 0 <= iy < spec.shape[0] and 0 <= ix < spec.shape[1]:
                 hit_cell = (iy, ix)
         if nf == 0:
-            return CellChanges(hit_cell=hit_cell)
+            return _NO_CHANGES if hit_cell is None else CellChanges(hit_cell=hit_cell)
         f = self._flips[:nf]
         now = f[:, 2] == 1
         return CellChanges(f[now, :2].copy(), f[~now, :2].copy(), hit_cell)
