@@ -42,7 +42,7 @@ horizontal line of sight; the time to go is ``tau = D / closing`` (``inf`` when 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from enum import StrEnum
 from typing import NamedTuple
 
@@ -190,6 +190,10 @@ class Track:
     box_en_m: tuple[float, float, float, float]
     n_returns: int
     first_t_s: float
+    _recent: tuple[DetectionConfig, _Recent] | None = field(
+        default=None, init=False, repr=False, compare=False
+    )
+    """Cache of :func:`_recent_stats` (a pure function of ``hits`` and the config)."""
 
     @property
     def last_t_s(self) -> float:
@@ -209,22 +213,43 @@ def track_extent_m(track: Track) -> float:
     return math.hypot(e1 - e0, n1 - n0)
 
 
+class _Recent(NamedTuple):
+    """What the hits of a track's last ``motion_window_s`` say."""
+
+    velocity_en_mps: tuple[float, float] | None
+    mean_en_m: tuple[float, float]
+    t_first_s: float
+
+
+def _recent_stats(track: Track, config: DetectionConfig) -> _Recent:
+    """The least-squares velocity, the mean position and the first time of the recent hits,
+    computed once per track (tracks are immutable; every return makes a new one) and config:
+    a manager asks for them for every track on every return."""
+    cached = track._recent
+    if cached is not None and cached[0] is config:
+        return cached[1]
+    t_last = track.hits[-1][0]
+    recent = [h for h in track.hits if h[0] >= t_last - config.motion_window_s]
+    n = len(recent)
+    e_mean = sum(h[1] for h in recent) / n
+    n_mean = sum(h[2] for h in recent) / n
+    velocity = None
+    if n >= 2 and recent[-1][0] - recent[0][0] >= config.motion_min_span_s:
+        t_mean = sum(h[0] for h in recent) / n
+        stt = sum((h[0] - t_mean) ** 2 for h in recent)
+        ve = sum((h[0] - t_mean) * (h[1] - e_mean) for h in recent) / stt
+        vn = sum((h[0] - t_mean) * (h[2] - n_mean) for h in recent) / stt
+        velocity = (ve, vn)
+    stats = _Recent(velocity, (e_mean, n_mean), recent[0][0])
+    object.__setattr__(track, "_recent", (config, stats))
+    return stats
+
+
 def track_velocity_en_mps(track: Track, config: DetectionConfig) -> tuple[float, float] | None:
     """Least-squares horizontal velocity (east, north; m/s) of the hit points of the last
     ``motion_window_s``; ``None`` when fewer than two hits or they span less than
     ``motion_min_span_s``."""
-    t_last = track.hits[-1][0]
-    recent = [h for h in track.hits if h[0] >= t_last - config.motion_window_s]
-    if len(recent) < 2 or recent[-1][0] - recent[0][0] < config.motion_min_span_s:
-        return None
-    n = len(recent)
-    t_mean = sum(h[0] for h in recent) / n
-    e_mean = sum(h[1] for h in recent) / n
-    n_mean = sum(h[2] for h in recent) / n
-    stt = sum((h[0] - t_mean) ** 2 for h in recent)
-    ve = sum((h[0] - t_mean) * (h[1] - e_mean) for h in recent) / stt
-    vn = sum((h[0] - t_mean) * (h[2] - n_mean) for h in recent) / stt
-    return ve, vn
+    return _recent_stats(track, config).velocity_en_mps
 
 
 def radial_velocity_mps(track: Track, config: DetectionConfig) -> float | None:
@@ -254,7 +279,7 @@ def is_moving(track: Track, config: DetectionConfig) -> bool:
     if radial is None:
         return False
     t_last = track.hits[-1][0]
-    t_first = next(h[0] for h in track.hits if h[0] >= t_last - config.motion_window_s)
+    t_first = _recent_stats(track, config).t_first_s
     return abs(radial) >= motion_threshold_mps(t_last - t_first, config)
 
 
@@ -278,9 +303,7 @@ def memory_position_en_m(track: Track, t_s: float, config: DetectionConfig) -> t
         assert v is not None
         dt = min(t_s - track.hits[-1][0], config.memory_extrapolation_s)
         return (e + v[0] * dt, n + v[1] * dt)
-    t_last = track.hits[-1][0]
-    recent = [h for h in track.hits if h[0] >= t_last - config.motion_window_s]
-    return (sum(h[1] for h in recent) / len(recent), sum(h[2] for h in recent) / len(recent))
+    return _recent_stats(track, config).mean_en_m
 
 
 def associate(
