@@ -161,6 +161,32 @@ def test_a_static_obstacle_closes_at_the_own_speed_and_noise_does_not_make_it_mo
     assert closing == pytest.approx(20.0, abs=1e-3)
 
 
+def test_recent_hit_statistics_follow_the_track_and_the_config() -> None:
+    """The velocity fit and mean of the recent hits are cached per track: a new return makes
+    a new track with fresh statistics, and another config (window) gets its own."""
+    # an object coming head-on at 20 m/s: hits at east = 500, 492, 484, 476 every 0.4 s
+    tracks: tuple = ()
+    for k in range(4):
+        origin = (8.0 * k, 0.0, 50.0)
+        ret = perceive_return(sample(0.4 * k, 500.0 - 16.0 * k, origin=origin), CFG)
+        assert ret is not None
+        tracks, _, _ = associate(tracks, ret, CFG, k)
+        if k == 0:
+            assert memory_position_en_m(tracks[0], 0.0, CFG) == pytest.approx((500.0, 0.0))
+    track = tracks[0]
+    assert track_velocity_en_mps(track, CFG) == pytest.approx((-20.0, 0.0))
+    assert is_moving(track, CFG)
+    assert memory_position_en_m(track, 3.0, CFG) == pytest.approx((440.0, 0.0))
+    # a window holding only the last hit: no fit, so static, remembered at that hit
+    short = DetectionConfig(motion_window_s=0.1)
+    assert track_velocity_en_mps(track, short) is None
+    assert not is_moving(track, short)
+    assert memory_position_en_m(track, 3.0, short) == pytest.approx((476.0, 0.0))
+    # and back: the first config's answers again
+    assert is_moving(track, CFG)
+    assert memory_position_en_m(track, 3.0, CFG) == pytest.approx((440.0, 0.0))
+
+
 def test_opening_traffic_has_infinite_time_to_go() -> None:
     assert time_to_go_s(200.0, -3.0) == math.inf
     assert time_to_go_s(200.0, 0.0) == math.inf
