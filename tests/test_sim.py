@@ -365,7 +365,8 @@ def test_the_danger_map_is_logged_as_a_foxglove_grid(tmp_path: Path, node_check:
 FIG9 = REPO / "scenarios" / "paper_fig9.toml"
 
 
-def test_fig9_known_matrix_is_planned_around_before_take_off(tmp_path: Path) -> None:
+@pytest.mark.parametrize("dynamics", ["kinematic", "jsbsim"])
+def test_fig9_known_matrix_is_planned_around_before_take_off(tmp_path: Path, dynamics: str) -> None:
     from sna.paths.bezier import BezierPath
     from sna.plots import read_run_track
 
@@ -381,7 +382,7 @@ def test_fig9_known_matrix_is_planned_around_before_take_off(tmp_path: Path) -> 
     wanted_m = loaded.scenario.avoidance.clearance_m - cell  # 20 m less a cell of the grid
     straight = BezierPath.from_points(loaded.scenario.path.waypoints_m).polyline(5.0)
     assert clearance(straight) < wanted_m  # the planned line passes a post too close
-    result = run_scenario(loaded, log_path=tmp_path / "run.mcap")
+    result = run_scenario(loaded, dynamics=dynamics, log_path=tmp_path / "run.mcap")
     assert result.outcome is Outcome.REACHED_GOAL
     track = read_run_track(tmp_path / "run.mcap")
     flown = np.column_stack([track.east_m, track.north_m])
