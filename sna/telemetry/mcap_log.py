@@ -720,25 +720,20 @@ def read_messages(
             reader = make_reader(f, decoder_factories=[DecoderFactory()])
             if reader.get_summary() is None:
                 raise LogFileError(f"{p}: no summary (truncated?); use `sna inspect --recover`")
-            if decode:
-                for schema, channel, message, obj in reader.iter_decoded_messages(topics=topics):
-                    yield LoggedMessage(
-                        channel.topic,
-                        schema.name if schema else "",
-                        message.log_time,
-                        message.publish_time,
-                        message.data,
-                        obj,
-                    )
-            else:
-                for schema, channel, message in reader.iter_messages(topics=topics):
-                    yield LoggedMessage(
-                        channel.topic,
-                        schema.name if schema else "",
-                        message.log_time,
-                        message.publish_time,
-                        message.data,
-                    )
+            records = (
+                reader.iter_decoded_messages(topics=topics)
+                if decode
+                else ((s, c, m, None) for s, c, m in reader.iter_messages(topics=topics))
+            )
+            for schema, channel, message, obj in records:
+                yield LoggedMessage(
+                    channel.topic,
+                    schema.name if schema else "",
+                    message.log_time,
+                    message.publish_time,
+                    message.data,
+                    obj,
+                )
     except _READ_ERRORS as exc:
         raise LogFileError(f"{p}: unreadable MCAP log ({type(exc).__name__}: {exc})") from exc
 
