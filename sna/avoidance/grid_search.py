@@ -38,7 +38,7 @@ import numba
 import numpy as np
 
 from sna.mapping.distance import normalized_map
-from sna.mapping.occupancy import GridSpec
+from sna.mapping.occupancy import GridSpec, grid_walk_start
 
 __all__ = [
     "GridPath",
@@ -343,28 +343,7 @@ def _sees(
 ) -> bool:  # pragma: no cover
     """True when every cell the segment (cell units) crosses is unblocked and inside the grid."""
     ny, nx = blocked.shape
-    ix = math.floor(gx0)
-    iy = math.floor(gy0)
-    ex = math.floor(gx1)
-    ey = math.floor(gy1)
-    dx = gx1 - gx0
-    dy = gy1 - gy0
-    sx = 1 if dx > 0.0 else -1
-    sy = 1 if dy > 0.0 else -1
-    tdx = abs(1.0 / dx) if dx != 0.0 else np.inf
-    tdy = abs(1.0 / dy) if dy != 0.0 else np.inf
-    if dx > 0.0:
-        tmx = (ix + 1 - gx0) / dx
-    elif dx < 0.0:
-        tmx = (gx0 - ix) / -dx
-    else:
-        tmx = np.inf
-    if dy > 0.0:
-        tmy = (iy + 1 - gy0) / dy
-    elif dy < 0.0:
-        tmy = (gy0 - iy) / -dy
-    else:
-        tmy = np.inf
+    ix, iy, ex, ey, sx, sy, tdx, tdy, tmx, tmy = grid_walk_start(gx0, gy0, gx1, gy1)
     limit = abs(ex - ix) + abs(ey - iy) + 2
     for _ in range(limit):
         if iy < 0 or iy >= ny or ix < 0 or ix >= nx or blocked[iy, ix]:

@@ -188,11 +188,13 @@ _NO_CHANGES = CellChanges(_EMPTY_CELLS, _EMPTY_CELLS)
 
 
 @numba.njit(cache=False, nogil=True)
-def _walk(
-    gx0: float, gy0: float, gx1: float, gy1: float, out: np.ndarray
-) -> int:  # pragma: no cover
-    """Amanatides-Woo traversal in cell units from (gx0, gy0) to (gx1, gy1): writes the visited
-    cells (iy, ix) into ``out`` (rows) in order and returns their count (the end cell last)."""
+def grid_walk_start(
+    gx0: float, gy0: float, gx1: float, gy1: float
+) -> tuple[int, int, int, int, int, int, float, float, float, float]:  # pragma: no cover
+    """Set-up of an Amanatides-Woo traversal in cell units from (gx0, gy0) to (gx1, gy1):
+    ``(ix, iy, ex, ey, sx, sy, tdx, tdy, tmx, tmy)`` = the start and end cells, the steps, the
+    parameter per cell and the parameter of the first boundary along each axis. Shared by the
+    map's beam walk and the planner's line-of-sight check (``sna.avoidance.grid_search``)."""
     ix = math.floor(gx0)
     iy = math.floor(gy0)
     ex = math.floor(gx1)
@@ -216,6 +218,16 @@ def _walk(
         tmy = (gy0 - iy) / -dy
     else:
         tmy = inf
+    return ix, iy, ex, ey, sx, sy, tdx, tdy, tmx, tmy
+
+
+@numba.njit(cache=False, nogil=True)
+def _walk(
+    gx0: float, gy0: float, gx1: float, gy1: float, out: np.ndarray
+) -> int:  # pragma: no cover
+    """Amanatides-Woo traversal in cell units from (gx0, gy0) to (gx1, gy1): writes the visited
+    cells (iy, ix) into ``out`` (rows) in order and returns their count (the end cell last)."""
+    ix, iy, ex, ey, sx, sy, tdx, tdy, tmx, tmy = grid_walk_start(gx0, gy0, gx1, gy1)
     n = 0
     cap = out.shape[0]
     out[n, 0] = iy
