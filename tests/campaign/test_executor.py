@@ -169,9 +169,12 @@ def test_other_start_methods_attribute_deaths_too(tmp_path: Path, start_method: 
 
 
 def test_a_run_over_the_timeout_is_killed_retried_and_recorded(tmp_path: Path) -> None:
+    # One worker: with two, killing one hung task breaks the pool under the other, which is
+    # then a neighbour re-run without charge whenever its own timeout falls in the next poll
+    # (a race with the machine's load); one hang at a time makes every kill a timeout.
     plan = {1: "hang", 3: "hang_once"}
     run_fn = functools.partial(traced_task, str(tmp_path), plan, 0.0)
-    outcomes = by_key(run_tasks(run_fn, make_tasks(5), ProcessBackend(2), task_timeout_s=0.8))
+    outcomes = by_key(run_tasks(run_fn, make_tasks(5), ProcessBackend(1), task_timeout_s=0.8))
     hung = outcomes[(1, "none")]
     assert (hung.error, hung.attempts) == ("timed out after 0.8 s (worker process killed)", 2)
     assert outcomes[(3, "none")].ok and outcomes[(3, "none")].attempts == 2
