@@ -7,14 +7,16 @@ NODE_DIR := tests/telemetry/mcap_check
 NODE_STAMP := $(NODE_DIR)/node_modules/.installed
 DEMO ?= scenarios/paper_fig7.toml
 
-.PHONY: demo test lint format bench install clean
+.PHONY: demo test lint format bench install clean lock golden
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 
-$(STAMP): pyproject.toml | $(PY)
-	$(PY) -m pip install --quiet -e '.[dev,dask]'
+# constraints.txt pins every package, so two machines get the same versions (and the golden
+# digests of tests/test_golden.py hold). Regenerate it with `make lock` after changing pyproject.
+$(STAMP): pyproject.toml constraints.txt | $(PY)
+	$(PY) -m pip install --quiet -c constraints.txt -e '.[dev,dask]'
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -40,6 +42,14 @@ test: $(STAMP) $(NODE_STAMP) lint
 
 bench: $(STAMP)
 	@for b in benchmarks/*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
+
+lock: $(STAMP)
+	$(PY) -m pip freeze --exclude-editable | grep -iv '^sna[ =]' > constraints.txt
+
+# Re-record the golden digests of the shipped scenarios (a change of behaviour: commit them alone,
+# saying why).
+golden: $(STAMP)
+	$(PY) tests/test_golden.py --update
 
 clean:
 	rm -rf $(VENV) $(NODE_DIR)/node_modules .pytest_cache .ruff_cache .hypothesis
