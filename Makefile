@@ -7,7 +7,7 @@ NODE_DIR := tests/telemetry/mcap_check
 NODE_STAMP := $(NODE_DIR)/node_modules/.installed
 DEMO ?= scenarios/paper_fig7.toml
 
-.PHONY: demo test lint format bench install clean lock golden
+.PHONY: demo test lint typecheck format bench install clean lock golden
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -37,14 +37,18 @@ format: $(STAMP)
 	$(VENV)/bin/ruff format .
 	$(VENV)/bin/ruff check --fix .
 
-test: $(STAMP) $(NODE_STAMP) lint
+test: $(STAMP) $(NODE_STAMP) lint typecheck
 	$(PY) -m pytest -n 2 -q
+
+typecheck: $(STAMP)
+	$(VENV)/bin/mypy
 
 bench: $(STAMP)
 	@for b in benchmarks/*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
 
 lock: $(STAMP)
-	$(PY) -m pip freeze --exclude-editable | grep -iv '^sna[ =]' > constraints.txt
+	echo '# Every package pinned (pip install -c constraints.txt): `make lock` writes it from the venv.' > constraints.txt
+	$(PY) -m pip freeze --exclude-editable | grep -iv '^sna[ =]' >> constraints.txt
 
 # Re-record the golden digests of the shipped scenarios (a change of behaviour: commit them alone,
 # saying why).

@@ -3,7 +3,9 @@
 300 simulated seconds of the P 200 at 20 m/s on a straight 7 km leg through a seeded forest of
 200 cylinders, FDM at 120 Hz, laser at 200 Hz, strategy ``combined`` with the map, against
 bare ``fdm.run()`` of the P 200 at 120 Hz for the same simulated time, in the same process.
-Goals: whole loop / bare FDM <= 3.0 with the log at default rates, <= 2.0 with no log.
+Goals (issue 16): whole loop / bare FDM <= 4.0 with the log at default rates, <= 3.0 with
+no log, in CPU time, each flight paired with a bare JSBSim block in the same process, median of
+5 pairs.
 
 Also printed: the floor (the same flight without sensor, strategy or log: what the loop costs
 before any sensing), the real-time factor, and the cost per simulated second by part (FDM, guidance
@@ -24,13 +26,14 @@ from pathlib import Path
 
 import numpy as np
 
-from sna.dynamics.jsbsim_fdm import bare_step_seconds
+from sna.dynamics.jsbsim_fdm import bare_cpu_seconds_per_step
 from sna.scenario import LoadedScenario, parse_scenario
 from sna.sim import run_scenario
 
 SIM_S = 300.0
 N_TREES = 200
-GOALS = {"with_log": 3.0, "no_log": 2.0}
+GOALS = {"with_log": 4.0, "no_log": 3.0}  # issue 16 (replacing the earlier 3.0 / 2.0)
+REPEATS = 5
 
 
 def forest_scenario(strategy: str, sensor: bool = True) -> LoadedScenario:
@@ -73,15 +76,31 @@ strategy = "{strategy}"
     )
 
 
-def timed_run(loaded: LoadedScenario, log: bool) -> tuple[float, float]:
-    """(wall seconds, simulated seconds) of one run, start-up (trim, kernels) excluded as far
-    as a whole run allows: a short warm-up run compiles the kernels first."""
+def paired_ratio(loaded: LoadedScenario, log: bool) -> dict[str, float]:
+    """One flight and, right before it in the same process, a bare JSBSim block of the same
+    simulated length, both timed in CPU seconds (``time.process_time``): their ratio is robust
+    to other processes on a shared machine, which a wall-clock ratio is not (8-45x seen)."""
     with tempfile.TemporaryDirectory() as tmp:
         log_path = Path(tmp) / "run.mcap" if log else None
-        t0 = time.perf_counter()
+        bare_per_step_s = bare_cpu_seconds_per_step(round(SIM_S * 120.0), rate_hz=120.0)
+        t0 = time.process_time()
         result = run_scenario(loaded, log_path=log_path)
-        wall = time.perf_counter() - t0
-    return wall, result.sim_time_s
+        cpu = time.process_time() - t0
+    bare_per_sim_s = bare_per_step_s * 120.0
+    return {
+        "ratio": cpu / result.sim_time_s / bare_per_sim_s,
+        "cpu_s": cpu,
+        "sim_s": result.sim_time_s,
+        "bare_ms_per_sim_s": bare_per_sim_s * 1e3,
+    }
+
+
+def median_of(loaded: LoadedScenario, log: bool, repeats: int) -> dict[str, float]:
+    """The median pair (by ratio) of ``repeats`` paired flights, with the range of ratios."""
+    pairs = sorted((paired_ratio(loaded, log) for _ in range(repeats)), key=lambda p: p["ratio"])
+    middle = dict(pairs[len(pairs) // 2])
+    middle["ratio_min"], middle["ratio_max"] = pairs[0]["ratio"], pairs[-1]["ratio"]
+    return {k: round(v, 4) for k, v in middle.items()}
 
 
 PARTS = (
@@ -120,39 +139,31 @@ def main() -> int:
     loaded = forest_scenario(strategy)
     warm = forest_scenario(strategy)
     run_scenario(warm, duration_s=2.0)  # compile the numba kernels outside the timing
-    bare_per_step_s = bare_step_seconds(20000, rate_hz=120.0)
-    bare_per_sim_s = bare_per_step_s * 120.0
-    results = {}
     # The floor: the same flight with no sensor and no strategy (JSBSim through the adapter,
     # guidance, autopilot and the loop's own checks at 120 Hz), without and with the log at
     # default rates. A goal leaves (goal - floor) x bare for the laser, mapping and avoidance.
     floor_loaded = forest_scenario("none", sensor=False)
-    floors = {}
+    floors = {
+        name: median_of(floor_loaded, log, REPEATS)["ratio"]
+        for name, log in (("no_log", False), ("with_log", True))
+    }
+    results = {}
     for name, log in (("no_log", False), ("with_log", True)):
-        floor_wall, floor_sim = min(timed_run(floor_loaded, log) for _ in range(2))
-        floors[name] = round(floor_wall / floor_sim / bare_per_sim_s, 3)
-    for name, log in (("no_log", False), ("with_log", True)):
-        best = min(timed_run(loaded, log) for _ in range(2))
-        wall, sim = best
-        results[name] = {
-            "ratio": round(wall / sim / bare_per_sim_s, 3),
-            "real_time_factor": round(sim / wall, 1),
-            "wall_s": round(wall, 3),
-            "sim_s": round(sim, 3),
-            "goal": GOALS[name],
-        }
+        results[name] = median_of(loaded, log, REPEATS)
+        results[name]["goal"] = GOALS[name]
         results[name]["meets"] = results[name]["ratio"] <= GOALS[name]
+    bare_per_sim_s = results["no_log"]["bare_ms_per_sim_s"] / 1e3
     parts = breakdown(loaded)
     line = {
         "benchmark": "closed_loop",
         "value": results["with_log"]["ratio"],
-        "unit": "whole loop with log / bare fdm.run(), per simulated second",
+        "unit": "CPU of the whole loop with log / CPU of bare fdm.run(), per simulated second "
+        f"(median of {REPEATS} pairs)",
         "goal": GOALS["with_log"],
         "meets": results["with_log"]["meets"] and results["no_log"]["meets"],
         "strategy": strategy,
         "no_log": results["no_log"],
         "with_log": results["with_log"],
-        "bare_fdm_ms_per_sim_s": round(bare_per_sim_s * 1e3, 4),
         "floor_no_sensor_no_strategy": floors,
         "budget_left_for_sensing_us_per_laser_sample": {
             name: round((GOALS[name] - floors[name]) * bare_per_sim_s / 200.0 * 1e6, 3)
@@ -162,7 +173,8 @@ def main() -> int:
     }
     for name, r in results.items():
         print(
-            f"{name}: {r['ratio']}x bare FDM (goal {r['goal']}), {r['real_time_factor']}x real time"
+            f"{name}: {r['ratio']}x bare FDM in CPU time (goal {r['goal']}), "
+            f"range {r['ratio_min']}-{r['ratio_max']}"
         )
     print(f"floor (no sensor, no strategy): {floors} x bare FDM")
     print("profiled ms per simulated second:", parts)

@@ -9,12 +9,12 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import os
 import sys
 from pathlib import Path
 
 from sna import __version__
 from sna.errors import InputError
+from sna.registry import DYNAMICS
 
 __all__ = ["main"]
 
@@ -37,9 +37,7 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument("--seed", type=_non_negative_int, help="override the scenario's seed")
     run.add_argument("--out", type=Path, help="output folder (default logs/<scenario stem>/)")
     run.add_argument("--duration", type=_positive_float, metavar="S", help="simulated seconds")
-    run.add_argument(
-        "--dynamics", choices=("jsbsim", "kinematic"), help="override the scenario's backend"
-    )
+    run.add_argument("--dynamics", choices=DYNAMICS.kinds(), help="override the scenario's backend")
     run.add_argument("--no-log", action="store_true", help="do not write DIR/run.mcap")
     run.add_argument(
         "--campaign-run",
@@ -124,16 +122,9 @@ def _positive_float(text: str) -> float:
     return value
 
 
-def _write_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file and a rename."""
-    tmp = path.with_name(path.name + ".part")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
-
-
 def _cmd_run(args: argparse.Namespace) -> int:
+    from sna.api import run
     from sna.scenario import load_scenario
-    from sna.sim import prepare, run_scenario
     from sna.summary import format_run_summary
 
     loaded = load_scenario(args.scenario)
@@ -148,19 +139,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
         seed = task.seed
     elif args.strategy is not None:
         raise InputError("--strategy goes with --campaign-run")
-    prepare(loaded, seed)  # every check before anything is written
     out_dir = args.out if args.out is not None else Path("logs") / loaded.stem
-    if out_dir.exists() and not out_dir.is_dir():
-        raise InputError(f"{out_dir}: --out must be a folder, and this is a file")
-    out_dir.mkdir(parents=True, exist_ok=True)
-    result = run_scenario(
-        loaded,
-        seed=seed,
-        duration_s=args.duration,
-        dynamics=args.dynamics,
-        log_path=None if args.no_log else out_dir / "run.mcap",
-    )
-    _write_atomic(out_dir / "result.json", result.to_json_text())
+    done = run(  # every check before anything is written, then the flight and its files
+        loaded, seed=seed, duration_s=args.duration, dynamics=args.dynamics, out=out_dir,
+        log=not args.no_log,
+    )  # fmt: skip
+    result = done.result
     print(format_run_summary(result, out_dir))
     return EXIT_OK
 
@@ -185,12 +169,12 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
         strategies = tuple(s.strip() for s in args.strategies.split(",") if s.strip())
     else:
         strategies = definition.strategies or (loaded.scenario.avoidance.strategy,)
-    from sna.campaign.flights import STRATEGIES
+    from sna.registry import STRATEGIES
 
     unknown = [s for s in strategies if s not in STRATEGIES]
     if unknown or not strategies:
         raise CampaignError(
-            f"--strategies: must be among {', '.join(STRATEGIES)}, got {args.strategies!r}"
+            f"--strategies: must be among {', '.join(STRATEGIES.kinds())}, got {args.strategies!r}"
         )
     out_dir = args.out if args.out is not None else Path("logs") / f"{loaded.stem}-campaign"
     if args.scheduler is None:  # local workers fork from here with the kernels compiled
@@ -225,19 +209,23 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
 
 def _cmd_validate(args: argparse.Namespace) -> int:
     from sna.errors import ScenarioError
-    from sna.scenario import load_scenario
+    from sna.scenario import load_scenario, upgrade_hint
     from sna.sim import prepare
 
     failed = False
     for path in args.files:
         try:
-            prepare(load_scenario(path))
+            loaded = load_scenario(path)
+            prepare(loaded)
         except ScenarioError as error:
             failed = True
             for line in error.problems:
                 print(f"sna: error: {line}", file=sys.stderr)
         else:
             print(f"{path}: ok")
+            hint = upgrade_hint(loaded)
+            if hint is not None:
+                print(f"sna: note: {hint}", file=sys.stderr)
     return EXIT_INPUT if failed else EXIT_OK
 
 

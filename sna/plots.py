@@ -75,8 +75,10 @@ def _draw_obstacles(ax: Any, obstacles: Iterable[Any]) -> None:
     for obstacle in obstacles:
         kind, shape = obstacle_outline(obstacle)
         if kind == "circle":
-            east, north, radius = shape  # type: ignore[misc]
-            patch = Circle((east, north), radius, facecolor="0.6", edgecolor="0.3", zorder=1)
+            east, north, radius = shape
+            patch: Circle | Polygon = Circle(
+                (east, north), radius, facecolor="0.6", edgecolor="0.3", zorder=1
+            )
         else:
             patch = Polygon(np.asarray(shape), closed=True, facecolor="0.6", edgecolor="0.3")
             patch.set_zorder(1)
@@ -188,7 +190,8 @@ def read_run_track(log_path: str | Path) -> RunTrack:
         ],
         dtype=float,
     ).reshape(-1, 2)
-    return RunTrack(
+    make: Any = RunTrack  # its leading fields are the state columns, in order
+    return make(
         *(states[:, i] for i in range(len(names))),
         laser_t_s=laser[:, 0],
         laser_range_m=laser[:, 1],
@@ -296,7 +299,7 @@ def plot_run(log_path: str | Path, out_png: str | Path, *, dpi: int = 110) -> Pa
         ("bank [deg]", np.degrees(track.roll_rad), np.degrees(track.cmd_roll_rad)),
         ("cross-track [m]", track.cross_track_m, None),
     )
-    axes = []
+    axes: list[Any] = []
     for row, (label, value, command) in enumerate(panels):
         ax = fig.add_subplot(grid[row, 1], sharex=axes[0] if axes else None)
         ax.plot(track.t_s, value, color="tab:blue", linewidth=1.0)

@@ -26,9 +26,12 @@ from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
 import pydantic
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field
+from pydantic import BaseModel, Field, TypeAdapter
 
+from sna.config import ConfigModel, Vec2, Vec3, as_tuple
 from sna.errors import ScenarioError
+from sna.registry import DYNAMICS, SENSORS, STRATEGIES, Registry
+from sna.sensing.laser import LaserSpec
 
 __all__ = [
     "SCHEMA_VERSION",
@@ -54,24 +57,28 @@ __all__ = [
     "json_schema",
     "load_scenario",
     "parse_scenario",
+    "upgrade_hint",
 ]
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+"""The current format: sensors in a ``[[sensors]]`` array. Files of schema_version 1 (one
+``[sensor]`` table, the laser) still load unchanged and mean the same run."""
 
 
-def _as_tuple(value: Any) -> Any:
-    """TOML arrays arrive as lists; fixed-size vectors are tuples in the schema."""
-    return tuple(value) if isinstance(value, list) else value
+_Section = ConfigModel
 
 
-Vec2 = Annotated[tuple[float, float], BeforeValidator(_as_tuple)]
-Vec3 = Annotated[tuple[float, float, float], BeforeValidator(_as_tuple)]
+def _one_of(kinds: Sequence[str]) -> str:
+    """``'a', 'b' or 'c'``, as pydantic words a literal's choices."""
+    quoted = [repr(k) for k in kinds]
+    return quoted[0] if len(quoted) == 1 else f"{', '.join(quoted[:-1])} or {quoted[-1]}"
 
 
-class _Section(BaseModel):
-    model_config = ConfigDict(
-        extra="forbid", strict=True, allow_inf_nan=False, frozen=True, validate_default=True
-    )
+def _registered(registry: Registry[Any], value: str) -> str:
+    """A name that must be a kind of ``registry`` (the schema's enum comes from it)."""
+    if value not in registry:
+        raise ValueError(f"must be one of {_one_of(registry.kinds())}, got {value!r}")
+    return value
 
 
 class OriginSection(_Section):
@@ -123,7 +130,11 @@ class AutopilotSection(_Section):
 class AircraftSection(_Section):
     """The airframe and its loading."""
 
-    model: Literal["p200"] = Field("p200", description="aircraft model under aircraft/")
+    model: str = Field(
+        "p200",
+        pattern=r"^[A-Za-z][A-Za-z0-9_-]*$",
+        description="an aircraft folder under the aircraft root (with its manifest.toml)",
+    )
     root: str | None = Field(
         None,
         description="folder holding the aircraft model folders (relative to the scenario "
@@ -317,7 +328,7 @@ class TerrainSection(_Section):
     @pydantic.field_validator("nodes", mode="before")
     @classmethod
     def _nodes_tuple(cls, value: Any) -> Any:
-        return _as_tuple(value)
+        return as_tuple(value)
 
     @pydantic.model_validator(mode="after")
     def _fields_for_source(self) -> TerrainSection:
@@ -335,24 +346,8 @@ class TerrainSection(_Section):
         return self
 
 
-class SensorSection(_Section):
-    """The laser range finder along the body x-axis (Table 1: Opti-Logic RS 400)."""
-
-    rate_hz: float = Field(10.0, ge=10.0, le=200.0, description="measuring frequency")
-    max_range_m: float = Field(360.0, gt=0.0, le=360.0, description="measuring range")
-    noise_sigma_m: float = Field(0.5, ge=0.0, le=10.0, description="Gaussian range noise")
-    noise_clip_m: float = Field(1.0, ge=0.0, le=10.0, description="noise clipped at ±this")
-    dropout_probability: float = Field(0.0, ge=0.0, le=1.0, description="a return is lost")
-    divergence_deg: float = Field(
-        0.0, ge=0.0, le=1.0, description="full cone angle; Table 1's 5 cm at 100 m is 0.02865"
-    )
-    mount_offset_m: Vec3 = Field((0.0, 0.0, 0.0), description="body FRD offset from the CG")
-    boresight_azimuth_deg: float = Field(0.0, ge=-90.0, le=90.0, description="right positive")
-    boresight_elevation_deg: float = Field(0.0, ge=-90.0, le=90.0, description="up positive")
-
-    @property
-    def divergence_rad(self) -> float:
-        return math.radians(self.divergence_deg)
+SensorSection = LaserSpec
+"""Schema 1's ``[sensor]`` table: the laser (``kind`` and ``id`` may be left out)."""
 
 
 class ScanSection(_Section):
@@ -374,8 +369,8 @@ class CoverageSection(_Section):
 class AvoidanceSection(_Section):
     """How the aircraft avoids what its laser sees (section IV): the strategy and Table 2."""
 
-    strategy: Literal["none", "adapted_path", "distance_transform", "combined"] = Field(
-        "none", description="none | adapted_path (IV.A) | distance_transform (IV.B) | combined"
+    strategy: Annotated[str, pydantic.AfterValidator(lambda v: _registered(STRATEGIES, v))] = Field(
+        "none", description="a registered strategy (sna.registry.STRATEGIES)"
     )
     near_m: float = Field(150.0, gt=0.0, le=360.0, description="Table 2: D < near is category I")
     far_m: float = Field(300.0, gt=0.0, le=360.0, description="Table 2: D >= far is category III")
@@ -428,11 +423,13 @@ class MapSection(_Section):
 class Scenario(_Section):
     """One scenario file: the whole description of a run (the seed included)."""
 
-    schema_version: Literal[1] = Field(description="format version of this file")
+    schema_version: Literal[1, 2] = Field(
+        description="format version of this file (2: [[sensors]]; 1: one [sensor] table)"
+    )
     name: str = Field(min_length=1, max_length=200, description="a short human name")
     seed: int = Field(ge=0, description="root of every random stream of the run")
-    dynamics: Literal["jsbsim", "kinematic"] = Field(
-        "jsbsim", description="6-DOF JSBSim model or the kinematic twin"
+    dynamics: Annotated[str, pydantic.AfterValidator(lambda v: _registered(DYNAMICS, v))] = Field(
+        "jsbsim", description="a registered backend: the 6-DOF JSBSim model or kinematic"
     )
     origin: OriginSection = OriginSection()
     sim: SimSection = SimSection()
@@ -445,7 +442,14 @@ class Scenario(_Section):
     forest: ForestSection | None = None
     terrain: TerrainSection | None = None
     ground: bool = Field(True, description="a ground plane at the origin's height")
-    sensor: SensorSection | None = Field(None, description="without it the laser is off")
+    sensor: SensorSection | None = Field(
+        None, description="schema_version 1 only: the one laser (schema 2: [[sensors]])"
+    )
+    sensors: tuple[Any, ...] = Field(
+        (),
+        description="the aircraft's sensors, each a table with kind and id (see sna schema); "
+        "validated by each kind's own config model",
+    )
     scan: ScanSection = ScanSection()
     coverage: CoverageSection = CoverageSection()
     avoidance: AvoidanceSection = AvoidanceSection()
@@ -517,11 +521,18 @@ def parse_scenario(
         raise ScenarioError(f"{source}: invalid TOML: {error}") from None
     for dotted, value in sorted((overrides or {}).items()):
         _apply_override(data, dotted, value)
+    raw_sensors = data.pop("sensors", None) if isinstance(data, dict) else None
+    problems: list[str] = []
+    scenario: Scenario | None = None
     try:
         scenario = Scenario.model_validate(data)
     except pydantic.ValidationError as error:
         problems = [f"{source}: {_describe(item)}" for item in error.errors()]
-        raise ScenarioError(problems) from None
+    sensors, sensor_problems = _sensors(data, raw_sensors)
+    problems += [f"{source}: {line}" for line in sensor_problems]
+    if problems or scenario is None:
+        raise ScenarioError(problems)
+    scenario = scenario.model_copy(update={"sensors": sensors})
     if scenario.campaign is not None:
         from sna.campaign.distributions import campaign_from_table
         from sna.errors import CampaignError
@@ -531,6 +542,65 @@ def parse_scenario(
         except CampaignError as error:
             raise ScenarioError(f"{source}: {error}") from None
     return scenario
+
+
+def _sensors(data: Any, raw: Any) -> tuple[tuple[Any, ...], list[str]]:
+    """The scenario's sensors, each validated by its kind's config model: schema 2's
+    ``[[sensors]]``, or schema 1's ``[sensor]`` (one laser). Returns (specs, problems)."""
+    version = data.get("schema_version") if isinstance(data, dict) else None
+    if version == 1:
+        if raw is not None:
+            return (), ["sensors: [[sensors]] needs schema_version = 2 (schema 1 has [sensor])"]
+        table = data.get("sensor")
+        try:
+            return ((LaserSpec.model_validate(table),) if table is not None else ()), []
+        except pydantic.ValidationError:
+            return (), []  # reported by the scenario model (its field `sensor`)
+    if isinstance(data, dict) and "sensor" in data:
+        return (), ['sensor: schema_version 2 takes [[sensors]] tables (kind = "laser", id = ...)']
+    if raw is None:
+        return (), []
+    if not isinstance(raw, list):
+        return (), [f"sensors: must be an array of tables, got {_toml_type(raw)}"]
+    specs: list[Any] = []
+    problems: list[str] = []
+    for i, table in enumerate(raw):
+        spec, found = _sensor(i, table)
+        problems += found
+        if spec is not None:
+            specs.append(spec)
+    ids = [spec.id for spec in specs]
+    for i, sensor_id in enumerate(ids):
+        if sensor_id in ids[:i]:
+            problems.append(
+                f"sensors[{i}].id: {sensor_id!r} is already sensors[{ids.index(sensor_id)}]"
+            )
+    return tuple(specs), problems
+
+
+def _sensor(i: int, table: Any) -> tuple[Any, list[str]]:
+    """One ``[[sensors]]`` table validated by the config model of its ``kind``."""
+    where = f"sensors[{i}]"
+    if not isinstance(table, dict):
+        return None, [f"{where}: must be a table, got {_toml_type(table)}"]
+    kind = table.get("kind")
+    if not isinstance(kind, str) or kind not in SENSORS:
+        return None, [f"{where}.kind: must be one of {_one_of(SENSORS.kinds())}, got {kind!r}"]
+    model = SENSORS.get(kind).config
+    try:
+        return model.model_validate(table), []
+    except pydantic.ValidationError as error:
+        return None, [f"{where}.{_describe(item, model)}" for item in error.errors()]
+
+
+def upgrade_hint(loaded: LoadedScenario) -> str | None:
+    """How to write a schema-1 file in the current form (``sna validate`` prints it)."""
+    if loaded.scenario.schema_version != 1:
+        return None
+    hint = f"{loaded.path}: schema_version 1 still loads; in schema_version = 2"
+    if loaded.scenario.sensor is None:
+        return f"{hint} the file is the same (sensors go in [[sensors]] tables)"
+    return f'{hint} write [sensor] as [[sensors]] with kind = "laser" and id = "laser"'
 
 
 def _apply_override(data: dict[str, Any], dotted: str, value: Any) -> None:
@@ -578,9 +648,12 @@ def dotted_path(loc: Sequence[str | int]) -> str:
     return text or "(top level)"
 
 
-def _field_bounds(loc: Sequence[str | int]) -> tuple[float | None, float | None, bool, bool]:
-    """The numeric bounds declared on the field at ``loc``: (low, high, low_open, high_open)."""
-    model: Any = Scenario
+def _field_bounds(
+    loc: Sequence[str | int], root: Any = None
+) -> tuple[float | None, float | None, bool, bool]:
+    """The numeric bounds declared on the field at ``loc`` of ``root`` (default: the scenario
+    model): (low, high, low_open, high_open)."""
+    model: Any = Scenario if root is None else root
     info = None
     for part in loc:
         if isinstance(part, int):
@@ -632,8 +705,9 @@ _TYPE_WORDS = {
 }
 
 
-def _describe(item: dict[str, Any]) -> str:
-    """One pydantic error as ``dotted.path: message``."""
+def _describe(item: Any, root: Any = None) -> str:
+    """One pydantic error as ``dotted.path: message`` (``loc`` relative to ``root``, the
+    scenario model by default)."""
     loc = tuple(item["loc"])
     kind = item["type"]
     given = item.get("input")
@@ -643,7 +717,7 @@ def _describe(item: dict[str, Any]) -> str:
     if kind == "missing":
         return f"{where}: missing required key"
     if kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
-        low, high, low_open, high_open = _field_bounds(loc)
+        low, high, low_open, high_open = _field_bounds(loc, root)
         if low is not None and high is not None and not (low_open or high_open):
             bounds = f"between {_number(low)} and {_number(high)}"
             return f"{where}: must be {bounds}, got {_number(given)}"
@@ -697,6 +771,15 @@ def _toml_type(value: Any) -> str:
 def json_schema() -> dict[str, Any]:
     """The JSON Schema of the scenario format (editors use it to check TOML files)."""
     schema = Scenario.model_json_schema()
+    models = tuple(entry.config for entry in SENSORS)
+    union: Any = models[0] if len(models) == 1 else Union[models]  # noqa: UP007
+    item = Annotated[union, Field(discriminator="kind")]
+    sensors = TypeAdapter(list[item]).json_schema(ref_template="#/$defs/{model}")
+    schema.setdefault("$defs", {}).update(sensors.pop("$defs", {}))
+    schema["properties"]["sensors"] = {**sensors, "description": "the aircraft's sensors"}
+    strategy = schema["$defs"]["AvoidanceSection"]["properties"]["strategy"]
+    strategy["enum"] = list(STRATEGIES.kinds())
+    schema["properties"]["dynamics"]["enum"] = list(DYNAMICS.kinds())
     schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
     schema["title"] = "sna scenario"
     return schema

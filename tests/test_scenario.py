@@ -88,8 +88,8 @@ def test_scenario_values_are_frozen() -> None:
             "x.toml: path.waypoints_m: points 0 and 1 are less than 1 m apart",
         ),
         (
-            ("schema_version = 1", "schema_version = 2"),
-            "x.toml: schema_version: must be one of 1, got 2",
+            ("schema_version = 1", "schema_version = 3"),
+            "x.toml: schema_version: must be one of 1 or 2, got 3",
         ),
         (
             ("seed = 3", "seed = 3\ndynamics = 'magic'"),

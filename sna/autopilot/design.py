@@ -110,10 +110,10 @@ def plant(linear_model: object, control_dt_s: float) -> control.InputOutputSyste
     states = tuple(s for s in linear_model.state_names if s not in ("north_m", "east_m"))  # type: ignore[attr-defined]
     lm = linear_model.subsystem(states, tuple(linear_model.input_names))  # type: ignore[attr-defined]
     names = [_STATE_SIGNALS[s] for s in lm.state_names]
-    inputs = [_INPUT_SIGNALS[u] for u in lm.input_names]  # type: ignore[attr-defined]
+    inputs = [_INPUT_SIGNALS[u] for u in lm.input_names]
     airframe = control.ss(
-        lm.A,  # type: ignore[attr-defined]
-        lm.B,  # type: ignore[attr-defined]
+        lm.A,
+        lm.B,
         np.eye(len(names)),
         np.zeros((len(names), len(inputs))),
         inputs=inputs,

@@ -29,8 +29,11 @@ _new_tuple = tuple.__new__
 class Pilot(Protocol):
     """Turns guidance into the backend's command; the attitude commands are logged."""
 
-    bank_cmd_rad: float
-    pitch_cmd_rad: float
+    @property
+    def bank_cmd_rad(self) -> float: ...
+
+    @property
+    def pitch_cmd_rad(self) -> float: ...
 
     def engage(self, aircraft: AircraftState, guidance: GuidanceCommand) -> None: ...
 

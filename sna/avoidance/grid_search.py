@@ -143,7 +143,7 @@ _F_QUANTUM = 1e-9
 
 @numba.njit(cache=False, nogil=True)
 def _quantize(f: float, inv_q: float) -> int:  # pragma: no cover
-    return np.int64(math.floor(f * inv_q + 0.5))
+    return np.int64(math.floor(f * inv_q + 0.5))  # type: ignore[return-value]  # numba: int64
 
 
 @numba.njit(cache=False, nogil=True)
@@ -468,5 +468,6 @@ def compile_kernels() -> None:
     """
     spec = GridSpec((0.0, 0.0), 1.0, (4, 4))
     params = GridSearchParams(clearance_m=0.0, saturation_m=1.0)
-    path = plan_path(np.full(spec.shape, 9.0), spec, (0.5, 0.5), (3.5, 2.5), params)
+    start, goal = np.array((0.5, 0.5)), np.array((3.5, 2.5))
+    path = plan_path(np.full(spec.shape, 9.0), spec, start, goal, params)
     assert path.found

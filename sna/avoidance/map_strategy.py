@@ -52,6 +52,8 @@ import math
 import time
 from dataclasses import dataclass, field, replace
 from enum import StrEnum
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -68,9 +70,14 @@ from sna.avoidance.adapted_path import (
 from sna.avoidance.categories import AdvisoryLevel, Category, CategoryTable, Direction
 from sna.avoidance.detection import Detection, DetectionConfig, perceive_return
 from sna.avoidance.replan import ReplanParams, ReplanResult, replan
-from sna.avoidance.strategy import AdaptedPathStrategy, Decision
+from sna.avoidance.strategy import (
+    AdaptedPathStrategy,
+    BaseStrategy,
+    Decision,
+    adapted_path_config,
+)
 from sna.dynamics.interface import AircraftState
-from sna.errors import InputError
+from sna.errors import InputError, ScenarioError
 from sna.mapping.distance import normalized_map
 from sna.mapping.incremental import IncrementalEDT
 from sna.mapping.occupancy import GridSpec, OccupancyGrid, OccupancyParams
@@ -79,12 +86,19 @@ from sna.sensing.laser import PerceivedSample
 from sna.world.separation import signed_distance_m
 from sna.world.shapes import Box, Sphere, VerticalCylinder, World
 
+if TYPE_CHECKING:
+    from sna.sim.build import BuildContext
+
 __all__ = [
     "CombinedStrategy",
     "DistanceTransformStrategy",
     "MapManoeuvreKind",
     "MapStrategyConfig",
+    "build_combined",
+    "build_distance_transform",
+    "check_map",
     "known_obstacle_matrix",
+    "map_grid",
     "mission_grid",
 ]
 
@@ -247,7 +261,7 @@ def _state_at(path: BezierPath, s_m: float, t_s: float, speed_mps: float) -> Air
     return AircraftState(**base)
 
 
-class DistanceTransformStrategy:
+class DistanceTransformStrategy(BaseStrategy):
     """Strategy ``distance_transform`` (section IV.B): the map from perceived samples, the exact
     incremental EDT, replanning on the danger map (see the module docstring).
 
@@ -298,8 +312,7 @@ class DistanceTransformStrategy:
         self._record: tuple[float, Category | None, Direction, float] | None = None
         self._junction_s_m = math.nan
         self._detections = 0
-        self.map_updates = 0
-        """Samples that flipped at least one cell."""
+        self._map_updates = 0
         self.replans = 0
         """Replans that found a path (offline ones included)."""
         self.replan_failures = 0
@@ -316,6 +329,11 @@ class DistanceTransformStrategy:
     def initial_path(self) -> BezierPath:
         """The path to fly from the start (the offline plan, or the original)."""
         return self.reference
+
+    @property
+    def map_updates(self) -> int:
+        """Samples that flipped at least one cell."""
+        return self._map_updates
 
     def danger_map(self) -> tuple[NDArray[np.float64], tuple[float, float], float] | None:
         """The normalized map of Fig. 9 for logging: ``(array [row=north, col=east] in [0, 1]
@@ -381,7 +399,7 @@ class DistanceTransformStrategy:
         changes = self.grid.integrate(sample)
         if not changes.empty:
             self.edt.update(insert=changes.occupied, remove=changes.freed)
-            self.map_updates += 1
+            self._map_updates += 1
         self.update_cost_s.append(time.perf_counter() - t0)
         return changes.occupied
 
@@ -616,7 +634,7 @@ class _Mode(StrEnum):
     MAP = "map"
 
 
-class CombinedStrategy:
+class CombinedStrategy(BaseStrategy):
     """Strategy ``combined``: the Table 2 drift first, then the replanned path once the map
     holds the obstacle (see the module docstring). ``adapted_config`` and ``map_config``
     configure the two parts; ``prior_occupied`` as for :class:`DistanceTransformStrategy`."""
@@ -794,3 +812,68 @@ class CombinedStrategy:
     def finish(self, t_s: float) -> tuple[Event, ...]:
         """Close the open records of both parts at ``t_s``."""
         return self.adapted.finish(t_s) + self.map.finish(t_s)
+
+
+# ------------------------------------------------------------------ the registry's factories
+
+
+def map_grid(context: BuildContext) -> tuple[GridSpec, NDArray[np.generic] | None]:
+    """The mission grid and the known-obstacle cells for offline planning (the scenario's
+    ``map.obstacle_matrix``, or the obstacles flagged ``known`` rasterized; None when there are
+    none). A matrix that does not load is a :class:`ScenarioError` naming the field."""
+    from sna.mapping.occupancy import load_obstacle_matrix
+
+    loaded = context.loaded
+    spec = loaded.scenario.map
+    if spec.obstacle_matrix is not None:
+        matrix_path = Path(spec.obstacle_matrix)
+        if not matrix_path.is_absolute():
+            matrix_path = loaded.path.parent / matrix_path
+        try:
+            prior = load_obstacle_matrix(matrix_path)
+        except InputError as error:
+            raise ScenarioError(f"{loaded.path}: map.obstacle_matrix: {error}") from None
+        ny, nx = prior.shape
+        x0, y0 = spec.matrix_origin_en_m
+        grid = GridSpec.from_area(x0, y0, x0 + nx * spec.cell_m, y0 + ny * spec.cell_m, spec.cell_m)
+        return grid, prior
+    grid = mission_grid(context.path, spec.cell_m, spec.margin_m)
+    if not any(o.known for o in context.world.obstacles):
+        return grid, None
+    flight_up_m = loaded.scenario.path.alt_msl_m - loaded.scenario.origin.alt_msl_m
+    return grid, known_obstacle_matrix(context.world, grid, flight_up_m)
+
+
+def check_map(context: BuildContext) -> None:
+    """Before a flight: the map's grid and obstacle matrix load."""
+    map_grid(context)
+
+
+def _map_config(context: BuildContext) -> MapStrategyConfig:
+    scenario = context.scenario
+    spec = scenario.avoidance
+    return MapStrategyConfig(
+        replan=ReplanParams(
+            clearance_m=spec.clearance_m,
+            saturation_m=scenario.map.saturation_m,
+            danger_weight=scenario.map.danger_weight,
+            speed_mps=scenario.path.airspeed_mps,
+            bank_limit_rad=scenario.autopilot.bank_limit_rad,
+        ),
+        table=adapted_path_config(scenario).table,
+        kappa_threshold_1pm=spec.kappa_threshold_1pm,
+        default_side=Direction(spec.default_side),
+    )
+
+
+def build_distance_transform(context: BuildContext) -> DistanceTransformStrategy:
+    """The registry's factory of strategy ``distance_transform``."""
+    grid, prior = map_grid(context)
+    return DistanceTransformStrategy(context.path, grid, _map_config(context), prior_occupied=prior)
+
+
+def build_combined(context: BuildContext) -> CombinedStrategy:
+    """The registry's factory of strategy ``combined``."""
+    grid, prior = map_grid(context)
+    adapted = adapted_path_config(context.scenario)
+    return CombinedStrategy(context.path, grid, adapted, _map_config(context), prior_occupied=prior)

@@ -23,7 +23,9 @@ from __future__ import annotations
 
 import math
 from enum import StrEnum
-from typing import Any, NamedTuple, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, NamedTuple, Protocol, runtime_checkable
+
+import numpy as np
 
 from sna.avoidance.adapted_path import (
     AdaptedPathConfig,
@@ -36,18 +38,32 @@ from sna.avoidance.adapted_path import (
     avoidance_start,
     avoidance_update,
 )
-from sna.avoidance.detection import Detection
+from sna.avoidance.categories import CategoryTable, Direction
+from sna.avoidance.detection import Detection, DetectionConfig
 from sna.dynamics.interface import AircraftState
 from sna.paths.bezier import BezierPath
 from sna.sensing.laser import PerceivedSample
 
+if TYPE_CHECKING:
+    from sna.scenario import Scenario
+    from sna.sim.build import BuildContext
+
+DangerMap = tuple[np.ndarray, tuple[float, float], float]
+"""A strategy's danger map for the log: (values 0..1 [row north, col east], ENU origin of
+cell (0, 0)'s south-west corner, cell size in m)."""
+
 __all__ = [
     "AdaptedPathStrategy",
+    "BaseStrategy",
+    "DangerMap",
     "Decision",
     "Event",
     "NoAvoidance",
     "Strategy",
     "StrategyKind",
+    "adapted_path_config",
+    "build_adapted_path",
+    "build_none",
     "event_to_json",
     "events_to_json",
 ]
@@ -78,7 +94,20 @@ _NO_DECISION = Decision(None, 0.0, ())
 
 @runtime_checkable
 class Strategy(Protocol):
-    """A pluggable avoidance strategy: explicit state inside, perceived samples in."""
+    """A pluggable avoidance strategy: explicit state inside, perceived samples in.
+
+    ``initial_path``: the path to fly from t = 0 (an offline plan), or None for the planned
+    one. ``map_updates`` counts changes of the strategy's map and ``danger_map()`` returns it
+    for the log (None for a strategy without a map). :class:`BaseStrategy` has all defaults.
+    """
+
+    @property
+    def initial_path(self) -> BezierPath | None: ...
+
+    @property
+    def map_updates(self) -> int: ...
+
+    def danger_map(self) -> DangerMap | None: ...
 
     def on_sample(self, sample: PerceivedSample, aircraft: AircraftState) -> None:
         """Take one laser sample (perceived fields only) with the aircraft's state at its time."""
@@ -93,7 +122,26 @@ class Strategy(Protocol):
         ...
 
 
-class NoAvoidance:
+class BaseStrategy:
+    """Defaults of the :class:`Strategy` protocol for a strategy without a map or an offline
+    plan: subclass it and override what the strategy does."""
+
+    @property
+    def initial_path(self) -> BezierPath | None:
+        """No offline plan: fly the planned path."""
+        return None
+
+    @property
+    def map_updates(self) -> int:
+        """No map: it never changes."""
+        return 0
+
+    def danger_map(self) -> DangerMap | None:
+        """No map to log."""
+        return None
+
+
+class NoAvoidance(BaseStrategy):
     """Strategy ``none``: never deviates, never warns (the baseline of campaigns)."""
 
     def on_sample(self, sample: PerceivedSample, aircraft: AircraftState) -> None:
@@ -108,7 +156,7 @@ class NoAvoidance:
         return ()
 
 
-class AdaptedPathStrategy:
+class AdaptedPathStrategy(BaseStrategy):
     """Strategy ``adapted_path``: section IV.A (:mod:`sna.avoidance.adapted_path`), a thin
     holder of the pure manager's :class:`~sna.avoidance.adapted_path.AvoidanceState`."""
 
@@ -132,6 +180,40 @@ class AdaptedPathStrategy:
         """Close the open records at ``t_s``."""
         self.state, events = avoidance_finish(self.state, t_s)
         return events
+
+
+def adapted_path_config(scenario: Scenario) -> AdaptedPathConfig:
+    """Section IV.A's configuration from the scenario's ``[avoidance]`` (Table 2 in degrees,
+    converted here)."""
+    spec = scenario.avoidance
+    table = CategoryTable.from_degrees(
+        near_m=spec.near_m,
+        far_m=spec.far_m,
+        drift_i_deg=spec.drift_i_deg,
+        drift_ii_deg=spec.drift_ii_deg,
+        drift_iii_deg=spec.drift_iii_deg,
+        ra_time_to_go_s=spec.ra_time_to_go_s,
+        ta_time_to_go_s=spec.ta_time_to_go_s,
+    )
+    return AdaptedPathConfig(
+        table=table,
+        detection=DetectionConfig(ground_ref_up_m=0.0),
+        kappa_threshold_1pm=spec.kappa_threshold_1pm,
+        default_side=Direction(spec.default_side),
+        clearance_m=spec.clearance_m,
+        pull_up_time_s=spec.pull_up_time_s,
+        climb_rate_mps=spec.climb_rate_mps,
+    )
+
+
+def build_none(context: BuildContext) -> NoAvoidance:
+    """The registry's factory of strategy ``none``."""
+    return NoAvoidance()
+
+
+def build_adapted_path(context: BuildContext) -> AdaptedPathStrategy:
+    """The registry's factory of strategy ``adapted_path`` around the planned path."""
+    return AdaptedPathStrategy(context.path, adapted_path_config(context.scenario))
 
 
 def _num(value: float) -> float | None:

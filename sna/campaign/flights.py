@@ -18,6 +18,7 @@ from sna.campaign.distributions import CampaignDefinition, campaign_from_table
 from sna.campaign.executor import CampaignTask
 from sna.campaign.runner import campaign_task
 from sna.errors import CampaignError, ScenarioError
+from sna.registry import STRATEGIES
 from sna.scenario import LoadedScenario, parse_scenario
 
 __all__ = [
@@ -30,7 +31,6 @@ __all__ = [
 ]
 
 STRATEGY_PATH = "avoidance.strategy"
-STRATEGIES = ("none", "adapted_path", "distance_transform", "combined")
 
 
 def campaign_definition(loaded: LoadedScenario) -> CampaignDefinition:
@@ -59,10 +59,9 @@ def campaign_definition(loaded: LoadedScenario) -> CampaignDefinition:
 
 
 def _check_strategy(loaded: LoadedScenario, strategy: str) -> None:
-    if strategy not in STRATEGIES:
-        raise CampaignError(
-            f"{loaded.path}: strategies: must be among {', '.join(STRATEGIES)}, got {strategy!r}"
-        )
+    if strategy not in STRATEGIES:  # the registry of strategies
+        known = ", ".join(STRATEGIES.kinds())
+        raise CampaignError(f"{loaded.path}: strategies: must be among {known}, got {strategy!r}")
 
 
 _KERNEL_MODULES = (

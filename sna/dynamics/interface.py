@@ -19,7 +19,7 @@ a tuple (measured on the 2-core machines, 22 fields). It is just as immutable.
 from __future__ import annotations
 
 import math
-from typing import NamedTuple, Protocol
+from typing import NamedTuple, Protocol, TypeVar
 
 import numpy as np
 
@@ -88,8 +88,13 @@ class SurfaceCommand(NamedTuple):
     throttle_norm: float = 0.0
 
 
-class Dynamics(Protocol):
-    """What the simulation loop needs from a dynamics backend."""
+CommandT_contra = TypeVar("CommandT_contra", contravariant=True)
+
+
+class Dynamics(Protocol[CommandT_contra]):
+    """What the simulation loop needs from a dynamics backend, generic in the command it
+    takes (:class:`SurfaceCommand` for JSBSim, ``KinematicCommand`` for the twin: each is flown
+    by its own pilot, :mod:`sna.autopilot.pilots`)."""
 
     @property
     def dt_s(self) -> float:
@@ -100,7 +105,7 @@ class Dynamics(Protocol):
         """The current state (no stepping)."""
         ...
 
-    def step(self, command: SurfaceCommand) -> AircraftState:
+    def step(self, command: CommandT_contra) -> AircraftState:
         """Advance one integration step with ``command`` held, return the new state.
 
         Raises :class:`sna.errors.SimulationDiverged` on a non-finite state or a failure of

@@ -57,6 +57,7 @@ __all__ = [
     "LinearModel",
     "TrimPoint",
     "Turbulence",
+    "bare_cpu_seconds_per_step",
     "bare_step_seconds",
     "default_aircraft_root",
 ]
@@ -132,6 +133,13 @@ class FdmConfig:
     turbulence: Turbulence = Turbulence.NONE
     seed: int = 0
     battery_capacity_wh: float = DEFAULT_USABLE_CAPACITY_WH
+    propulsion_properties: tuple[str, str, str] = (
+        "propulsion/p200/thrust-n",
+        "propulsion/p200/battery-power-w",
+        "propulsion/p200/motor-enabled",
+    )
+    """JSBSim names of (thrust, battery power, motor switch): the aircraft manifest's
+    ``[properties]`` (:mod:`sna.aircraft`)."""
     battery_initial_soc: float = 1.0
 
     def __post_init__(self) -> None:
@@ -422,8 +430,9 @@ class JSBSimFDM:
         self._set_elevator = node("fcs/elevator-cmd-norm").set_double_value
         self._set_rudder = node("fcs/rudder-cmd-norm").set_double_value
         self._set_throttle = node("fcs/throttle-cmd-norm").set_double_value
-        self._set_motor = node("propulsion/p200/motor-enabled").set_double_value
-        self._get_power = node("propulsion/p200/battery-power-w").get_double_value
+        _thrust, power, motor = self.config.propulsion_properties
+        self._set_motor = node(motor).set_double_value
+        self._get_power = node(power).get_double_value
         names = (
             "simulation/sim-time-sec",
             "position/lat-geod-rad",
@@ -908,5 +917,33 @@ def bare_step_seconds(n_steps: int = 20000, rate_hz: float = 120.0, block: int =
                 run()
             best = min(best, time.perf_counter() - t0)
         return best / block
+    finally:
+        fdm.close()
+
+
+def bare_cpu_seconds_per_step(n_steps: int = 36000, rate_hz: float = 120.0) -> float:
+    """CPU seconds (``time.process_time``) per bare ``FGFDMExec.run()`` of the P 200 trimmed at
+    20 m/s, 100 m MSL, averaged over one block of ``n_steps`` (re-trimmed every 3000 steps so
+    the aircraft stays in the same calm condition). The paired baseline of the closed-loop
+    benchmarks: time it in the same process right beside the flight it is compared with."""
+    if n_steps < 1:
+        raise ValueError(f"need n_steps >= 1, got {n_steps}")
+    fdm = JSBSimFDM(FdmConfig(rate_hz=rate_hz, origin_alt_msl_m=0.0))
+    try:
+        run = fdm._fdm.run
+        fdm.trim(alt_msl_m=100.0, heading_rad=0.0, airspeed_mps=20.0)
+        for _ in range(200):  # warm-up
+            run()
+        spent = 0.0
+        done = 0
+        while done < n_steps:
+            fdm.trim(alt_msl_m=100.0, heading_rad=0.0, airspeed_mps=20.0)
+            block = min(3000, n_steps - done)
+            t0 = time.process_time()
+            for _ in range(block):
+                run()
+            spent += time.process_time() - t0
+            done += block
+        return spent / n_steps
     finally:
         fdm.close()

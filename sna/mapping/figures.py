@@ -71,6 +71,7 @@ def plot_fig9(obstacles: np.ndarray, cell_m: float, saturation_m: float, out_png
         ax.set_title(title)
         ax.set_xlabel("x east [m]")
     axes[0].set_ylabel("y north [m]")
+    assert image is not None
     fig.colorbar(image, ax=list(axes), label=f"normalized distance (1 at {saturation_m:g} m)")
     fig.suptitle("Occupancy maps for chessboard and Euclidean metric (Fig. 9)")
     out_png = Path(out_png)

@@ -176,7 +176,7 @@ class IncrementalEDT:
     @property
     def shape(self) -> tuple[int, int]:
         """``(ny, nx)`` in cells."""
-        return self._occ.shape  # type: ignore[return-value]
+        return self._occ.shape
 
     @property
     def d_max_cells(self) -> int:

@@ -623,7 +623,7 @@ class BezierPath:
         if hint is None:
             u, _ = self._global_u(east, north)
             return self._closest_at(east, north, u)
-        u0 = hint[1] if type(hint) is ClosestPoint else self._u_of_s_scalar(float(hint))
+        u0 = hint[1] if isinstance(hint, ClosestPoint) else self._u_of_s_scalar(float(hint))
         return _new_tuple(ClosestPoint, self._track(east, north, u0, far_m))
 
     def _track(self, east: float, north: float, u: float, far_m: float) -> tuple[float, ...]:

@@ -44,13 +44,20 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import TYPE_CHECKING, Any, Literal, NamedTuple
 
 import numpy as np
+from pydantic import Field
 
+from sna.config import ConfigModel
+from sna.config import Vec3 as SpecVec3
 from sna.dynamics.interface import AircraftState
 from sna.errors import InputError
-from sna.world.raycast import Raycaster
+from sna.randomness import stream
+from sna.sensing.base import RangeMount, SampleBatch
+
+if TYPE_CHECKING:
+    from sna.world.raycast import Raycaster
 
 __all__ = [
     "RATE_MAX_HZ",
@@ -58,6 +65,8 @@ __all__ = [
     "LaserConfig",
     "LaserRangeFinder",
     "LaserSample",
+    "LaserSensor",
+    "LaserSpec",
     "PerceivedSample",
     "SensorConfigError",
     "beam_direction_enu",
@@ -400,3 +409,100 @@ class LaserRangeFinder:
             pose = interpolate_pose(before, after, t)
             out.append((self.sample(pose), pose))
         return out
+
+
+# ------------------------------------------------------------------- the scenario's [[sensors]]
+
+
+class LaserSpec(ConfigModel):
+    """A laser range finder along a boresight of the body (Table 1: Opti-Logic RS 400): its
+    table in the scenario's ``[[sensors]]`` (``kind = "laser"``), and the schema-1 ``[sensor]``
+    table without ``kind`` and ``id``. Degrees here, radians in :class:`LaserConfig`."""
+
+    kind: Literal["laser"] = "laser"
+    id: str = Field(
+        "laser",
+        min_length=1,
+        max_length=40,
+        pattern=r"^[a-z][a-z0-9_]*$",
+        description="names the sensor's topics and frame (the first laser's: /laser/...)",
+    )
+    rate_hz: float = Field(10.0, ge=RATE_MIN_HZ, le=RATE_MAX_HZ, description="measuring frequency")
+    max_range_m: float = Field(360.0, gt=0.0, le=360.0, description="measuring range")
+    noise_sigma_m: float = Field(0.5, ge=0.0, le=10.0, description="Gaussian range noise")
+    noise_clip_m: float = Field(1.0, ge=0.0, le=10.0, description="noise clipped at ±this")
+    dropout_probability: float = Field(0.0, ge=0.0, le=1.0, description="a return is lost")
+    divergence_deg: float = Field(
+        0.0, ge=0.0, le=1.0, description="full cone angle; Table 1's 5 cm at 100 m is 0.02865"
+    )
+    mount_offset_m: SpecVec3 = Field((0.0, 0.0, 0.0), description="body FRD offset from the CG")
+    boresight_azimuth_deg: float = Field(0.0, ge=-90.0, le=90.0, description="right positive")
+    boresight_elevation_deg: float = Field(0.0, ge=-90.0, le=90.0, description="up positive")
+
+    @property
+    def divergence_rad(self) -> float:
+        return math.radians(self.divergence_deg)
+
+    def laser_config(self) -> LaserConfig:
+        """The model's SI configuration."""
+        return LaserConfig(
+            rate_hz=self.rate_hz,
+            max_range_m=self.max_range_m,
+            noise_sigma_m=self.noise_sigma_m,
+            noise_clip_m=self.noise_clip_m,
+            dropout_probability=self.dropout_probability,
+            divergence_rad=self.divergence_rad,
+            mount_offset_body_m=self.mount_offset_m,
+            boresight_azimuth_rad=math.radians(self.boresight_azimuth_deg),
+            boresight_elevation_rad=math.radians(self.boresight_elevation_deg),
+        )
+
+
+def noise_stream_name(sensor_id: str) -> str:
+    """The named random stream of a laser: ``"laser"`` for the first (id ``laser``, as before
+    there were several), ``"sensor.<id>"`` for any other."""
+    return "laser" if sensor_id == "laser" else f"sensor.{sensor_id}"
+
+
+class LaserSensor:
+    """A :class:`~sna.sensing.base.Sensor` around :class:`LaserRangeFinder`."""
+
+    kind = "laser"
+    __slots__ = ("finder", "id", "mount")
+
+    def __init__(self, sensor_id: str, finder: LaserRangeFinder) -> None:
+        self.id = sensor_id
+        self.finder = finder
+        c = finder.config
+        self.mount = RangeMount(
+            c.mount_offset_body_m,
+            c.boresight_azimuth_rad,
+            c.boresight_elevation_rad,
+            c.max_range_m,
+        )
+
+    @classmethod
+    def from_spec(cls, spec: LaserSpec, context: Any) -> LaserSensor:
+        """The laser of ``spec`` over the run's world, with its own noise stream."""
+        finder = LaserRangeFinder(
+            spec.laser_config(),
+            context.raycaster(),
+            stream(context.seed, noise_stream_name(spec.id)),
+        )
+        return cls(spec.id, finder)
+
+    def samples_between(self, before: AircraftState, after: AircraftState) -> SampleBatch:
+        """Every sample due in the step, each with its interpolated pose."""
+        samples: list[LaserSample] = []
+        poses: list[AircraftState] = []
+        finder = self.finder
+        while finder.next_sample_time_s <= after.t_s + _TIME_TOL_S:
+            t = finder.next_sample_time_s
+            if t < before.t_s - _TIME_TOL_S:
+                raise ValueError(
+                    f"laser sample due at t = {t!r} s was missed (states from {before.t_s!r} s)"
+                )
+            pose = interpolate_pose(before, after, t)
+            samples.append(finder.sample(pose))
+            poses.append(pose)
+        return SampleBatch(self.id, samples, poses)

@@ -127,6 +127,7 @@ class RunLogger:
         self.part_path = self.path.with_name(self.path.name + PART_SUFFIX)
         self.origin = origin
         self.epoch_ns = int(epoch_ns)
+        self._topics: dict[str, tp.Topic] = dict(tp.TOPICS)
         unknown = sorted(set(rates or {}) - set(tp.TOPICS))
         if unknown:
             raise ValueError(f"unknown topic keys in rates: {unknown}; known: {list(tp.TOPICS)}")
@@ -146,8 +147,10 @@ class RunLogger:
         norm = math.sqrt(sum(c * c for c in laser_quat_flu))
         if not 0.999 < norm < 1.001:
             raise ValueError(f"laser_quat_flu must be a unit quaternion, got {laser_quat_flu}")
-        self.laser_offset_flu_m = tuple(float(v) for v in laser_offset_flu_m)
-        self.laser_quat_flu = tuple(float(v) / norm for v in laser_quat_flu)
+        ox, oy, oz = (float(v) for v in laser_offset_flu_m)
+        self.laser_offset_flu_m = (ox, oy, oz)
+        qx, qy, qz, qw = (float(v) / norm for v in laser_quat_flu)
+        self.laser_quat_flu = (qx, qy, qz, qw)
         self.laser_max_range_m = float(laser_max_range_m)
 
         self._stream: IO[bytes] | None = None
@@ -173,6 +176,8 @@ class RunLogger:
         self._moving_ids: tuple[str, ...] = ()
         self._paths: dict[str, tuple[tp.PathKind, np.ndarray]] = {}
         self._hits: list[tuple[float, float, float]] = []
+        self._extra_hits: dict[str, list[tuple[float, ...]]] = {}
+        self._extra_range_m: dict[str, float] = {}
         self._outcome: dict[str, str] | None = None
         self._reuse: dict[str, Any] = {}  # per-topic messages refilled in place
         self.message_count = 0
@@ -280,7 +285,7 @@ class RunLogger:
             self._next_flush_ns = self.epoch_ns + k * self._flush_period_ns
         channel_id = self._channel_ids.get(key)
         if channel_id is None:
-            topic = tp.TOPICS[key]
+            topic = self._topics[key]
             type_name = topic.message_type.DESCRIPTOR.full_name
             schema_id = self._schema_ids.get(type_name)
             if schema_id is None:
@@ -427,6 +432,46 @@ class RunLogger:
             self._write("hits", tp.hits_cloud(np.array(self._hits), t_ns), t_ns)
             self._hits.clear()
         self._laser_gate_ns = min(self._next_ns["range"], self._next_ns["beam"])
+
+    def add_range_sensor(self, sensor_id: str, max_range_m: float) -> None:
+        """Topics for one more range sensor (``/<id>/range``, ``/<id>/hits`` and its beam
+        ``/scene/<id>_beam`` in the world frame), at the rates of the first laser's topics.
+        Call before :meth:`open`."""
+        if self._writer is not None:
+            raise RuntimeError("add_range_sensor goes before open()")
+        topics = tp.range_sensor_topics(sensor_id)
+        if set(topics) & set(self._topics):
+            raise ValueError(f"sensor {sensor_id!r} has topics already")
+        for key, topic in topics.items():
+            self._topics[key] = topic
+            assert topic.rate_hz is not None
+            self._period_ns[key] = max(1, round(1e9 / topic.rate_hz))
+            self._next_ns[key] = self.epoch_ns
+        self._extra_hits[sensor_id] = []
+        self._extra_range_m[sensor_id] = float(max_range_m)
+
+    def log_range_sensor(self, sensor_id: str, sample: Any) -> None:
+        """One sample of a range sensor added with :meth:`add_range_sensor` (a sample with
+        ``t_s``, ``range_m`` (None without a return), ``origin_enu_m``, ``direction_enu``)."""
+        t_ns = self.epoch_ns + round(sample.t_s * 1e9)
+        hit = sample.range_m is not None
+        hits = self._extra_hits[sensor_id]
+        if hit:
+            hits.append(tuple(float(v) for v in sample.point_enu_m))
+        key = f"{sensor_id}.range"
+        if self._take(key, t_ns):
+            msg = tp.laser_range(sample.t_s, sample.range_m if hit else math.nan, hit, t_ns)
+            self._write(key, msg, t_ns)
+        key = f"{sensor_id}.beam"
+        if self._take(key, t_ns):
+            length = sample.range_m if hit else self._extra_range_m[sensor_id]
+            o, d = sample.origin_enu_m, sample.direction_enu
+            end = (o[0] + length * d[0], o[1] + length * d[1], o[2] + length * d[2])
+            self._write(key, tp.world_beam_scene(sensor_id, o, end, hit, t_ns), t_ns)
+        key = f"{sensor_id}.hits"
+        if hits and self._take(key, t_ns):
+            self._write(key, tp.hits_cloud(np.array(hits), t_ns), t_ns)
+            hits.clear()
 
     def log_danger_map(
         self,

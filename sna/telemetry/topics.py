@@ -503,6 +503,37 @@ _XYZ_FIELDS = tuple(
 )
 
 
+def range_sensor_topics(sensor_id: str) -> dict[str, Topic]:
+    """The topics of a range sensor after the first (which has ``/laser/...``): its range
+    samples, its returns and its beam, keyed ``<id>.range``, ``<id>.hits``, ``<id>.beam``."""
+    return {
+        f"{sensor_id}.range": Topic(
+            f"{sensor_id}.range", f"/{sensor_id}/range", LaserRange, 25.0, f"{sensor_id} ranges"
+        ),
+        f"{sensor_id}.hits": Topic(
+            f"{sensor_id}.hits", f"/{sensor_id}/hits", PointCloud, 2.0, f"{sensor_id} returns"
+        ),
+        f"{sensor_id}.beam": Topic(
+            f"{sensor_id}.beam",
+            f"/scene/{sensor_id}_beam",
+            SceneUpdate,
+            10.0,
+            f"the {sensor_id} beam (world frame)",
+        ),
+    }
+
+
+def world_beam_scene(
+    entity_id: str, origin_enu_m: Any, end_enu_m: Any, has_return: bool, t_ns: int
+) -> SceneUpdate:
+    """A beam as a line from ``origin_enu_m`` to ``end_enu_m`` in the world frame."""
+    update = SceneUpdate()
+    entity = _entity(update, entity_id, WORLD_FRAME, t_ns)
+    _line(entity, np.array((origin_enu_m, end_enu_m), dtype=float), "beam_hit", 2.0)
+    _color(entity.lines[0].color, "beam_hit" if has_return else "beam_miss")
+    return update
+
+
 def hits_cloud(points_enu_m: np.ndarray, t_ns: int) -> PointCloud:
     """Laser returns, shape (N, 3) in the world frame, as a float32 x, y, z point cloud."""
     msg = PointCloud(frame_id=WORLD_FRAME, point_stride=12, fields=_XYZ_FIELDS)
@@ -553,6 +584,6 @@ def danger_grid(
 def log_entry(level: EventLevel, text: str, name: str, t_ns: int) -> Log:
     """A ``foxglove.Log`` line for the Log panel; ``name`` is the source (``detection``,
     ``advisory``, ``manoeuvre``, ``outcome``, ...)."""
-    msg = Log(level=level.value, message=text, name=name)
+    msg = Log(level=level.value, message=text, name=name)  # type: ignore[arg-type]
     _stamp(msg.timestamp, t_ns)
     return msg

@@ -34,6 +34,7 @@ every primitive and every terrain cell, no index.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -799,8 +800,8 @@ def _np_slab(o, d, lo, hi, t0, t1):
 class _Group:
     """One shape type's parameters as arrays, for the reference caster."""
 
-    def __init__(self, obs: list[Obstacle]) -> None:
-        self.obs = obs
+    def __init__(self, obs: Sequence[Obstacle]) -> None:
+        self.obs = list(obs)
         self.ids = [o.id for o in obs]
         self.moving = [(k, o.motion) for k, o in enumerate(obs) if not isinstance(o.motion, Static)]
 
@@ -921,9 +922,9 @@ def brute_force_cast(
 
 def _np_terrain(h: np.ndarray, origin: tuple[float, float], c: float, o, d, smax) -> float:
     ny, nx = h.shape
-    jj, ii = np.meshgrid(np.arange(ny - 1), np.arange(nx - 1), indexing="ij")
-    ii = ii.ravel()
-    jj = jj.ravel()
+    jj2, ii2 = np.meshgrid(np.arange(ny - 1), np.arange(nx - 1), indexing="ij")
+    ii = ii2.ravel()
+    jj = jj2.ravel()
     xl = origin[0] + ii * c
     yl = origin[1] + jj * c
     a, b = _np_slab(o[0], d[0], xl, xl + c, 0.0, smax)

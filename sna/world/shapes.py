@@ -35,7 +35,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TypeAlias
+from typing import Any, TypeAlias
 
 import numpy as np
 
@@ -95,7 +95,7 @@ def _positive(name: str, value: float) -> float:
 
 def _vec(name: str, value: object, n: int) -> tuple[float, ...]:
     try:
-        items = tuple(value)  # type: ignore[arg-type]
+        items: tuple[Any, ...] = tuple(value)  # type: ignore[arg-type]
     except TypeError:
         raise ObstacleError(f"{name}: must be a sequence of {n} numbers, got {value!r}") from None
     if len(items) != n:
@@ -189,7 +189,7 @@ class WaypointTrack:
         for k, p in enumerate(positions_enu_m):
             q = _vec(f"positions_enu_m[{k}]", p, 3)
             offs.append((q[0] - ref[0], q[1] - ref[1], q[2] - ref[2]))
-        return cls(tuple(times_s), tuple(offs))  # type: ignore[arg-type]
+        return cls(tuple(times_s), tuple(offs))
 
     def displacement_enu_m(self, t_s: float) -> Vec3:
         """Displacement from the stated position at sim time ``t_s``, ENU metres."""

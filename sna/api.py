@@ -1,0 +1,96 @@
+"""The Python API for notebooks and scripts; the command line is a thin layer on it.
+
+::
+
+    import sna
+
+    scenario = sna.load("scenarios/paper_fig7.toml", overrides={"sensor.rate_hz": 50.0})
+    run = sna.run(scenario, seed=3, out="logs/fig7-50hz")
+    run.result.outcome, run.result.min_separation_m, run.log_path
+
+``overrides`` are dotted scenario paths (as in a campaign's ``[campaign.vary]``), applied to the
+file's data before validation, so an override is checked like a typed value.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from sna.scenario import LoadedScenario, load_scenario
+from sna.sim import Observer, RunResult, prepare, run_scenario
+
+__all__ = ["Run", "load", "run"]
+
+
+@dataclass(frozen=True, slots=True)
+class Run:
+    """A finished run: its result and, when it was written to a folder, where."""
+
+    result: RunResult
+    out_dir: Path | None = None
+
+    @property
+    def result_path(self) -> Path | None:
+        return None if self.out_dir is None else self.out_dir / "result.json"
+
+    @property
+    def log_path(self) -> Path | None:
+        if self.out_dir is None or not (self.out_dir / "run.mcap").exists():
+            return None
+        return self.out_dir / "run.mcap"
+
+
+def load(
+    path: str | os.PathLike[str], overrides: Mapping[str, Any] | None = None
+) -> LoadedScenario:
+    """Read and validate a scenario file (raises :class:`sna.errors.ScenarioError`)."""
+    loaded = load_scenario(Path(path), dict(overrides) if overrides else None)
+    if overrides:
+        loaded = LoadedScenario(
+            loaded.scenario, loaded.path, loaded.text, tuple(sorted(overrides.items()))
+        )
+    return loaded
+
+
+def run(
+    scenario: LoadedScenario | str | os.PathLike[str],
+    *,
+    overrides: Mapping[str, Any] | None = None,
+    seed: int | None = None,
+    duration_s: float | None = None,
+    dynamics: str | None = None,
+    out: str | os.PathLike[str] | None = None,
+    log: bool = True,
+    observers: Sequence[Observer] = (),
+) -> Run:
+    """Check and fly a scenario (a path or a loaded one). With ``out`` the folder gets
+    ``result.json`` and, with ``log``, ``run.mcap``; without it nothing is written."""
+    loaded = scenario if isinstance(scenario, LoadedScenario) else load(scenario, overrides)
+    if overrides and isinstance(scenario, LoadedScenario):
+        merged = {**dict(scenario.overrides), **dict(overrides)}
+        loaded = load(scenario.path, merged)
+    prepare(loaded, seed)
+    if out is None:
+        return Run(run_scenario(loaded, seed=seed, duration_s=duration_s, dynamics=dynamics))
+    out_dir = Path(out)
+    from sna.errors import InputError
+
+    if out_dir.exists() and not out_dir.is_dir():
+        raise InputError(f"{out_dir}: the output must be a folder, and this is a file")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    result = run_scenario(
+        loaded,
+        seed=seed,
+        duration_s=duration_s,
+        dynamics=dynamics,
+        log_path=out_dir / "run.mcap" if log else None,
+        observers=observers,
+    )
+    tmp = out_dir / "result.json.part"
+    tmp.write_text(result.to_json_text(), encoding="utf-8")
+    os.replace(tmp, out_dir / "result.json")
+    return Run(result, out_dir)

@@ -1,0 +1,41 @@
+"""Static conformance: each implementation satisfies the protocol it plugs into.
+
+Nothing here runs; the type checker (``mypy``, run by ``make test``) reads these assignments and
+fails when an implementation drifts from its protocol (a method's signature, a property that
+became an attribute, a command type).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # pragma: no cover
+    from sna.autopilot.pilots import AutopilotPilot, KinematicPilot, Pilot
+    from sna.avoidance.map_strategy import CombinedStrategy, DistanceTransformStrategy
+    from sna.avoidance.strategy import AdaptedPathStrategy, NoAvoidance, Strategy
+    from sna.dynamics.interface import Dynamics, SurfaceCommand
+    from sna.dynamics.jsbsim_fdm import JSBSimFDM
+    from sna.dynamics.kinematic import KinematicAircraft, KinematicCommand
+    from sna.sensing.base import Sensor
+    from sna.sensing.laser import LaserSensor
+    from sna.sim.observers import LogObserver, MetricsObserver, Observer
+
+    def _conforms(
+        fdm: JSBSimFDM,
+        twin: KinematicAircraft,
+        autopilot: AutopilotPilot,
+        kinematic_pilot: KinematicPilot,
+        none: NoAvoidance,
+        adapted: AdaptedPathStrategy,
+        mapped: DistanceTransformStrategy,
+        combined: CombinedStrategy,
+        laser: LaserSensor,
+        metrics: MetricsObserver,
+        log: LogObserver,
+    ) -> None:
+        dynamics: tuple[Dynamics[SurfaceCommand], Dynamics[KinematicCommand]] = (fdm, twin)
+        pilots: tuple[Pilot, ...] = (autopilot, kinematic_pilot)
+        strategies: tuple[Strategy, ...] = (none, adapted, mapped, combined)
+        sensors: tuple[Sensor, ...] = (laser,)
+        observers: tuple[Observer, ...] = (metrics, log)
+        del dynamics, pilots, strategies, sensors, observers

@@ -1,0 +1,176 @@
+"""The builder: one run's parts from its scenario, each from its own config section.
+
+:class:`BuildContext` carries what every part may need (the loaded scenario, the seed, the
+aircraft from its manifest, the truth world, the planned path); the registries of
+:mod:`sna.registry` turn each section into its part: ``[[sensors]]`` into sensors,
+``[avoidance] strategy`` into a strategy, ``dynamics`` into a backend and its pilot.
+:func:`prepare` makes every check a run makes before it flies, so that the command line can
+refuse bad input before it writes anything.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from sna.aircraft import Aircraft, load_aircraft
+from sna.autopilot.gains import AutopilotGains, load_gains, load_kinematic_twin
+from sna.errors import AircraftFileError, ScenarioError
+from sna.paths.bezier import BezierPath
+from sna.registry import DYNAMICS, SENSORS, STRATEGIES
+from sna.scenario import LoadedScenario, Scenario
+from sna.world.build import build_world
+from sna.world.shapes import World
+
+if TYPE_CHECKING:
+    from sna.autopilot.pilots import Pilot
+    from sna.avoidance.strategy import Strategy
+    from sna.sensing.base import Sensor
+    from sna.world.raycast import Raycaster
+
+__all__ = [
+    "BuildContext",
+    "aircraft_root",
+    "build_backend",
+    "build_sensors",
+    "build_strategy",
+    "control_divider",
+    "new_context",
+    "prepare",
+]
+
+
+def aircraft_root(loaded: LoadedScenario) -> Path | None:
+    """The scenario's ``aircraft.root`` (resolved against the scenario file), or None."""
+    root = loaded.scenario.aircraft.root
+    if root is None:
+        return None
+    path = Path(root)
+    return path if path.is_absolute() else loaded.path.parent / path
+
+
+@dataclass(slots=True)
+class BuildContext:
+    """What the parts of one run are built from (truth and configuration; no run state)."""
+
+    loaded: LoadedScenario
+    seed: int
+    dynamics: str
+    aircraft: Aircraft
+    gains: AutopilotGains
+    world: World
+    path: BezierPath
+    _raycaster: Any = field(default=None, repr=False)
+
+    @property
+    def scenario(self) -> Scenario:
+        return self.loaded.scenario
+
+    def raycaster(self) -> Raycaster:
+        """One ray caster over the world, shared by every range sensor of the run."""
+        if self._raycaster is None:
+            from sna.world.raycast import Raycaster
+
+            self._raycaster = Raycaster(self.world)
+        return self._raycaster
+
+
+def load_run_aircraft(loaded: LoadedScenario) -> Aircraft:
+    """The scenario's aircraft from its manifest; its limits checked against the loading."""
+    try:
+        aircraft = load_aircraft(loaded.scenario.aircraft.model, aircraft_root(loaded))
+    except AircraftFileError as error:
+        raise ScenarioError(f"{loaded.path}: aircraft.model: {error}") from None
+    payload = loaded.scenario.aircraft.payload_kg
+    if payload > aircraft.payload_max_kg:
+        raise ScenarioError(
+            f"{loaded.path}: aircraft.payload_kg: must be <= {aircraft.payload_max_kg:g} for "
+            f"{aircraft.name} (its manifest's limits.payload_max_kg), got {payload:g}"
+        )
+    return aircraft
+
+
+def new_context(
+    loaded: LoadedScenario, seed: int | None = None, dynamics: str | None = None
+) -> BuildContext:
+    """The context of one run (``seed`` and ``dynamics`` override the scenario's)."""
+    scenario = loaded.scenario
+    seed = scenario.seed if seed is None else seed
+    aircraft = load_run_aircraft(loaded)
+    path = BezierPath.from_points(scenario.path.waypoints_m, scenario.path.construction)
+    return BuildContext(
+        loaded=loaded,
+        seed=seed,
+        dynamics=scenario.dynamics if dynamics is None else dynamics,
+        aircraft=aircraft,
+        gains=load_gains(aircraft.gains_path),
+        world=build_world(loaded, seed),
+        path=path,
+    )
+
+
+def control_divider(context: BuildContext) -> int:
+    """Dynamics steps per guidance and autopilot step (1 for the kinematic twin, whose pilot
+    runs at its own step). JSBSim's rate must be a multiple of the autopilot's, whichever
+    backend flies."""
+    divider = _fdm_divider(context)
+    return 1 if context.dynamics == "kinematic" else divider
+
+
+def _fdm_divider(context: BuildContext) -> int:
+    sim = context.scenario.sim
+    ratio = sim.fdm_rate_hz / context.gains.control_rate_hz
+    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        raise ScenarioError(
+            f"{context.loaded.path}: sim.fdm_rate_hz: must be a multiple of the autopilot's "
+            f"control rate {context.gains.control_rate_hz:g} Hz, got {sim.fdm_rate_hz:g}"
+        )
+    return round(ratio)
+
+
+def build_sensors(context: BuildContext) -> tuple[Sensor, ...]:
+    """One sensor per ``[[sensors]]`` table, by its kind's registered factory."""
+    return tuple(SENSORS.get(spec.kind).factory(spec, context) for spec in context.scenario.sensors)
+
+
+def build_strategy(context: BuildContext) -> Strategy:
+    """The scenario's avoidance strategy, by its registered factory."""
+    return STRATEGIES.get(context.scenario.avoidance.strategy).factory(context)
+
+
+def build_backend(context: BuildContext) -> tuple[Any, Pilot]:
+    """The dynamics backend at the initial state and its pilot, by the registered factory."""
+    return DYNAMICS.get(context.dynamics).factory(context)
+
+
+@functools.cache
+def _kinematic_checked(path: Path) -> bool:
+    load_kinematic_twin(path)
+    return True
+
+
+def prepare(loaded: LoadedScenario, seed: int | None = None) -> World:
+    """Every check a run makes before it flies (the aircraft and its files, rates, the world's
+    geometry and files, the strategy's map), so the command line can refuse bad input before it
+    writes anything. Returns the world."""
+    context = new_context(loaded, seed)
+    control_divider(context)
+    scenario = loaded.scenario
+    if context.dynamics == "jsbsim":  # the aircraft files load (one-line errors naming them)
+        from sna.dynamics.build import jsbsim_config
+        from sna.dynamics.jsbsim_fdm import JSBSimFDM
+
+        JSBSimFDM(jsbsim_config(context)).close()
+    else:
+        _kinematic_checked(context.aircraft.gains_path)
+    if scenario.avoidance.strategy != "none" and not scenario.sensors:
+        raise ScenarioError(
+            f"{loaded.path}: avoidance.strategy: {scenario.avoidance.strategy!r} needs a "
+            "sensor (a [[sensors]] table, or [sensor] in schema 1: what avoidance sees)"
+        )
+    check = STRATEGIES.get(scenario.avoidance.strategy).check
+    if check is not None:
+        check(context)  # e.g. the map strategies' obstacle matrix loads
+    return context.world

@@ -1,0 +1,325 @@
+"""The simulation loop: the only place that knows time.
+
+One run: a validated scenario → :func:`sna.sim.build.new_context` (aircraft, world, planned
+path) → the parts from their sections (registries) → a :class:`RateTable` built once →
+:func:`run_scenario` walks it in simulated time → :class:`~sna.sim.result.RunResult`.
+
+The rate table (one row per task, in the order they run within a dynamics step):
+
+====================  =================================================================
+dynamics              every step (``sim.fdm_rate_hz``; the twin: ``sim.kinematic_rate_hz``)
+guidance and pilot    every ``divider``-th step (the autopilot's 60 Hz; the twin: every step)
+sensor ``<id>``       every step: the samples due in it at the sensor's own rate, exact times
+coverage              every step, evaluated at 1 Hz of simulated time once a window is full
+truth                 every step: separation, clearance, collision, ground, goal, battery
+observers             every step: each keeps its own rates (the log its topics')
+====================  =================================================================
+
+Parts never call the loop and never read a clock; observers never feed back.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from sna.errors import SimulationDiverged
+from sna.guidance.path_follower import FollowerParams, PathFollower
+from sna.guidance.scan import ScanParams, ScanWeave
+from sna.scenario import LoadedScenario
+from sna.sim.build import (
+    BuildContext,
+    build_backend,
+    build_sensors,
+    build_strategy,
+    control_divider,
+    new_context,
+)
+from sna.sim.observers import LogObserver, MetricsObserver, Observer
+from sna.sim.result import Outcome, RunResult, versions
+from sna.world.separation import Separation
+
+if TYPE_CHECKING:
+    from sna.sensing.base import Sensor
+
+__all__ = [
+    "AIRCRAFT_RADIUS_M",
+    "COVERAGE_SAMPLE_HZ",
+    "GROUND_CONTACT_HEIGHT_M",
+    "Flight",
+    "RateTable",
+    "Task",
+    "run_scenario",
+]
+
+GROUND_CONTACT_HEIGHT_M = 0.1
+"""Height of the P 200's centre of gravity above its lowest structural point (CG z 0.016 m,
+skid and nose contacts at z -0.08 m in aircraft/p200/p200.xml): the aircraft touches the ground
+when its CG is this low (JSBSim's contact points then hold it up)."""
+
+AIRCRAFT_RADIUS_M = 1.0
+"""Half the P 200's 2 m wing span: an obstacle surface this close to the centre of gravity is
+touched (outcome ``collision``)."""
+
+COVERAGE_SAMPLE_HZ = 1.0
+"""How often the scan coverage of the corridor ahead is evaluated for ``mean_scan_coverage``."""
+
+
+@dataclass(frozen=True, slots=True)
+class Task:
+    """One row of the rate table: ``run()`` every ``every`` dynamics steps."""
+
+    name: str
+    every: int
+    run: Callable[[], None]
+
+
+class RateTable:
+    """The loop's schedule, built once: for each step phase, the tasks due, in table order."""
+
+    def __init__(self, tasks: Sequence[Task]) -> None:
+        self.tasks = tuple(tasks)
+        self.cycle = math.lcm(*(t.every for t in self.tasks)) if self.tasks else 1
+        self._phases = tuple(
+            tuple(t.run for t in self.tasks if k % t.every == 0) for k in range(self.cycle)
+        )
+
+    def due(self, k: int) -> tuple[Callable[[], None], ...]:
+        """The tasks of dynamics step ``k`` (1 is the first step after t = 0)."""
+        return self._phases[k % self.cycle]
+
+    def rows(self) -> list[tuple[str, int]]:
+        """(name, every) per task, for documentation and tests."""
+        return [(t.name, t.every) for t in self.tasks]
+
+
+class Flight:
+    """The mutable state of one run, and the tasks of its rate table as methods."""
+
+    def __init__(self, context: BuildContext, backend: Any, pilot: Any) -> None:
+        scenario = context.scenario
+        self.context = context
+        self.path = context.path
+        self.flight_up_m = scenario.path.alt_msl_m - scenario.origin.alt_msl_m
+        self.backend, self.pilot = backend, pilot
+        self.divider = control_divider(context)
+        self.control_dt_s = (
+            1.0 / scenario.sim.kinematic_rate_hz
+            if context.dynamics == "kinematic"
+            else 1.0 / context.gains.control_rate_hz
+        )
+        scan = scenario.scan
+        self.weave = ScanWeave(
+            ScanParams(math.radians(scan.amplitude_deg), scan.period_s, scan.enabled)
+        )
+        self.follower = PathFollower(
+            self.path,
+            FollowerParams(bank_limit_rad=scenario.autopilot.bank_limit_rad),
+            alt_cmd_msl_m=scenario.path.alt_msl_m,
+            airspeed_cmd_mps=scenario.path.airspeed_mps,
+        )
+        self.strategy = build_strategy(context)
+        self.sensors: tuple[Sensor, ...] = ()
+        self.observers: tuple[Observer, ...] = ()
+        self.alt_offset_m = 0.0
+        self.control_step = False
+        self.separation_m = self.clearance_m = math.inf
+        self.scan_coverage = math.nan
+        self.coverage_updated = False
+        self.outcome: Outcome | None = None
+        self.message = ""
+
+    def start(self, sensors: tuple[Sensor, ...], observers: tuple[Observer, ...]) -> None:
+        """Engage the pilot on the first guidance command and build the truth checks."""
+        self.sensors, self.observers = sensors, observers
+        initial = self.strategy.initial_path  # an offline plan, if any
+        if initial is not None and initial is not self.path:
+            self.follower.swap(initial)
+        world = self.context.world
+        separation = Separation(world)
+        self._min_separation = separation.min_separation if world.obstacles else None
+        self._clearance = separation.height_above_ground_m
+        self._goal = self.context.scenario.path.waypoints_m[-1]
+        self._coverage = _coverage_tracker(self.context, sensors)
+        self._next_coverage_s = (
+            self.context.scenario.coverage.window_s if self._coverage is not None else math.inf
+        )
+        self.state = self.previous = self.backend.state()
+        self.guidance = self.follower.step(
+            self.state, self.control_dt_s, course_offset_rad=self.weave.offset_rad(0.0)
+        )
+        self.pilot.engage(self.state, self.guidance)
+        self.command = self.pilot.command(self.state, self.guidance)
+        for observer in observers:
+            observer.on_start(self)
+
+    def rate_table(self) -> RateTable:
+        tasks = [Task("guidance_and_pilot", self.divider, self.control)]
+        tasks += [Task(f"sensor {s.id}", 1, self._sensor_task(s)) for s in self.sensors]
+        if self._coverage is not None:
+            tasks.append(Task("coverage", 1, self.coverage))
+        tasks += [Task("truth", 1, self.truth), Task("observers", 1, self.observe)]
+        return RateTable(tasks)
+
+    def advance(self) -> None:
+        """The dynamics task: one step of the backend under the current command."""
+        self.previous = self.state
+        self.state = self.backend.step(self.command)
+        self.control_step = False
+        self.coverage_updated = False
+
+    def control(self) -> None:
+        """The strategy's decision, then guidance (with the scan weave) and the pilot."""
+        state = self.state
+        decision = self.strategy.update(state)
+        if decision.path is not None:
+            self.follower.swap(decision.path)
+            for observer in self.observers:
+                observer.on_path(self, decision.path)
+        self.alt_offset_m = decision.altitude_offset_m
+        if decision.events:
+            self._events(decision.events)
+        self.guidance = self.follower.step(
+            state, self.control_dt_s, course_offset_rad=self.weave.offset_rad(state.t_s)
+        )
+        self.command = self.pilot.command(state, self.guidance, self.alt_offset_m)
+        self.control_step = True
+
+    def _sensor_task(self, sensor: Sensor) -> Callable[[], None]:
+        def sense() -> None:
+            batch = sensor.samples_between(self.previous, self.state)
+            if not batch.samples:
+                return
+            on_sample = self.strategy.on_sample
+            coverage = self._coverage
+            for sample, pose in zip(batch.samples, batch.poses, strict=True):
+                if coverage is not None:
+                    coverage.add(sample)
+                on_sample(sample.perceived, pose)
+            for observer in self.observers:
+                observer.on_samples(self, batch)
+
+        return sense
+
+    def coverage(self) -> None:
+        """The corridor coverage of the beams, at 1 Hz once the first window is full."""
+        state = self.state
+        if state.t_s >= self._next_coverage_s:
+            self._next_coverage_s += 1.0 / COVERAGE_SAMPLE_HZ
+            self.scan_coverage = self._coverage.coverage(
+                state.t_s, (state.east_m, state.north_m), self.guidance.path_course_rad
+            )
+            self.coverage_updated = True
+
+    def truth(self) -> None:
+        """Contact with the truth world, the goal and the battery decide the outcome."""
+        state = self.state
+        position = (state.east_m, state.north_m, state.up_m)
+        sep = self._min_separation
+        self.separation_m = sep(position, state.t_s)[0] if sep is not None else math.inf
+        self.clearance_m = self._clearance(position)
+        goal_e, goal_n = self._goal
+        if self.separation_m <= AIRCRAFT_RADIUS_M:
+            self.outcome = Outcome.COLLISION
+        elif self.clearance_m <= GROUND_CONTACT_HEIGHT_M:
+            self.outcome = Outcome.GROUND_IMPACT
+        elif math.hypot(state.east_m - goal_e, state.north_m - goal_n) <= (
+            self.context.scenario.path.goal_radius_m
+        ):
+            self.outcome = Outcome.REACHED_GOAL
+        elif state.battery_soc <= 0.0:
+            self.outcome = Outcome.BATTERY_EMPTY
+
+    def observe(self) -> None:
+        for observer in self.observers:
+            observer.on_step(self)
+
+    def _events(self, events: tuple[Any, ...]) -> None:
+        for observer in self.observers:
+            observer.on_events(self, events)
+
+    def finish(self) -> RunResult:
+        """Close the strategy's open records; the observers fill in the result."""
+        self._events(self.strategy.finish(self.state.t_s))
+        result = _bare_result(self.context, self.outcome or Outcome.TIMEOUT, self.state.t_s)
+        result = _with(result, final_state=self.state, message=self.message)
+        for observer in self.observers:
+            result = observer.on_finish(self, result)
+        return result
+
+
+def _coverage_tracker(context: BuildContext, sensors: tuple[Sensor, ...]) -> Any:
+    """The scan coverage of the range sensors' beams (None without one)."""
+    mounts = [s.mount for s in sensors if s.mount is not None]
+    if not mounts:
+        return None
+    from sna.sensing.coverage import CoverageTracker
+
+    spec = context.scenario.coverage
+    far = mounts[0].max_range_m
+    return CoverageTracker(window_s=spec.window_s, width_m=spec.width_m, far_m=far, max_range_m=far)
+
+
+def _bare_result(context: BuildContext, outcome: Outcome, t_s: float) -> RunResult:
+    return RunResult(
+        scenario=context.scenario.name,
+        seed=context.seed,
+        outcome=outcome,
+        sim_time_s=t_s,
+        path_length_m=0.0,
+        energy_used_wh=math.nan,
+        min_separation_m=None,
+        dynamics=context.dynamics,
+        versions=versions(),
+    )
+
+
+def _with(result: RunResult, **fields: Any) -> RunResult:
+    import dataclasses
+
+    return dataclasses.replace(result, **fields)
+
+
+def run_scenario(
+    loaded: LoadedScenario,
+    *,
+    seed: int | None = None,
+    duration_s: float | None = None,
+    dynamics: str | None = None,
+    log_path: Path | None = None,
+    observers: Sequence[Observer] = (),
+) -> RunResult:
+    """Fly ``loaded`` headless and return its result.
+
+    ``seed``, ``duration_s`` and ``dynamics`` override the scenario's values. With ``log_path``
+    the run is logged to that MCAP file (written as ``.part`` and renamed when finished);
+    ``observers`` are more observers after the metrics and the log. Observers only watch: the
+    flight is the same without them. A diverging model ends the run with outcome ``diverged``;
+    what happens in flight never raises.
+    """
+    context = new_context(loaded, seed, dynamics)
+    duration_s = loaded.scenario.sim.duration_s if duration_s is None else duration_s
+    metrics = MetricsObserver()
+    try:
+        flight = Flight(context, *build_backend(context))
+    except SimulationDiverged as error:
+        return _with(_bare_result(context, Outcome.DIVERGED, 0.0), message=str(error))
+    chain: list[Observer] = [metrics]
+    if log_path is not None:
+        chain.append(LogObserver(log_path))
+    flight.start(build_sensors(context), (*chain, *observers))
+    table = flight.rate_table()
+    advance = flight.advance
+    try:
+        for k in range(1, round(duration_s / flight.backend.dt_s) + 1):
+            advance()
+            for task in table.due(k):
+                task()
+            if flight.outcome is not None:
+                break
+    except SimulationDiverged as error:
+        flight.outcome, flight.message = Outcome.DIVERGED, str(error)
+    return flight.finish()

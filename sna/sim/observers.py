@@ -1,0 +1,322 @@
+"""Observers of a run: they watch, they never feed back (the flight is the same without them).
+
+The loop knows no observer by type: it hands every :class:`Observer` the same calls —
+
+- ``on_start(flight)`` once, before the first step;
+- ``on_path(flight, path)`` when a strategy swaps a new path into the follower;
+- ``on_events(flight, events)`` with the strategy's detections, advisories and manoeuvres;
+- ``on_samples(flight, batch)`` with each sensor's samples of a step;
+- ``on_step(flight)`` after each dynamics step, once the loop's own checks have run;
+- ``on_finish(flight, result)`` with the result; it may return the result amended.
+
+Each observer keeps its own rates (the log its topics' rates, the metrics the control rate).
+:class:`MetricsObserver` measures what ``result.json`` reports; :class:`LogObserver` writes the
+MCAP log. A live stream is one more observer.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Protocol
+
+import numpy as np
+
+from sna.avoidance.adapted_path import Advisory, Manoeuvre
+from sna.avoidance.detection import Detection
+from sna.avoidance.strategy import events_to_json
+from sna.paths.bezier import BezierPath
+from sna.sensing.base import SampleBatch
+from sna.sim.result import Outcome, RunResult
+from sna.world.shapes import STATIC
+
+if TYPE_CHECKING:
+    from sna.sim.loop import Flight
+
+__all__ = ["TRACKING_SETTLE_S", "LogObserver", "MetricsObserver", "Observer", "path_points"]
+
+TRACKING_SETTLE_S = 10.0
+"""Tracking errors are counted from this time on (the first seconds join the path)."""
+
+
+class Observer(Protocol):
+    """What the loop calls on every observer (see the module docstring)."""
+
+    def on_start(self, flight: Flight) -> None: ...
+
+    def on_path(self, flight: Flight, path: BezierPath) -> None: ...
+
+    def on_events(self, flight: Flight, events: tuple[Any, ...]) -> None: ...
+
+    def on_samples(self, flight: Flight, batch: SampleBatch) -> None: ...
+
+    def on_step(self, flight: Flight) -> None: ...
+
+    def on_finish(self, flight: Flight, result: RunResult) -> RunResult: ...
+
+
+class MetricsObserver:
+    """What ``result.json`` measures: path length, tracking errors after
+    ``TRACKING_SETTLE_S`` at the control rate, the truth separations of every step, the scan
+    coverage, the avoidance events (detections get their truth obstacle id from the sample they
+    came from, for evaluation) and the rejoin error."""
+
+    def __init__(self) -> None:
+        self.n = 0
+        self.sum_sq_m2 = 0.0
+        self.max_xt_m = 0.0
+        self.max_alt_m = 0.0
+        self.min_separation_m = math.inf
+        self.min_clearance_m = math.inf
+        self.coverage_n = 0
+        self.coverage_sum = 0.0
+        self.path_length_m = 0.0
+        self.rejoin_error_m = math.nan
+        self.events: list[Any] = []
+        self.return_ids: dict[float, int | None] = {}  # truth: sample time -> obstacle id
+
+    def on_start(self, flight: Flight) -> None:
+        """Nothing to measure before the first step."""
+
+    def on_path(self, flight: Flight, path: BezierPath) -> None:
+        """A path swap is not measured (its events are)."""
+
+    def on_events(self, flight: Flight, events: tuple[Any, ...]) -> None:
+        """Keep the events; a finished manoeuvre records how far from the original path the
+        aircraft is at that moment (``rejoin_error_m``)."""
+        for event in events:
+            self.events.append(event)
+            if isinstance(event, Manoeuvre):
+                state = flight.state
+                self.rejoin_error_m = flight.path.closest_point(
+                    (state.east_m, state.north_m)
+                ).distance_m
+
+    def on_samples(self, flight: Flight, batch: SampleBatch) -> None:
+        """The truth id of every return, for the detections' ``obstacle_id``."""
+        ids = self.return_ids
+        for sample in batch.samples:
+            if sample.range_m is not None:
+                ids.setdefault(sample.t_s, sample.truth_obstacle_id)
+
+    def on_step(self, flight: Flight) -> None:
+        """Path length, tracking (on control steps), separation and clearance, coverage."""
+        previous, state = flight.previous, flight.state
+        self.path_length_m += math.dist(
+            (previous.east_m, previous.north_m, previous.up_m),
+            (state.east_m, state.north_m, state.up_m),
+        )
+        if flight.control_step and state.t_s >= TRACKING_SETTLE_S - 1e-9:
+            guidance = flight.guidance
+            self.n += 1
+            xt = guidance.cross_track_m
+            self.sum_sq_m2 += xt * xt
+            self.max_xt_m = max(self.max_xt_m, abs(xt))
+            self.max_alt_m = max(self.max_alt_m, abs(guidance.alt_cmd_msl_m - state.alt_msl_m))
+        self.min_separation_m = min(self.min_separation_m, flight.separation_m)
+        self.min_clearance_m = min(self.min_clearance_m, flight.clearance_m)
+        if flight.coverage_updated:
+            self.coverage_n += 1
+            self.coverage_sum += flight.scan_coverage
+
+    def tracking(self) -> tuple[float | None, float | None, float | None]:
+        if self.n == 0:
+            return None, None, None
+        return math.sqrt(self.sum_sq_m2 / self.n), self.max_xt_m, self.max_alt_m
+
+    def on_finish(self, flight: Flight, result: RunResult) -> RunResult:
+        """The measured fields and the avoidance events, against the original path."""
+        state = flight.state
+        rms, max_xt, max_alt = self.tracking()
+        finite = state.is_finite()
+        grouped = events_to_json(self.events)
+        detection_events = [e for e in self.events if isinstance(e, Detection)]
+        for detection, event in zip(grouped["detections"], detection_events, strict=True):
+            detection["obstacle_id"] = self.return_ids.get(event.t_s)
+        # the part of the original path the flight covered: up to the final position's
+        # closest point (a run ends within the goal radius, short of the path's end)
+        flown_on_original_m = flight.path.closest_point((state.east_m, state.north_m)).s_m
+        return dataclasses.replace(
+            result,
+            path_length_m=self.path_length_m,
+            energy_used_wh=state.energy_used_wh if finite else math.nan,
+            min_separation_m=self.min_separation_m
+            if math.isfinite(self.min_separation_m)
+            else None,
+            min_terrain_clearance_m=self.min_clearance_m,
+            mean_scan_coverage=self.coverage_sum / self.coverage_n if self.coverage_n else None,
+            rms_cross_track_m=rms,
+            max_cross_track_m=max_xt,
+            max_altitude_error_m=max_alt,
+            rejoin_error_m=self.rejoin_error_m,
+            detections=tuple(grouped["detections"]),
+            advisories=tuple(grouped["advisories"]),
+            manoeuvres=tuple(grouped["manoeuvres"]),
+            extra_path_m=self.path_length_m - flown_on_original_m,
+        )
+
+
+def path_points(path: BezierPath, flight_up_m: float) -> np.ndarray:
+    """The path sampled every 10 m as ENU points at the commanded height."""
+    points = path.polyline(10.0)
+    return np.hstack([points, np.full((len(points), 1), flight_up_m)])
+
+
+class LogObserver:
+    """The MCAP log of :mod:`sna.telemetry`: the scenario, the aircraft at the state topics'
+    rates, every sensor's samples, the paths, the danger map when it changed, the obstacles,
+    the events and the outcome."""
+
+    def __init__(self, log_path: Path) -> None:
+        self.log_path = log_path
+        self.logger: Any = None
+        self._logged_map_version = -1
+        self._primary: str | None = None
+        self._extra: set[str] = set()
+
+    def on_start(self, flight: Flight) -> None:
+        """Open the log: the run's metadata, the planned path and the obstacles."""
+        from sna.telemetry import GeoOrigin, PathKind, RunLogger, scene_obstacles
+        from sna.telemetry.frames import laser_mount_flu
+
+        loaded = flight.context.loaded
+        origin = loaded.scenario.origin
+        mounts = [(s.id, s.mount) for s in flight.sensors if s.mount is not None]
+        mount: dict[str, Any] = {}
+        if mounts:
+            self._primary, first = mounts[0]
+            offset, quat = laser_mount_flu(
+                first.offset_body_m, first.azimuth_rad, first.elevation_rad
+            )
+            mount = {
+                "laser_offset_flu_m": offset,
+                "laser_quat_flu": quat,
+                "laser_max_range_m": first.max_range_m,
+            }
+        logger = RunLogger(
+            self.log_path,
+            origin=GeoOrigin(origin.lat_deg, origin.lon_deg, origin.alt_msl_m),
+            **mount,
+        )
+        for sensor_id, extra in mounts[1:]:
+            logger.add_range_sensor(sensor_id, extra.max_range_m)
+            self._extra.add(sensor_id)
+        overrides = dict(loaded.overrides)
+        logger.open(
+            seed=flight.context.seed,
+            scenario_name=loaded.scenario.name,
+            scenario_text=loaded.text,
+            scenario_file_name=loaded.path.name,
+            metadata=(
+                {"scenario_overrides": json.dumps(overrides, sort_keys=True)} if overrides else None
+            ),
+        )
+        logger.log_path(
+            0.0, "planned", PathKind.PLANNED, path_points(flight.path, flight.flight_up_m)
+        )
+        world = flight.context.world
+        if world.obstacles:
+            logger.log_obstacles(0.0, scene_obstacles(world.obstacles, 0.0))
+        self._moving = any(o.motion is not STATIC for o in world.obstacles)
+        self.logger = logger
+
+    def on_path(self, flight: Flight, path: BezierPath) -> None:
+        from sna.telemetry import PathKind
+
+        self.logger.log_path(
+            flight.state.t_s, "adapted", PathKind.ADAPTED, path_points(path, flight.flight_up_m)
+        )
+
+    def on_events(self, flight: Flight, events: tuple[Any, ...]) -> None:
+        for event in events:
+            _log_event(self.logger, event, flight.state.t_s)
+
+    def on_samples(self, flight: Flight, batch: SampleBatch) -> None:
+        logger = self.logger
+        if batch.sensor_id == self._primary:
+            for sample in batch.samples:
+                hit = sample.range_m is not None
+                logger.log_laser(
+                    sample.t_s, sample.range_m if hit else math.nan, hit, sample.point_enu_m
+                )
+        elif batch.sensor_id in self._extra:
+            for sample in batch.samples:
+                logger.log_range_sensor(batch.sensor_id, sample)
+
+    def on_step(self, flight: Flight) -> None:
+        """The danger map at its log rate when it changed, the state, the moving obstacles."""
+        logger = self.logger
+        strategy = flight.strategy
+        t_s = flight.state.t_s
+        version = strategy.map_updates
+        if version != self._logged_map_version and logger.due("grid", t_s):
+            self._logged_map_version = version
+            danger = strategy.danger_map()
+            if danger is not None:
+                logger.log_danger_map(t_s, danger[0], danger[1], danger[2])
+        _log_state(logger, flight)
+        if self._moving and logger.due("moving", t_s):
+            from sna.telemetry import scene_obstacles
+
+            logger.log_obstacles(t_s, scene_obstacles(flight.context.world.obstacles, t_s))
+
+    def on_finish(self, flight: Flight, result: RunResult) -> RunResult:
+        """The outcome and the result's scalar fields, then close the log."""
+        from sna.telemetry import EventLevel
+
+        self.logger.log_outcome(
+            result.sim_time_s,
+            result.outcome.value,
+            {
+                k: v
+                for k, v in result.to_json().items()
+                # the events are in the log already, one by one
+                if k not in ("versions", "scenario", "detections", "advisories", "manoeuvres")
+            },
+            level=EventLevel.INFO if result.outcome is Outcome.REACHED_GOAL else EventLevel.WARNING,
+        )
+        self.logger.close()
+        return result
+
+
+def _log_state(logger: Any, flight: Flight) -> None:
+    guidance = flight.guidance
+    state = flight.state
+    logger.log_state(
+        state,
+        cmd_roll_rad=flight.pilot.bank_cmd_rad,
+        cmd_pitch_rad=flight.pilot.pitch_cmd_rad,
+        cmd_course_rad=guidance.course_cmd_rad,
+        cmd_alt_msl_m=guidance.alt_cmd_msl_m,
+        cmd_airspeed_mps=guidance.airspeed_cmd_mps,
+        cross_track_m=guidance.cross_track_m,
+        alt_error_m=state.alt_msl_m - guidance.alt_cmd_msl_m,
+        airspeed_error_mps=state.airspeed_mps - guidance.airspeed_cmd_mps,
+        along_track_m=guidance.along_track_m,
+        course_offset_rad=flight.weave.offset_rad(state.t_s),
+        alt_offset_m=flight.alt_offset_m,
+        scan_coverage=flight.scan_coverage,
+    )
+
+
+def _log_event(logger: Any, event: Any, t_s: float) -> None:
+    if isinstance(event, Detection):
+        logger.log_detection(
+            event.t_s,
+            event.category.value,
+            event.range_m,
+            direction=event.direction.value,
+            obstacle=f"track {event.track_id}",
+        )
+    elif isinstance(event, Advisory):
+        logger.log_advisory(event.t_s, f"{event.level.value}, range {event.range_m:.1f} m")
+    elif isinstance(event, Manoeuvre):
+        category = "" if event.category is None else f" category {event.category.value}"
+        logger.log_manoeuvre(
+            t_s,
+            "end",
+            f"{event.kind.value}{category} {event.direction.value} "
+            f"{event.drift_deg:.1f} deg, {event.t_start_s:.2f}-{event.t_end_s:.2f} s",
+        )
