@@ -10,6 +10,12 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from hypothesis import settings
+
+# No deadlines: a hypothesis deadline is a wall-time assertion, and these machines are shared
+# (a 50 ms example took 520 ms once under load). Speed is measured by benchmarks/.
+settings.register_profile("sna", deadline=None)
+settings.load_profile("sna")
 
 REPO = Path(__file__).resolve().parents[1]
 CHECK_DIR = REPO / "tests" / "telemetry" / "mcap_check"

@@ -242,7 +242,8 @@ def test_avoidance_without_a_sensor_is_refused_before_flying() -> None:
 
     text = FIG7.read_text().replace("[sensor]\nrate_hz = 10.0\n", "")
     with pytest.raises(
-        ScenarioError, match=r"avoidance\.strategy: 'adapted_path' needs a \[sensor\]"
+        ScenarioError,
+        match=r"avoidance\.strategy: 'adapted_path' needs a sensor \(a \[\[sensors\]\] table",
     ):
         prepare(loaded_from(text, "fig7_blind.toml"))
 

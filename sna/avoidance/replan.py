@@ -54,6 +54,7 @@ import logging
 import math
 from dataclasses import dataclass, replace
 from enum import StrEnum
+from typing import Any
 
 import numpy as np
 import scipy.spatial
@@ -514,6 +515,40 @@ def _degraded_clearances(params: ReplanParams) -> list[float]:
     return out
 
 
+def _checked_map(
+    distance_cells: NDArray[np.float64], spec: GridSpec, prefer_side: str | None
+) -> NDArray[np.float64]:
+    d = np.asarray(distance_cells, dtype=np.float64)
+    if d.shape != spec.shape:
+        raise ValueError(f"distance map shape {d.shape} differs from the grid's {spec.shape}")
+    if prefer_side not in (None, "left", "right"):
+        raise ValueError(f"prefer_side must be None, 'left' or 'right', got {prefer_side!r}")
+    return d
+
+
+def _found(
+    found: tuple[Any, ...],
+    search: GridPath,
+    attempts: int,
+    original_path: BezierPath,
+    p_: ReplanParams,
+) -> ReplanResult:
+    """The result of a flyable replanned path (path, detour, clearance, max |kappa|, rejoin)."""
+    path, detour, clearance, kmax, s_e = found
+    return ReplanResult(
+        ReplanStatus.FOUND,
+        path,
+        detour.length_m,
+        s_e,
+        clearance,
+        kmax,
+        _max_offset_m(detour, original_path),
+        search,
+        attempts,
+        p_.clearance_m,
+    )
+
+
 def _replan(
     distance_cells: NDArray[np.float64],
     spec: GridSpec,
@@ -523,11 +558,7 @@ def _replan(
     prefer_side: str | None,
 ) -> ReplanResult:
     """:func:`replan` at one clearance (with the escape for a blocked start)."""
-    d = np.asarray(distance_cells, dtype=np.float64)
-    if d.shape != spec.shape:
-        raise ValueError(f"distance map shape {d.shape} differs from the grid's {spec.shape}")
-    if prefer_side not in (None, "left", "right"):
-        raise ValueError(f"prefer_side must be None, 'left' or 'right', got {prefer_side!r}")
+    d = _checked_map(distance_cells, spec, prefer_side)
     occupied = d <= 0.0
     p = np.array((aircraft_state.east_m, aircraft_state.north_m), dtype=np.float64)
     if not spec.inside(spec.cells_of(p)).all():
@@ -581,19 +612,7 @@ def _replan(
                 )  # fmt: skip
                 attempts += found[1]
                 if found[0] is not None:
-                    path, detour, clearance, kmax, s_e = found[0]
-                    return ReplanResult(
-                        ReplanStatus.FOUND,
-                        path,
-                        detour.length_m,
-                        s_e,
-                        clearance,
-                        kmax,
-                        _max_offset_m(detour, original_path),
-                        search,
-                        attempts,
-                        p_.clearance_m,
-                    )
+                    return _found(found[0], search, attempts, original_path, p_)
             if start_blocked:
                 # a larger margin cannot unblock the start; the side wall may block it: try
                 # without the wall; with neither at the first margin: an escape

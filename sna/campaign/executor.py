@@ -509,6 +509,8 @@ class _Runner:
         self.pending: deque[CampaignTask] = deque()
         self.executor: Executor | None = None
         self.marker_dir: str | None = None
+        self.sterile_breaks = 0  # pool breaks in a row that yielded nothing
+        self.executor_failures = 0  # executor (not run) failures in a row
 
     # -- bookkeeping ---------------------------------------------------------------------
 
@@ -579,8 +581,8 @@ class _Runner:
         if len(seen) != len(self.pending):
             raise CampaignError("a (run index, strategy) pair appears twice in the tasks")
         inflight: dict[Future[_Attempt], CampaignTask] = {}
-        sterile_breaks = 0
-        executor_failures = 0
+        self.sterile_breaks = 0
+        self.executor_failures = 0
         ok = False
         if self.backend.local:
             self.marker_dir = tempfile.mkdtemp(prefix="sna-campaign-")
@@ -588,18 +590,8 @@ class _Runner:
             while self.pending or inflight:
                 if self.executor is None:
                     self.executor = self.backend.new_executor()
-                broken = False
-                while self.pending and len(inflight) < self.backend.slots:
-                    task = self.pending.popleft()
-                    try:
-                        future = self.executor.submit(_attempt, self.run_fn, task, self.marker_dir)
-                    except BrokenProcessPool:  # broke while nothing of ours was running
-                        self.pending.appendleft(task)
-                        broken = True
-                        break
-                    inflight[future] = task
+                broken = self._submit(inflight)
                 suspects: list[CampaignTask] = []
-                salvaged: list[tuple[CampaignTask, _Attempt]] = []
                 if inflight:
                     done, _ = wait(inflight, timeout=self._poll_s(), return_when=FIRST_COMPLETED)
                     if not done:
@@ -610,63 +602,98 @@ class _Runner:
                         wait(inflight, timeout=_BROKEN_SETTLE_S)  # they all fail together
                         done = {f for f in inflight if f.done()}
                         suspects = [inflight.pop(f) for f in list(inflight) if not f.done()]
-                    for future in done:
-                        task = inflight.pop(future)
-                        error = _error_of(future)
-                        if isinstance(error, BrokenProcessPool):
-                            suspects.append(task)
-                            continue
-                        if error is not None:  # the executor itself failed (e.g. KilledWorker)
-                            if not self.backend.healthy():
-                                raise CampaignError(
-                                    f"lost the workers ({self.backend.description}): "
-                                    f"{_one_line(error)}; finished runs are kept, --resume "
-                                    "continues"
-                                )
-                            executor_failures += 1
-                            if executor_failures >= _MAX_EXECUTOR_FAILURES:
-                                raise CampaignError(
-                                    f"the workers ({self.backend.description}) fail to run "
-                                    f"anything: {_one_line(error)} (can they import the run "
-                                    "function?); finished runs are kept"
-                                )
-                            outcome = self._failed(task, _one_line(error), 0.0)
-                            if outcome is None:
-                                self.pending.appendleft(task)
-                        else:
-                            executor_failures = 0
-                            _delivered(self.marker_dir, task)
-                            outcome = self._finished(task, future.result())
-                        if outcome is not None:
-                            sterile_breaks = 0
-                            yield outcome
+                    yield from self._collect(done, inflight, suspects)
                 if broken:
-                    processes = _processes(self.executor)
-                    _shutdown(self.executor)  # joins the workers: their exit codes are known after
-                    self.executor = None
-                    # a task that finished before the break left its attempt: not re-run
-                    suspects = [t for t in suspects if not self._salvage(t, salvaged)]
-                    for task, attempt in salvaged:
-                        outcome = self._finished(task, attempt)
-                        if outcome is not None:
-                            sterile_breaks = 0
-                            yield outcome
-                    if not suspects:
-                        sterile_breaks += 0 if salvaged else 1
-                        if sterile_breaks >= _MAX_STERILE_BREAKS:
-                            raise CampaignError(
-                                "the worker processes keep dying before running anything: "
-                                "they cannot start (is the run function importable?)"
-                            )
-                        continue
-                    culprits = _culprits(processes, self.marker_dir, suspects)
-                    yield from self._resolve(suspects, culprits, _death_message(processes))
+                    yield from self._after_break(suspects)
             ok = True
         finally:
             _shutdown(self.executor, kill=not ok)
             self.executor = None
             if self.marker_dir is not None:
                 shutil.rmtree(self.marker_dir, ignore_errors=True)
+
+    def _submit(self, inflight: dict[Future[_Attempt], CampaignTask]) -> bool:
+        """Fill the free worker slots from the pending tasks; True when the pool broke while
+        nothing of ours was running (the task goes back to the front)."""
+        assert self.executor is not None
+        while self.pending and len(inflight) < self.backend.slots:
+            task = self.pending.popleft()
+            try:
+                future = self.executor.submit(_attempt, self.run_fn, task, self.marker_dir)
+            except BrokenProcessPool:
+                self.pending.appendleft(task)
+                return True
+            inflight[future] = task
+        return False
+
+    def _collect(
+        self,
+        done: set[Future[_Attempt]],
+        inflight: dict[Future[_Attempt], CampaignTask],
+        suspects: list[CampaignTask],
+    ) -> Iterator[TaskOutcome]:
+        """The outcomes of the finished futures; tasks of a broken pool join ``suspects``."""
+        for future in done:
+            task = inflight.pop(future)
+            error = _error_of(future)
+            if isinstance(error, BrokenProcessPool):
+                suspects.append(task)
+                continue
+            if error is not None:  # the executor itself failed (e.g. KilledWorker)
+                outcome = self._executor_failed(task, error)
+            else:
+                self.executor_failures = 0
+                _delivered(self.marker_dir, task)
+                outcome = self._finished(task, future.result())
+            if outcome is not None:
+                self.sterile_breaks = 0
+                yield outcome
+
+    def _executor_failed(self, task: CampaignTask, error: BaseException) -> TaskOutcome | None:
+        """A future that failed in the executor, not in the run: give up when the workers are
+        gone or keep failing, else charge the task (and queue it again if it may retry)."""
+        if not self.backend.healthy():
+            raise CampaignError(
+                f"lost the workers ({self.backend.description}): "
+                f"{_one_line(error)}; finished runs are kept, --resume continues"
+            )
+        self.executor_failures += 1
+        if self.executor_failures >= _MAX_EXECUTOR_FAILURES:
+            raise CampaignError(
+                f"the workers ({self.backend.description}) fail to run "
+                f"anything: {_one_line(error)} (can they import the run "
+                "function?); finished runs are kept"
+            )
+        outcome = self._failed(task, _one_line(error), 0.0)
+        if outcome is None:
+            self.pending.appendleft(task)
+        return outcome
+
+    def _after_break(self, suspects: list[CampaignTask]) -> Iterator[TaskOutcome]:
+        """A broken pool: shut it down, keep what finished before the break, and charge the
+        task whose worker died (or find it)."""
+        assert self.executor is not None
+        processes = _processes(self.executor)
+        _shutdown(self.executor)  # joins the workers: their exit codes are known after
+        self.executor = None
+        # a task that finished before the break left its attempt: not re-run
+        salvaged: list[tuple[CampaignTask, _Attempt]] = []
+        suspects = [t for t in suspects if not self._salvage(t, salvaged)]
+        for task, attempt in salvaged:
+            outcome = self._finished(task, attempt)
+            if outcome is not None:
+                self.sterile_breaks = 0
+                yield outcome
+        if not suspects:
+            self.sterile_breaks += 0 if salvaged else 1
+            if self.sterile_breaks >= _MAX_STERILE_BREAKS:
+                raise CampaignError(
+                    "the worker processes keep dying before running anything: "
+                    "they cannot start (is the run function importable?)"
+                )
+            return
+        culprits = _culprits(processes, self.marker_dir, suspects)
+        yield from self._resolve(suspects, culprits, _death_message(processes))
 
     def _resolve(
         self, suspects: list[CampaignTask], culprits: Mapping[tuple[int, str], str], message: str

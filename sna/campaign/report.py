@@ -146,6 +146,23 @@ def write_report(
     plots.mkdir(exist_ok=True)
     _plot_rates(summary, plots / "outcome_rates.png")
 
+    lines = _report_head(title, identity, strategies, summary, confidence)
+    lines += _rates_table(summary)
+    if len(strategies) > 1:
+        lines += _paired_table(summary)
+    lines += _field_tables(rows, strategies, summary, fields, plots)
+    lines += _errors_table(rows)
+    (folder / REPORT_NAME).write_text("\n".join(lines), encoding="utf-8")
+    return summary
+
+
+def _report_head(
+    title: str,
+    identity: Mapping[str, Any],
+    strategies: Sequence[str],
+    summary: Mapping[str, Any],
+    confidence: float,
+) -> list[str]:
     lines = [f"# {title}", ""]
     lines += [
         f"- runs: {identity.get('runs')} × strategies {', '.join(strategies)} "
@@ -158,6 +175,11 @@ def write_report(
         f"## Outcome rates ({int(confidence * 100)} % Wilson intervals)",
         "",
     ]
+    return lines
+
+
+def _rates_table(summary: Mapping[str, Any]) -> list[str]:
+    lines: list[str] = []
     outcomes = sorted({o for per in summary["outcome_rates"].values() for o in per})
     lines.append("| strategy | n | " + " | ".join(outcomes) + " |")
     lines.append("|---|---|" + "---|" * len(outcomes))
@@ -171,22 +193,37 @@ def write_report(
         lines.append(f"| {strategy} | {n} | " + " | ".join(cells) + " |")
     lines += ["", f"![outcome rates]({PLOTS_DIR}/outcome_rates.png)", ""]
 
-    if len(strategies) > 1:
-        lines += [
-            "## Paired comparison (every strategy flew the same sampled worlds)",
-            "",
-            "| outcome | pair | runs | both | only first | only second | McNemar p |",
-            "|---|---|---|---|---|---|---|",
-        ]
-        for outcome, pairs in summary["paired"].items():
-            for pair, c in pairs.items():
-                first, second = pair.split(" vs ")
-                lines.append(
-                    f"| {outcome} | {pair} | {c['runs']} | {c['both']} | {c['only_' + first]} "
-                    f"| {c['only_' + second]} | {c['mcnemar_p']:.3g} |"
-                )
-        lines.append("")
+    return lines
 
+
+def _paired_table(summary: Mapping[str, Any]) -> list[str]:
+    lines: list[str] = []
+    lines += [
+        "## Paired comparison (every strategy flew the same sampled worlds)",
+        "",
+        "| outcome | pair | runs | both | only first | only second | McNemar p |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for outcome, pairs in summary["paired"].items():
+        for pair, c in pairs.items():
+            first, second = pair.split(" vs ")
+            lines.append(
+                f"| {outcome} | {pair} | {c['runs']} | {c['both']} | {c['only_' + first]} "
+                f"| {c['only_' + second]} | {c['mcnemar_p']:.3g} |"
+            )
+    lines.append("")
+
+    return lines
+
+
+def _field_tables(
+    rows: Sequence[Mapping[str, Any]],
+    strategies: Sequence[str],
+    summary: Mapping[str, Any],
+    fields: Sequence[tuple[str, str]],
+    plots: Path,
+) -> list[str]:
+    lines: list[str] = []
     keys = ("n", "missing", "mean", "std", "min", "p05", "median", "p95", "max")
     for name, label in fields:
         lines += [f"## {label} (`{name}`)", ""]
@@ -206,6 +243,11 @@ def write_report(
             png.unlink(missing_ok=True)
             lines += ["", "No values recorded.", ""]
 
+    return lines
+
+
+def _errors_table(rows: Sequence[Mapping[str, Any]]) -> list[str]:
+    lines: list[str] = []
     errors = [r for r in rows if r.get("outcome") == "error"]
     if errors:
         lines += ["## Errors", "", "| run | strategy | attempts | message |", "|---|---|---|---|"]
@@ -217,8 +259,7 @@ def write_report(
         if len(errors) > _MAX_ERRORS_LISTED:
             lines.append(f"\n… and {len(errors) - _MAX_ERRORS_LISTED} more in results.jsonl")
         lines.append("")
-    (folder / REPORT_NAME).write_text("\n".join(lines), encoding="utf-8")
-    return summary
+    return lines
 
 
 def format_summary(summary: Mapping[str, Any]) -> str:

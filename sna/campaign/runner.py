@@ -133,6 +133,35 @@ def _check_inputs(runs: int, strategies: Sequence[str], run_fn: RunFunction) -> 
     return strategies
 
 
+def _pending_tasks(
+    spec: CampaignSpec,
+    store: ResultStore,
+    runs: int,
+    strategies: Sequence[str],
+    logs_dir: Path | None,
+) -> list[CampaignTask]:
+    """The (run, strategy) tasks without a row yet, each run's strategies on its one sampled
+    seed and overrides; with ``logs_dir`` each task keeps its log there."""
+    tasks: list[CampaignTask] = []
+    for index in range(runs):
+        missing = [s for s in strategies if (index, s) not in store.rows]
+        if not missing:
+            continue
+        base = campaign_task(spec, index, missing[0])
+        for strategy in missing:
+            log_path = log_path_for(logs_dir, index, strategy) if logs_dir is not None else None
+            tasks.append(
+                CampaignTask(
+                    index,
+                    base.seed,
+                    strategy,
+                    base.overrides,
+                    None if log_path is None else str(log_path),
+                )
+            )
+    return tasks
+
+
 def run_campaign(
     spec: CampaignSpec,
     run_fn: RunFunction,
@@ -157,17 +186,15 @@ def run_campaign(
     """Run ``runs`` × ``strategies`` tasks of the campaign ``spec`` into ``out_dir``.
 
     Every strategy of run ``i`` flies the same seed and sampled overrides (common random
-    numbers). Rows are appended to ``out_dir/results.jsonl`` as tasks finish; at the end
-    ``summary.json``, ``report.md`` and ``plots/`` are written from all rows.
-
-    ``scenario_text`` (the scenario file's text) identifies the campaign together with the
-    seed, ``runs``, ``strategies`` and the parameters; ``resume`` continues a folder holding
-    the same campaign and refuses any other. ``workers`` local processes (default: the cores)
-    or the Dask scheduler at ``scheduler``; a prepared ``backend`` overrides both.
-    ``run_timeout_s`` (local workers only) kills a run that takes longer: it then counts as a
-    crash of that run (retried once, then ``error``, "timed out"). ``progress``
-    shows a bar on stderr when stderr is a terminal. Raises :class:`CampaignError` for bad
-    input, a foreign folder or an unreachable scheduler, before writing anything.
+    numbers). Rows go to ``out_dir/results.jsonl`` as tasks finish; at the end
+    ``summary.json``, ``report.md`` and ``plots/`` are written from all rows. The scenario's
+    text identifies the campaign with the seed, ``runs``, ``strategies`` and the parameters;
+    ``resume`` continues a folder of the same campaign and refuses any other. ``workers``
+    local processes (default: the cores) or the Dask ``scheduler``; a ``backend`` overrides both.
+    ``run_timeout_s`` (local workers): a longer run counts as a crash (retried once, then
+    ``error``, "timed out"). ``progress``: a bar on stderr when it is a terminal. Raises
+    :class:`CampaignError` for bad input, a foreign folder or an unreachable scheduler, before
+    writing anything.
     """
     strategies = _check_inputs(runs, strategies, run_fn)
     out_dir = Path(out_dir)
@@ -184,33 +211,13 @@ def run_campaign(
         with ResultStore(out_dir, identity, resume=resume) as store:
             if keep_logs:
                 (out_dir / LOGS_DIR).mkdir(exist_ok=True)
-            tasks: list[CampaignTask] = []
-            for index in range(runs):
-                missing = [s for s in strategies if (index, s) not in store.rows]
-                if not missing:
-                    continue
-                base = campaign_task(spec, index, missing[0])
-                for strategy in missing:
-                    log_path = log_path_for(out_dir, index, strategy) if keep_logs else None
-                    tasks.append(
-                        CampaignTask(
-                            index,
-                            base.seed,
-                            strategy,
-                            base.overrides,
-                            None if log_path is None else str(log_path),
-                        )
-                    )
+            tasks = _pending_tasks(spec, store, runs, strategies, out_dir if keep_logs else None)
+            done, description = store.resumed, backend.description
             log.info(
-                "campaign %s: %d rows done, %d to run on %s",
-                out_dir,
-                store.resumed,
-                len(tasks),
-                backend.description,
+                "campaign %s: %d rows done, %d to run on %s", out_dir, done, len(tasks), description
             )
-            total = runs * len(strategies)
             start = time.perf_counter()
-            with Progress(total, store.resumed, enabled=progress) as bar:
+            with Progress(runs * len(strategies), store.resumed, enabled=progress) as bar:
                 outcomes = run_tasks(
                     run_fn, tasks, backend, max_attempts=max_attempts, task_timeout_s=run_timeout_s
                 )
@@ -218,13 +225,11 @@ def run_campaign(
                     row = outcome_row(outcome)
                     store.append(row)
                     bar.update(row["outcome"])
-            runs_s = time.perf_counter() - start
-            rows = store.sorted_rows()
+            runs_s, rows = time.perf_counter() - start, store.sorted_rows()
             start = time.perf_counter()
             summary = write_report(
                 out_dir, rows, strategies, identity.to_json(), fields, title=title
             )
-            report_s = time.perf_counter() - start
             return CampaignResult(
                 out_dir=out_dir,
                 rows=tuple(rows),
@@ -232,7 +237,7 @@ def run_campaign(
                 resumed_rows=store.resumed,
                 new_rows=len(tasks),
                 backend=backend.description,
-                timings_s={"runs": runs_s, "report": report_s},
+                timings_s={"runs": runs_s, "report": time.perf_counter() - start},
             )
     finally:
         if owned_backend:

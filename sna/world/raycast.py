@@ -47,6 +47,7 @@ from sna.world.shapes import (
     Obstacle,
     Sphere,
     Static,
+    Terrain,
     VerticalCylinder,
     WaypointTrack,
     World,
@@ -169,33 +170,56 @@ def _auto_cell_m(bounds: np.ndarray) -> float:
     return float(cell)
 
 
+class _Packer:
+    """Collects the float and int arrays of a :class:`PackedWorld` and their offsets."""
+
+    def __init__(self) -> None:
+        self.floats: list[np.ndarray] = []
+        self.ints: list[np.ndarray] = []
+        self.fpos = 0
+        self.ipos = H_SIZE
+        self.head = np.zeros(H_SIZE, dtype=np.int64)
+
+    def addf(self, a: np.ndarray | list[float]) -> int:
+        arr = np.ascontiguousarray(np.asarray(a, dtype=np.float64).ravel())
+        off = self.fpos
+        self.floats.append(arr)
+        self.fpos += arr.size
+        return off
+
+    def addi(self, a: np.ndarray | list[int]) -> int:
+        arr = np.ascontiguousarray(np.asarray(a, dtype=np.int64).ravel())
+        off = self.ipos
+        self.ints.append(arr)
+        self.ipos += arr.size
+        return off
+
+    def packed(self) -> PackedWorld:
+        floats = np.concatenate(self.floats) if self.floats else np.zeros(0)
+        ints = np.concatenate([self.head, *self.ints])
+        floats.setflags(write=False)
+        ints.setflags(write=False)
+        return PackedWorld(floats, ints)
+
+
 def pack_world(world: World, *, index_cell_m: float | None = None) -> PackedWorld:
     """Flatten ``world`` for the kernels: primitives, motions, the xy grid index over static
     primitives (cell ``index_cell_m``, automatic when ``None``), ground, terrain and its
     max-height pyramid."""
-    fa: list[np.ndarray] = []
-    Ilist: list[np.ndarray] = []
-    fpos = 0
-    ipos = H_SIZE
-    head = np.zeros(H_SIZE, dtype=np.int64)
+    packer = _Packer()
+    static = _pack_primitives(packer, world.obstacles)
+    _pack_index(packer, world.obstacles, static, index_cell_m)
+    head = packer.head
+    g = world.ground
+    head[H_HAS_GROUND] = 0 if g is None else 1
+    head[H_GROUND_ID] = 0 if g is None else g.id
+    head[H_OFF_GROUNDF] = packer.addf([0.0 if g is None else g.height_m])
+    _pack_terrain(packer, world.terrain)
+    return packer.packed()
 
-    def addf(a: np.ndarray | list[float]) -> int:
-        nonlocal fpos
-        arr = np.ascontiguousarray(np.asarray(a, dtype=np.float64).ravel())
-        off = fpos
-        fa.append(arr)
-        fpos += arr.size
-        return off
 
-    def addi(a: np.ndarray | list[int]) -> int:
-        nonlocal ipos
-        arr = np.ascontiguousarray(np.asarray(a, dtype=np.int64).ravel())
-        off = ipos
-        Ilist.append(arr)
-        ipos += arr.size
-        return off
-
-    obs = world.obstacles
+def _pack_primitives(packer: _Packer, obs: Sequence[Obstacle]) -> list[int]:
+    """The primitives and their motions; returns the indices of the static ones."""
     n = len(obs)
     kinds = np.zeros(n, dtype=np.int64)
     prm = np.zeros((n, _NPRM))
@@ -229,6 +253,7 @@ def pack_world(world: World, *, index_cell_m: float | None = None) -> PackedWorl
             moving.append(k)
         else:  # pragma: no cover - World validates motions
             raise TypeError(f"unknown motion {m!r}")
+    head, addf, addi = packer.head, packer.addf, packer.addi
     head[H_NPRIM] = n
     head[H_OFF_PRM] = addf(prm)
     head[H_OFF_KIND] = addi(kinds)
@@ -242,8 +267,13 @@ def pack_world(world: World, *, index_cell_m: float | None = None) -> PackedWorl
     head[H_OFF_TRLEN] = addi(trlen)
     head[H_OFF_TRT] = addf(trt)
     head[H_OFF_TRP] = addf(np.asarray(trp, dtype=np.float64).reshape(-1, 3))
+    return static
 
-    # uniform xy grid over the static primitives' footprints
+
+def _pack_index(
+    packer: _Packer, obs: Sequence[Obstacle], static: list[int], index_cell_m: float | None
+) -> None:
+    """A uniform xy grid over the static primitives' footprints."""
     if static:
         bounds = np.array([obs[k].xy_bounds_m(0.0) for k in static])
         cell = float(index_cell_m) if index_cell_m is not None else _auto_cell_m(bounds)
@@ -269,60 +299,53 @@ def pack_world(world: World, *, index_cell_m: float | None = None) -> PackedWorl
         cell, gx0, gy0, gnx, gny = 1.0, 0.0, 0.0, 0, 0
         cstart = np.zeros(1, dtype=np.int64)
         citems = np.zeros(0, dtype=np.int64)
+    head = packer.head
     head[H_GNX] = gnx
     head[H_GNY] = gny
-    head[H_OFF_CSTART] = addi(cstart)
-    head[H_OFF_CITEMS] = addi(citems)
-    head[H_OFF_GRIDF] = addf([gx0, gy0, cell])
+    head[H_OFF_CSTART] = packer.addi(cstart)
+    head[H_OFF_CITEMS] = packer.addi(citems)
+    head[H_OFF_GRIDF] = packer.addf([gx0, gy0, cell])
 
-    g = world.ground
-    head[H_HAS_GROUND] = 0 if g is None else 1
-    head[H_GROUND_ID] = 0 if g is None else g.id
-    head[H_OFF_GROUNDF] = addf([0.0 if g is None else g.height_m])
 
-    t = world.terrain
+def _pack_terrain(packer: _Packer, t: Terrain | None) -> None:
+    """The terrain heights and their max-height pyramid (cell maxima, halved per level)."""
+    head, addf, addi = packer.head, packer.addf, packer.addi
     if t is None:
         head[H_HAS_TERRAIN] = 0
         head[H_OFF_THEIGHTS] = addf([])
         head[H_OFF_MIP] = addf([])
         head[H_OFF_TERRF] = addf([0.0, 0.0, 1.0, 0.0])
         head[H_OFF_MIPOFFS] = addi([0])
-    else:
-        h = t.heights_m
-        ny, nx = h.shape
-        head[H_HAS_TERRAIN] = 1
-        head[H_TERRAIN_ID] = t.id
-        head[H_TNX] = nx
-        head[H_TNY] = ny
-        head[H_OFF_THEIGHTS] = addf(h)
-        cmax = np.maximum(np.maximum(h[:-1, :-1], h[:-1, 1:]), np.maximum(h[1:, :-1], h[1:, 1:]))
-        levels = max(0, math.ceil(math.log2(max(nx - 1, ny - 1))))
-        size = 1 << levels
-        lvl = np.full((size, size), -_INF)
-        lvl[: ny - 1, : nx - 1] = cmax
-        offs = []
-        flat: list[np.ndarray] = []
-        pos = 0
-        for _ in range(levels + 1):
-            offs.append(pos)
-            flat.append(lvl.ravel())
-            pos += lvl.size
-            if lvl.shape[0] > 1:
-                lvl = np.maximum(
-                    np.maximum(lvl[0::2, 0::2], lvl[0::2, 1::2]),
-                    np.maximum(lvl[1::2, 0::2], lvl[1::2, 1::2]),
-                )
-        head[H_MIPL] = levels
-        head[H_MIPS] = size
-        head[H_OFF_MIP] = addf(np.concatenate(flat))
-        head[H_OFF_TERRF] = addf([t.origin_en_m[0], t.origin_en_m[1], t.cell_m, t.max_height_m])
-        head[H_OFF_MIPOFFS] = addi(offs)
-
-    floats = np.concatenate(fa) if fa else np.zeros(0)
-    ints = np.concatenate([head, *Ilist])
-    floats.setflags(write=False)
-    ints.setflags(write=False)
-    return PackedWorld(floats, ints)
+        return
+    h = t.heights_m
+    ny, nx = h.shape
+    head[H_HAS_TERRAIN] = 1
+    head[H_TERRAIN_ID] = t.id
+    head[H_TNX] = nx
+    head[H_TNY] = ny
+    head[H_OFF_THEIGHTS] = addf(h)
+    cmax = np.maximum(np.maximum(h[:-1, :-1], h[:-1, 1:]), np.maximum(h[1:, :-1], h[1:, 1:]))
+    levels = max(0, math.ceil(math.log2(max(nx - 1, ny - 1))))
+    size = 1 << levels
+    lvl = np.full((size, size), -_INF)
+    lvl[: ny - 1, : nx - 1] = cmax
+    offs = []
+    flat: list[np.ndarray] = []
+    pos = 0
+    for _ in range(levels + 1):
+        offs.append(pos)
+        flat.append(lvl.ravel())
+        pos += lvl.size
+        if lvl.shape[0] > 1:
+            lvl = np.maximum(
+                np.maximum(lvl[0::2, 0::2], lvl[0::2, 1::2]),
+                np.maximum(lvl[1::2, 0::2], lvl[1::2, 1::2]),
+            )
+    head[H_MIPL] = levels
+    head[H_MIPS] = size
+    head[H_OFF_MIP] = addf(np.concatenate(flat))
+    head[H_OFF_TERRF] = addf([t.origin_en_m[0], t.origin_en_m[1], t.cell_m, t.max_height_m])
+    head[H_OFF_MIPOFFS] = addi(offs)
 
 
 # ------------------------------------------------------------------------------------- kernels

@@ -19,7 +19,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from campaign_tasks import child_processes, wait_until
 
-HANG_LIMIT_S = 120.0
+HANG_LIMIT_S = 300.0  # a hang, not a slow run on a shared machine (one test took 106 s here)
 
 
 def _ours(cmdline: str) -> bool:
