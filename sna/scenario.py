@@ -393,6 +393,9 @@ class AvoidanceSection(_Section):
         15.0, gt=0.0, le=60.0, description="terrain ahead: PULL_UP below this time to impact"
     )
     climb_rate_mps: float = Field(3.0, gt=0.0, le=10.0, description="climb of a pull-up")
+    max_deviation_deg: float = Field(
+        30.0, gt=0.0, lt=75.0, description="bound of a drift's deviation from the original course"
+    )
 
     @pydantic.model_validator(mode="after")
     def _ordered(self) -> AvoidanceSection:

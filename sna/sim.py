@@ -45,6 +45,7 @@ from sna.telemetry import EventLevel, GeoOrigin, PathKind, RunLogger, scene_obst
 from sna.telemetry.frames import laser_mount_flu
 from sna.world.build import build_world
 from sna.world.separation import Separation
+from sna.world.separation import time_to_go_s as truth_time_to_go_s
 from sna.world.shapes import STATIC, World
 
 __all__ = [
@@ -445,6 +446,7 @@ def adapted_path_config(scenario: Scenario) -> AdaptedPathConfig:
         clearance_m=spec.clearance_m,
         pull_up_time_s=spec.pull_up_time_s,
         climb_rate_mps=spec.climb_rate_mps,
+        max_drift_rad=math.radians(spec.max_deviation_deg),
     )
 
 
@@ -569,7 +571,8 @@ def run_scenario(
     if initial_path is not path:
         follower.swap(initial_path)
     events: list[Any] = []
-    return_ids: dict[float, int | None] = {}  # truth, for evaluation: sample time -> obstacle id
+    # truth, for evaluation: sample time -> (obstacle id, true time to go)
+    return_ids: dict[float, tuple[int | None, float]] = {}
     alt_offset_m = 0.0
     try:
         backend, pilot = build_backend(
@@ -632,7 +635,7 @@ def run_scenario(
                 for sample, pose in laser.samples_with_poses_between(previous, state):
                     coverage.add(sample)
                     if sample.range_m is not None:
-                        return_ids[sample.t_s] = sample.truth_obstacle_id
+                        return_ids[sample.t_s] = _return_truth(world, sample, pose)
                     strategy.on_sample(sample.perceived, pose)
                     if logger is not None:
                         logger.log_laser(
@@ -744,19 +747,38 @@ def _take_events(
             )
 
 
+def _return_truth(world: World, sample: Any, pose: AircraftState) -> tuple[int | None, float]:
+    """The truth side of a return: the obstacle it hit and the true time to go to it
+    (:func:`sna.world.separation.time_to_go_s`; inf for the ground or terrain)."""
+    oid = sample.truth_obstacle_id
+    obstacle = next((o for o in world.obstacles if o.id == oid), None) if oid is not None else None
+    if obstacle is None:
+        return oid, math.inf
+    tau_s = truth_time_to_go_s(
+        obstacle,
+        (pose.east_m, pose.north_m, pose.up_m),
+        (pose.v_east_mps, pose.v_north_mps, pose.v_up_mps),
+        sample.t_s,
+    )
+    return oid, tau_s
+
+
 def _with_avoidance(
     result: RunResult,
     events: list[Any],
-    return_ids: dict[float, int | None],
+    return_ids: dict[float, tuple[int | None, float]],
     original: BezierPath,
     state: AircraftState,
 ) -> RunResult:
     """The result with the avoidance events (detections carry the truth obstacle id of their
-    sample, for evaluation) and the path figures against the original path."""
+    sample and the true time to go, for evaluation) and the path figures against the original
+    path."""
     grouped = events_to_json(events)
     detection_events = [e for e in events if isinstance(e, Detection)]
     for detection, event in zip(grouped["detections"], detection_events, strict=True):
-        detection["obstacle_id"] = return_ids.get(event.t_s)
+        obstacle_id, tau_s = return_ids.get(event.t_s, (None, math.inf))
+        detection["obstacle_id"] = obstacle_id
+        detection["time_to_go_truth_s"] = _finite_or_none(tau_s)
     # the part of the original path the flight covered: up to the final position's closest
     # point (a run ends within the goal radius, short of the path's end)
     flown_on_original_m = original.closest_point((state.east_m, state.north_m)).s_m

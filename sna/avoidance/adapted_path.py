@@ -61,7 +61,13 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from sna.avoidance.categories import AdvisoryLevel, Category, CategoryTable, Direction
+from sna.avoidance.categories import (
+    AdvisoryLevel,
+    Category,
+    CategoryTable,
+    Direction,
+    more_severe,
+)
 from sna.avoidance.detection import (
     Detection,
     DetectionConfig,
@@ -72,9 +78,11 @@ from sna.avoidance.detection import (
     closing_speed_mps,
     is_moving,
     memory_position_en_m,
+    motion_known,
     perceive_return,
     time_to_go_s,
     track_extent_m,
+    track_velocity_en_mps,
 )
 from sna.dynamics.interface import AircraftState
 from sna.errors import InputError
@@ -172,11 +180,13 @@ class AdaptedPathConfig:
     rejoin_angle_rad: float = math.radians(20.0)
     """Rejoin point at least |cross-track| / tan(this) ahead."""
     rejoin_retry_s: float = 1.0
-    established_rad: float = math.radians(2.0)
-    """On the drift line: the course within this of the drift course. A return of a remembered
-    obstacle once established means it is still on the drift line."""
-    max_drift_rad: float = math.radians(60.0)
-    """Cap of the accumulated deviation from the original course."""
+    max_drift_rad: float = math.radians(30.0)
+    """Bound of the deviation from the original course (``[avoidance] max_deviation_deg``)."""
+    deviation_step_rad: float = math.radians(5.0)
+    """Step of the drift candidates beyond the Table 2 angle (and of a turn further out)."""
+    threat_horizon_s: float = 25.0
+    """How far ahead (in time, at the ground speed) the path still to be flown is checked for
+    threats and drift candidates for clearance."""
     min_turn_radius_m: float = 80.0
     """The rejoin curve's radius never drops below this (m); the P 200 at 20 m/s and 35° bank
     turns on about 58 m."""
@@ -204,8 +214,9 @@ class AdaptedPathConfig:
             "clearance_m",
             "rejoin_ahead_m",
             "rejoin_retry_s",
-            "established_rad",
             "max_drift_rad",
+            "deviation_step_rad",
+            "threat_horizon_s",
             "min_turn_radius_m",
             "forget_behind_m",
             "pull_up_time_s",
@@ -219,7 +230,16 @@ class AdaptedPathConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise InputError(f"{name}: must be finite and >= 0, got {value!r}")
-        for name in ("entry_leg_m", "rejoin_ahead_m", "climb_rate_mps", "descent_rate_mps"):
+        if not 0.0 < self.max_drift_rad < math.radians(75.0):
+            raise InputError(f"max_drift_rad: must be in (0, 75°), got {self.max_drift_rad!r}")
+        for name in (
+            "entry_leg_m",
+            "rejoin_ahead_m",
+            "climb_rate_mps",
+            "descent_rate_mps",
+            "deviation_step_rad",
+            "threat_horizon_s",
+        ):
             if getattr(self, name) <= 0.0:
                 raise InputError(f"{name}: must be > 0, got {getattr(self, name)!r}")
         if not 0.0 < self.rejoin_angle_rad < math.pi / 2.0:
@@ -366,6 +386,9 @@ class AvoidanceState:
     next_forget_s: float = -math.inf
     pending_path: BezierPath | None = None
     pending_events: tuple[Event, ...] = ()
+    replan_requested: bool = False
+    """The current drift cannot keep ``clearance_m`` within ``max_drift_rad``: a strategy with a
+    planner replans now (:class:`~sna.avoidance.map_strategy.CombinedStrategy`)."""
 
 
 def avoidance_start(original: BezierPath) -> AvoidanceState:
@@ -399,6 +422,16 @@ def _close_record(state: AvoidanceState, t_s: float) -> tuple[Event, ...]:
     return (Manoeuvre(state.record_start_s, t_s, kind, state.category, state.side, drift_deg),)
 
 
+def _limited_target(target_rad: float, aircraft: AircraftState) -> float:
+    """The drift course, never more than 75° from the current course (a drift, not a turn)."""
+    course = _course(aircraft)
+    limit = math.radians(75.0)
+    turn = math.remainder(target_rad - course, 2.0 * math.pi)
+    if abs(turn) > limit:
+        return course + math.copysign(limit, turn)
+    return target_rad
+
+
 def _start_drift(
     state: AvoidanceState,
     aircraft: AircraftState,
@@ -414,12 +447,8 @@ def _start_drift(
     at ``max_drift_rad``, and never more than 75° from the current course)."""
     reference = math.atan2(cp.tangent_east, cp.tangent_north)
     deviation = min(deviation_rad, config.max_drift_rad)
-    target = drift_course_rad(reference, side, deviation)
+    target = _limited_target(drift_course_rad(reference, side, deviation), aircraft)
     course = _course(aircraft)
-    limit = math.radians(75.0)
-    turn = math.remainder(target - course, 2.0 * math.pi)
-    if abs(turn) > limit:
-        target = course + math.copysign(limit, turn)
     path = drift_path(
         (aircraft.east_m, aircraft.north_m),
         course,
@@ -501,90 +530,220 @@ def avoidance_on_sample(
         return replace(state, pending_events=state.pending_events + tuple(events))
     if new:
         events.append(Advisory(ret.t_s, AdvisoryLevel.TA, ret.distance_m))
-    moving = is_moving(track, dcfg)
-    tau = math.inf
-    if moving:
-        closing = closing_speed_mps(
-            track,
-            (aircraft.east_m, aircraft.north_m),
-            (aircraft.v_east_mps, aircraft.v_north_mps),
-            ret.t_s,
-            dcfg,
-        )
-        tau = time_to_go_s(ret.distance_m, closing)
-        category = config.table.classify_moving(ret.distance_m, tau)
-    else:
-        category = config.table.classify(ret.distance_m)
-    state, cp = _project_original(state, aircraft)
-    kappa = cp.curvature_1pm
-    position = (aircraft.east_m, aircraft.north_m, aircraft.up_m)
+    state = _lateral_decision(state, track, ret, aircraft, config, events)
+    return replace(state, pending_events=state.pending_events + tuple(events))
 
-    def detection(direction: Direction) -> Detection:
-        return Detection(
+
+def _assess(
+    track: Track, ret: ObstacleReturn, aircraft: AircraftState, config: AdaptedPathConfig
+) -> tuple[Category, float, bool] | None:
+    """``(category, time to go, moving)`` of a return whose track may need a manoeuvre now, or
+    None when it needs none yet: its motion is still unknown (and it is farther than Table 2's
+    near distance, so there is time to learn it), or it is traffic that is not closing, or
+    traffic whose time to go is above ``ra_time_to_go_s`` (and farther than near: the TA
+    stands, the RA waits)."""
+    dcfg, table = config.detection, config.table
+    near = ret.distance_m < table.near_m
+    if not motion_known(track, dcfg) and not near:
+        return None
+    if not is_moving(track, dcfg):
+        return table.classify(ret.distance_m), math.inf, False
+    closing = closing_speed_mps(
+        track,
+        (aircraft.east_m, aircraft.north_m),
+        (aircraft.v_east_mps, aircraft.v_north_mps),
+        ret.t_s,
+        dcfg,
+    )
+    tau = time_to_go_s(ret.distance_m, closing)
+    if math.isinf(tau) or (tau > table.ra_time_to_go_s and not near):
+        return None
+    return table.classify_moving(ret.distance_m, tau), tau, True
+
+
+def _lateral_decision(
+    state: AvoidanceState,
+    track: Track,
+    ret: ObstacleReturn,
+    aircraft: AircraftState,
+    config: AdaptedPathConfig,
+    events: list[Event],
+) -> AvoidanceState:
+    """The RA side of an obstacle return: a manoeuvre only for a track that needs one now
+    (:func:`_assess`) and that threatens the path still to be flown (:func:`_threatens`); a new
+    drift from nominal flight or a rejoin, or a turn further out during a drift. Everything else
+    is remembered (the track) and changes nothing."""
+    assessed = _assess(track, ret, aircraft, config)
+    if assessed is None:
+        return state
+    category, tau, moving = assessed
+    # hysteresis: a track the drift already answers must come a quarter closer to escalate
+    margin = 0.75 if track.id in state.manoeuvre_tracks else 1.0
+    if not _threatens(state, track, aircraft, config, margin * config.clearance_m):
+        return state
+    state, cp = _project_original(state, aircraft)
+    drifting = state.phase is Phase.DRIFT and state.category is not None
+    if drifting:
+        assert state.category is not None and state.side is not None
+        category = more_severe(category, state.category)
+        reference = math.atan2(cp.tangent_east, cp.tangent_north)
+        sign = 1.0 if state.side is Direction.RIGHT else -1.0
+        deviation = sign * math.remainder(state.drift_course_rad - reference, 2.0 * math.pi)
+        side, least = state.side, deviation + config.deviation_step_rad
+    else:
+        side, least = side_from_curvature(cp.curvature_1pm, config), 0.0
+    state = replace(state, manoeuvre_tracks=state.manoeuvre_tracks | {track.id})
+    side, deviation, clear = _choose_drift(state, aircraft, cp, category, side, least, config)
+    events.extend(_close_record(state, ret.t_s))  # the open drift or rejoin ends here
+    manoeuvre = state.manoeuvre_tracks if drifting else frozenset({track.id})
+    state = _start_drift(
+        state, aircraft, cp, category, side, deviation, ret.distance_m, ret.t_s, config
+    )
+    state = replace(state, manoeuvre_tracks=manoeuvre, replan_requested=not clear)
+    position = (aircraft.east_m, aircraft.north_m, aircraft.up_m)
+    events.append(
+        Detection(
             ret.t_s,
             ret.distance_m,
             category,
-            direction,
-            kappa,
+            side,
+            cp.curvature_1pm,
             position,
             ret.hit_enu_m,
             track.id,
             tau,
             moving,
         )
+    )
+    events.append(Advisory(ret.t_s, AdvisoryLevel.RA, ret.distance_m))
+    return state
 
-    if moving and math.isinf(tau):
-        # Traffic that is not closing: remembered (TA above), no manoeuvre.
-        return replace(state, pending_events=state.pending_events + tuple(events))
-    table = config.table
-    if state.phase is Phase.DRIFT and state.category is not None and state.side is not None:
-        side = state.side
-        sign = 1.0 if side is Direction.RIGHT else -1.0
-        reference = math.atan2(cp.tangent_east, cp.tangent_north)
-        deviation = sign * math.remainder(state.drift_course_rad - reference, 2.0 * math.pi)
-        established = (
-            abs(math.remainder(_course(aircraft) - state.drift_course_rad, 2.0 * math.pi))
-            < config.established_rad
-        )
-        replan = None
-        if category.severity > state.category.severity:
-            # escalation: the larger Table 2 angle (at least as far out as now)
-            replan = (
-                category,
-                max(
-                    table.drift_rad(category),
-                    deviation + table.drift_rad(category) - table.drift_rad(state.category),
-                ),
-            )
-        elif track.id not in state.manoeuvre_tracks or established:
-            # something on the drift line itself: turn further out by its Table 2 angle
-            replan = state.category, deviation + table.drift_rad(category)
-        if replan is not None:
-            events.extend(_close_record(state, ret.t_s))
-            state = _start_drift(
-                state, aircraft, cp, replan[0], side, replan[1], ret.distance_m, ret.t_s, config
-            )
-            events.append(detection(side))
-            events.append(Advisory(ret.t_s, AdvisoryLevel.RA, ret.distance_m))
-        state = replace(state, manoeuvre_tracks=state.manoeuvre_tracks | {track.id})
-    else:
-        events.extend(_close_record(state, ret.t_s))  # an open rejoin ends here
-        side = side_from_curvature(kappa, config)
-        state = _start_drift(
-            state,
-            aircraft,
-            cp,
-            category,
-            side,
-            table.drift_rad(category),
-            ret.distance_m,
-            ret.t_s,
-            config,
-        )
-        state = replace(state, manoeuvre_tracks=frozenset({track.id}))
-        events.append(detection(side))
-        events.append(Advisory(ret.t_s, AdvisoryLevel.RA, ret.distance_m))
-    return replace(state, pending_events=state.pending_events + tuple(events))
+
+def _path_ahead_m(path: BezierPath, s_m: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Positions (east, north; m) at arc lengths ``s_m``, beyond the end along the end tangent
+    (as the follower flies it)."""
+    inside = np.minimum(s_m, path.length_m)
+    xy = path.position(inside)
+    beyond = s_m - inside
+    if np.any(beyond > 0.0):
+        te, tn = (float(c) for c in path.tangent(path.length_m))
+        xy = xy + beyond[:, None] * np.array((te, tn))[None, :]
+    return xy
+
+
+def _predicted_clearance_m(
+    path: BezierPath,
+    s_from_m: float,
+    tracks: tuple[Track, ...],
+    aircraft: AircraftState,
+    config: AdaptedPathConfig,
+) -> float:
+    """Least predicted horizontal distance (m) between the aircraft flying ``path`` from
+    ``s_from_m`` at its ground speed for ``threat_horizon_s`` and each narrow track: a static
+    track's remembered points (:func:`_track_points`), a moving track's remembered position
+    moved on with its velocity at the same times (its closest approach). ``inf`` without
+    tracks."""
+    dcfg = config.detection
+    speed = max(math.hypot(aircraft.v_east_mps, aircraft.v_north_mps), 1.0)
+    length = speed * config.threat_horizon_s
+    s = s_from_m + np.linspace(0.0, length, max(math.ceil(length / 5.0), 1) + 1)
+    xy = _path_ahead_m(path, s)
+    t = (s - s_from_m) / speed
+    best = math.inf
+    for tr in tracks:
+        if track_extent_m(tr) > dcfg.wide_obstacle_m:
+            continue
+        if is_moving(tr, dcfg):
+            v = track_velocity_en_mps(tr, dcfg)
+            assert v is not None
+            pe, pn = memory_position_en_m(tr, aircraft.t_s, dcfg)
+            d = np.hypot(xy[:, 0] - (pe + v[0] * t), xy[:, 1] - (pn + v[1] * t))
+            best = min(best, float(d.min()))
+            continue
+        for pe, pn in _track_points(tr, aircraft.t_s, dcfg):
+            best = min(best, float(np.hypot(xy[:, 0] - pe, xy[:, 1] - pn).min()))
+    return best
+
+
+def _threatens(
+    state: AvoidanceState,
+    track: Track,
+    aircraft: AircraftState,
+    config: AdaptedPathConfig,
+    clearance_m: float,
+) -> bool:
+    """A track is a threat when its predicted closest approach to the path still to be flown
+    (the current path from the aircraft's closest point) is inside ``clearance_m``."""
+    cp = state.path.closest_point((aircraft.east_m, aircraft.north_m), state.path_hint)
+    return _predicted_clearance_m(state.path, cp.s_m, (track,), aircraft, config) < clearance_m
+
+
+def _choose_drift(
+    state: AvoidanceState,
+    aircraft: AircraftState,
+    cp: ClosestPoint,
+    category: Category,
+    preferred: Direction,
+    least_rad: float,
+    config: AdaptedPathConfig,
+) -> tuple[Direction, float, bool]:
+    """The drift to fly: ``(side, deviation from the original course, clear)``.
+
+    Candidates: the preferred side from ``max(Table 2 angle, least_rad)``, the other side from
+    the Table 2 angle, each in steps of ``deviation_step_rad`` up to ``max_drift_rad``. The
+    first that keeps ``clearance_m`` from every remembered track (predicted) wins, in the
+    order: preferred at its first angle, other at its first angle, then both sides step by
+    step (preferred first). None clear: the candidate at the bound with the larger clearance,
+    and ``clear`` False (the drift cannot clear: hand over to replanning)."""
+    bound = config.max_drift_rad
+    step = config.deviation_step_rad
+    table_rad = min(config.table.drift_rad(category), bound)
+    other = Direction.LEFT if preferred is Direction.RIGHT else Direction.RIGHT
+    starts = {preferred: min(max(table_rad, least_rad), bound), other: table_rad}
+    order: list[tuple[Direction, float]] = [(preferred, starts[preferred]), (other, table_rad)]
+    k = 1
+    while any(starts[side] + k * step < bound + step for side in (preferred, other)):
+        for side in (preferred, other):
+            dev = starts[side] + k * step
+            if dev < bound + step:
+                order.append((side, min(dev, bound)))
+        k += 1
+    ahead = tuple(
+        tr
+        for tr in state.tracks
+        if not _is_passed(tr, aircraft, _course(aircraft), config.detection, config)
+    )
+    best: tuple[float, Direction, float] = (-math.inf, preferred, bound)
+    for side, dev in order:
+        clearance = _drift_clearance_m(state, aircraft, cp, side, dev, ahead, config)
+        if clearance >= config.clearance_m:
+            return side, dev, True
+        if dev >= bound and clearance > best[0]:
+            best = (clearance, side, dev)
+    return best[1], best[2], False
+
+
+def _drift_clearance_m(
+    state: AvoidanceState,
+    aircraft: AircraftState,
+    cp: ClosestPoint,
+    side: Direction,
+    deviation_rad: float,
+    tracks: tuple[Track, ...],
+    config: AdaptedPathConfig,
+) -> float:
+    """Predicted clearance (m) of the drift path ``deviation_rad`` to ``side`` from the
+    remembered ``tracks``."""
+    reference = math.atan2(cp.tangent_east, cp.tangent_north)
+    target = _limited_target(drift_course_rad(reference, side, deviation_rad), aircraft)
+    path = drift_path(
+        (aircraft.east_m, aircraft.north_m),
+        _course(aircraft),
+        target,
+        config.drift_extra_m,
+        config,
+    )
+    return _predicted_clearance_m(path, 0.0, tracks, aircraft, config)
 
 
 def _track_points(track: Track, t_s: float, config: DetectionConfig) -> list[tuple[float, float]]:
@@ -738,6 +897,7 @@ def avoidance_update(
                 junction_s_m=junction,
                 record_start_s=t,
                 manoeuvre_tracks=frozenset(),
+                replan_requested=False,
             )
             pending_path = path
         elif passed:

@@ -24,19 +24,37 @@ lateral drift, when
 
 Everything else is an OBSTACLE return. Terrain returns are never discarded.
 
-Tracks (:func:`associate`): returns of the same object are associated by the proximity of their hit
-points (horizontal distance to the track's predicted position within ``association_gate_m``). A
-static object gives hit points that stay put (up to the ±1 m range noise and the footprint moving
-over its surface); a moving one shows a drifting hit point. The object's horizontal velocity is the
-least-squares slope of its hit points over the last ``motion_window_s`` (two returns: their
-difference); it counts as moving when that fit spans at least ``motion_min_span_s`` and its
-component along the line of sight exceeds :func:`motion_threshold_mps`: ``moving_speed_mps``
-plus what a static object can fake over the fit's span (the noise of a 0.1 s difference of ±1 m
-ranges alone is up to 20 m/s, and the footprint sliding from a tree's centre to its edge moves the
-hit point radially by its radius). The across component is left out: a beam sweeping over a wide
-static surface moves the hit point across, see :func:`is_moving`. Closing speed is the
-aircraft's velocity minus the object's (the object's only when it counts as moving), along the
-horizontal line of sight; the time to go is ``tau = D / closing`` (``inf`` when not closing).
+Tracks (:func:`associate`): ONE tracker for every source of position measurements. A
+measurement is anything with ``t_s``, ``hit_enu_m`` (where the object was seen, ENU m) and
+``origin_enu_m`` (where it was seen from): a laser return today (:class:`ObstacleReturn`); more
+beams, or an ADS-B report (its position as ``hit_enu_m``, the own position as origin), feed the
+same :func:`associate` later. A measurement joins the track whose predicted position is nearest
+within the gate:
+
+- a static track (its motion classified, see below) or a moving one: horizontal distance to the
+  track's remembered position (a mover's extrapolated with its velocity) within
+  ``association_gate_m`` (plus ``velocity_slack_mps`` per second since the last return for a
+  mover);
+- a track whose motion is not yet known (its returns span less than ``motion_min_span_s``): it
+  may be a mover coming towards the aircraft, so its gate grows along the line of sight towards
+  the aircraft by ``max_object_speed_mps`` per second since its last return (at most
+  ``memory_extrapolation_s``); across the line of sight it stays ``association_gate_m``. A scan
+  weave that crosses a head-on intruder every few seconds so keeps it one track.
+
+Motion (:func:`is_moving`): the object's horizontal velocity is the least-squares slope of its
+hit points (world frame: the aircraft's own motion is removed by construction, the hit point is
+``origin + range * direction``) over the last ``motion_window_s``. With one beam only the
+component along the line of sight (the range rate) is observable while the beam stays on the
+object; the across component shows only when the object is ranged from different directions. A
+track counts as moving when its fit spans at least ``motion_min_span_s`` (two returns 1 s apart
+at least) and the fitted speed along the line of sight exceeds :func:`motion_threshold_mps`:
+``moving_speed_mps`` plus ``motion_sigmas`` standard errors of the slope (the ±1 m range noise,
+uniform, over the fit's time spread) plus what the footprint sliding over a static surface can
+fake (at most the spread of the hits across the line of sight, at most ``surface_depth_m``, over
+the fit's span). The time to go is ``tau = -r / r_dot`` (:func:`time_to_go_s`): ``r`` the
+horizontal distance to the hit, ``r_dot`` the rate the distance changes, from the relative
+velocity (the object's only when it counts as moving) along the line of sight; the truth side
+(:func:`sna.world.separation.time_to_go_s`) uses the same definition on the true geometry.
 """
 
 from __future__ import annotations
@@ -44,7 +62,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 from enum import StrEnum
-from typing import NamedTuple
+from typing import NamedTuple, Protocol
 
 from sna.avoidance.categories import Category, Direction
 from sna.errors import InputError
@@ -53,13 +71,16 @@ from sna.sensing.laser import PerceivedSample
 __all__ = [
     "Detection",
     "DetectionConfig",
+    "Measurement",
     "ObstacleReturn",
     "ReturnKind",
     "Track",
     "associate",
     "closing_speed_mps",
+    "gate_distance_m",
     "is_moving",
     "memory_position_en_m",
+    "motion_known",
     "motion_threshold_mps",
     "perceive_return",
     "radial_velocity_mps",
@@ -90,12 +111,19 @@ class DetectionConfig:
     """A beam pointing down by at least this angle gives a terrain return."""
     association_gate_m: float = 12.0
     """A return joins a track when its hit point is this close (horizontally) to the track."""
-    motion_window_s: float = 2.0
+    max_object_speed_mps: float = 35.0
+    """Fastest object the gate of a track of unknown motion allows for (towards the aircraft,
+    along the line of sight)."""
+    velocity_slack_mps: float = 3.0
+    """A moving track's gate grows by this per second since its last return (velocity error)."""
+    motion_window_s: float = 5.0
     """Velocity fit over the hits of the last this many seconds."""
-    motion_min_span_s: float = 0.3
-    """A velocity fit needs hits spanning at least this long."""
-    moving_speed_mps: float = 4.0
-    """Least radial speed of a moving obstacle (plus the short-fit allowance below)."""
+    motion_min_span_s: float = 0.9
+    """A velocity fit needs hits spanning at least this long (the motion is unknown before)."""
+    moving_speed_mps: float = 2.0
+    """Least radial speed of a moving obstacle (plus the allowances below)."""
+    motion_sigmas: float = 3.0
+    """Standard errors of the fitted slope a moving track must exceed."""
     range_noise_m: float = 1.0
     """Bound of the range noise (Table 1: ±1 m)."""
     surface_depth_m: float = 5.0
@@ -106,7 +134,7 @@ class DetectionConfig:
     memory_extrapolation_s: float = 10.0
     """A moving track's remembered position is extrapolated this long at most after its last
     return; beyond that its position is unknown and it no longer holds a manoeuvre."""
-    max_hits_per_track: int = 64
+    max_hits_per_track: int = 256
     """Hits kept per track for the velocity fit (the bounding box keeps all of them)."""
 
     def __post_init__(self) -> None:
@@ -115,7 +143,10 @@ class DetectionConfig:
                 raise InputError(f"{name}: must be finite, got {getattr(self, name)!r}")
         for name in (
             "association_gate_m",
+            "max_object_speed_mps",
+            "velocity_slack_mps",
             "motion_window_s",
+            "motion_sigmas",
             "motion_min_span_s",
             "moving_speed_mps",
             "wide_obstacle_m",
@@ -219,28 +250,38 @@ class _Recent(NamedTuple):
     velocity_en_mps: tuple[float, float] | None
     mean_en_m: tuple[float, float]
     t_first_s: float
+    time_spread_s2: float
+    """Sum of squared deviations of the hit times from their mean (s²): the slope's leverage."""
+    across_spread_m: float
+    """Spread of the hits across the latest line of sight (m)."""
 
 
 def _recent_stats(track: Track, config: DetectionConfig) -> _Recent:
-    """The least-squares velocity, the mean position and the first time of the recent hits,
-    computed once per track (tracks are immutable; every return makes a new one) and config:
-    a manager asks for them for every track on every return."""
+    """The least-squares velocity, the mean position, the first time and the spreads of the
+    recent hits, computed once per track (tracks are immutable; every return makes a new one)
+    and config: a manager asks for them for every track on every return."""
     cached = track._recent
     if cached is not None and cached[0] is config:
         return cached[1]
-    t_last = track.hits[-1][0]
+    t_last, le, ln, _, loe, lon = track.hits[-1]
     recent = [h for h in track.hits if h[0] >= t_last - config.motion_window_s]
     n = len(recent)
     e_mean = sum(h[1] for h in recent) / n
     n_mean = sum(h[2] for h in recent) / n
+    t_mean = sum(h[0] for h in recent) / n
+    stt = sum((h[0] - t_mean) ** 2 for h in recent)
     velocity = None
     if n >= 2 and recent[-1][0] - recent[0][0] >= config.motion_min_span_s:
-        t_mean = sum(h[0] for h in recent) / n
-        stt = sum((h[0] - t_mean) ** 2 for h in recent)
         ve = sum((h[0] - t_mean) * (h[1] - e_mean) for h in recent) / stt
         vn = sum((h[0] - t_mean) * (h[2] - n_mean) for h in recent) / stt
         velocity = (ve, vn)
-    stats = _Recent(velocity, (e_mean, n_mean), recent[0][0])
+    d = math.hypot(le - loe, ln - lon)
+    across = 0.0
+    if d > 1e-9:
+        ae, an = -(ln - lon) / d, (le - loe) / d
+        offsets = [h[1] * ae + h[2] * an for h in recent]
+        across = max(offsets) - min(offsets)
+    stats = _Recent(velocity, (e_mean, n_mean), recent[0][0], stt, across)
     object.__setattr__(track, "_recent", (config, stats))
     return stats
 
@@ -250,6 +291,12 @@ def track_velocity_en_mps(track: Track, config: DetectionConfig) -> tuple[float,
     ``motion_window_s``; ``None`` when fewer than two hits or they span less than
     ``motion_min_span_s``."""
     return _recent_stats(track, config).velocity_en_mps
+
+
+def motion_known(track: Track, config: DetectionConfig) -> bool:
+    """True once the track's recent hits span ``motion_min_span_s``: moving or static is then
+    decided (:func:`is_moving`); before, the object may be either."""
+    return track_velocity_en_mps(track, config) is not None
 
 
 def radial_velocity_mps(track: Track, config: DetectionConfig) -> float | None:
@@ -266,7 +313,8 @@ def radial_velocity_mps(track: Track, config: DetectionConfig) -> float | None:
 
 
 def is_moving(track: Track, config: DetectionConfig) -> bool:
-    """True when the hit point moves along the line of sight at ``moving_speed_mps`` or more.
+    """True when the hit point moves along the line of sight faster than
+    :func:`motion_threshold_mps`.
 
     Only the radial component counts: a beam sweeping over a wide static surface (a ridge, a
     wall) during a turn moves the hit point ACROSS the line of sight at ``D`` times the turn
@@ -278,19 +326,35 @@ def is_moving(track: Track, config: DetectionConfig) -> bool:
     radial = radial_velocity_mps(track, config)
     if radial is None:
         return False
-    t_last = track.hits[-1][0]
-    t_first = _recent_stats(track, config).t_first_s
-    return abs(radial) >= motion_threshold_mps(t_last - t_first, config)
-
-
-def motion_threshold_mps(span_s: float, config: DetectionConfig) -> float:
-    """Radial hit-point speed (m/s) above which a track counts as moving, for hits spanning
-    ``span_s``: ``moving_speed_mps + (2 range_noise_m + surface_depth_m) / span_s``. A static
-    object's hit point moves radially by up to twice the range noise plus the depth of its
-    surface the footprint slides over (centre to edge of a 5 m tree), so short fits need more."""
-    return config.moving_speed_mps + (2.0 * config.range_noise_m + config.surface_depth_m) / max(
-        span_s, 1e-9
+    stats = _recent_stats(track, config)
+    span = track.hits[-1][0] - stats.t_first_s
+    return abs(radial) >= motion_threshold_mps(
+        span, config, stats.time_spread_s2, stats.across_spread_m
     )
+
+
+def motion_threshold_mps(
+    span_s: float,
+    config: DetectionConfig,
+    time_spread_s2: float | None = None,
+    across_spread_m: float | None = None,
+) -> float:
+    """Radial hit-point speed (m/s) above which a track counts as moving, for hits spanning
+    ``span_s``: ``moving_speed_mps + motion_sigmas * sigma + slide / span_s``.
+
+    ``sigma = (range_noise_m / sqrt(3)) / sqrt(time_spread_s2)`` is the standard error of the
+    least-squares slope for uniform ±``range_noise_m`` noise (without ``time_spread_s2``: two
+    hits at the ends of the span, ``span² / 2``); ``slide = min(surface_depth_m,
+    across_spread_m)`` is how far the footprint can slide radially over a static surface (a
+    tree's front is at most its radius deep, and the hits then spread at least that far across
+    the line of sight; without ``across_spread_m``: ``surface_depth_m``)."""
+    span = max(span_s, 1e-9)
+    stt = 0.5 * span * span if time_spread_s2 is None else max(time_spread_s2, 1e-18)
+    sigma = config.range_noise_m / math.sqrt(3.0) / math.sqrt(stt)
+    slide = config.surface_depth_m
+    if across_spread_m is not None:
+        slide = min(slide, across_spread_m)
+    return config.moving_speed_mps + config.motion_sigmas * sigma + slide / span
 
 
 def memory_position_en_m(track: Track, t_s: float, config: DetectionConfig) -> tuple[float, float]:
@@ -306,11 +370,46 @@ def memory_position_en_m(track: Track, t_s: float, config: DetectionConfig) -> t
     return _recent_stats(track, config).mean_en_m
 
 
+class Measurement(Protocol):
+    """What the tracker takes from any sensor: when, where the object was seen and from where
+    (ENU m). :class:`ObstacleReturn` is one."""
+
+    @property
+    def t_s(self) -> float: ...
+    @property
+    def origin_enu_m(self) -> Vec3: ...
+    @property
+    def hit_enu_m(self) -> Vec3: ...
+
+
+def gate_distance_m(track: Track, measurement: Measurement, config: DetectionConfig) -> float:
+    """Horizontal distance (m) of ``measurement`` from ``track``'s prediction, less what the
+    track's motion allows for (see the module docstring): compare with ``association_gate_m``."""
+    e, n, _ = measurement.hit_enu_m
+    dt = max(min(measurement.t_s - track.last_t_s, config.memory_extrapolation_s), 0.0)
+    pe, pn = memory_position_en_m(track, measurement.t_s, config)
+    de, dn = e - pe, n - pn
+    if motion_known(track, config):
+        slack = config.velocity_slack_mps * dt if is_moving(track, config) else 0.0
+        return max(math.hypot(de, dn) - slack, 0.0)
+    oe, on, _ = measurement.origin_enu_m
+    d = math.hypot(e - oe, n - on)
+    if d < 1e-9:
+        return math.hypot(de, dn)
+    le, ln = (e - oe) / d, (n - on) / d
+    radial = de * le + dn * ln  # < 0: the object came closer
+    across = -de * ln + dn * le
+    if radial < 0.0:
+        radial = min(radial + config.max_object_speed_mps * dt, 0.0)
+    return math.hypot(radial, across)
+
+
 def associate(
-    tracks: tuple[Track, ...], ret: ObstacleReturn, config: DetectionConfig, next_id: int
+    tracks: tuple[Track, ...], ret: Measurement, config: DetectionConfig, next_id: int
 ) -> tuple[tuple[Track, ...], int, bool]:
-    """Add ``ret`` to the nearest track within the gate, or start a new track with id
-    ``next_id``. Returns ``(tracks, index of the track that got the return, is_new)``.
+    """Add ``ret`` to the track of the smallest :func:`gate_distance_m` within
+    ``association_gate_m``, or start a new track with id ``next_id``. Returns ``(tracks, index
+    of the track that got the return, is_new)``.
 
     Pure: the input tuple is not changed; the updated track replaces the old one in place.
     """
@@ -319,9 +418,7 @@ def associate(
     best_d = config.association_gate_m
     for i, track in enumerate(tracks):
         _, le, ln, _, _, _ = track.hits[-1]
-        d = math.hypot(e - le, n - ln)
-        pe, pn = memory_position_en_m(track, ret.t_s, config)
-        d = min(d, math.hypot(e - pe, n - pn))
+        d = min(math.hypot(e - le, n - ln), gate_distance_m(track, ret, config))
         if d <= best_d:
             best_i, best_d = i, d
     hit = (ret.t_s, e, n, u, ret.origin_enu_m[0], ret.origin_enu_m[1])
@@ -366,7 +463,8 @@ def closing_speed_mps(
 
 
 def time_to_go_s(distance_m: float, closing_mps: float) -> float:
-    """``tau = D / closing speed`` (s); ``inf`` when the distance does not shrink."""
+    """``tau = -r / r_dot`` (s) with ``r = distance_m`` and ``r_dot = -closing_mps``; ``inf``
+    when the distance does not shrink."""
     if closing_mps <= 0.0:
         return math.inf
     return max(distance_m, 0.0) / closing_mps

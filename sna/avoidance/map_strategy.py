@@ -32,7 +32,8 @@
 :class:`~sna.avoidance.strategy.AdaptedPathStrategy` on detection, handing over to the replanned
 path once the map holds the obstacle: once a drift episode of the adapted manager is
 ``handover_delay_s`` old (its further turns out and escalations do not restart the clock), the
-map part replans (rate-limited) around everything the map holds; a found path
+map part replans (rate-limited) around everything the map holds (at once, without the delay,
+when the drift cannot keep the clearance within its bounded deviation); a found path
 closes the drift record, is swapped in and the adapted manager goes back to nominal (it keeps
 its tracks, its advisories and its vertical avoidance). While the replanned path is flown, a new
 drift of the adapted manager is let through only for a return that threatens the flown path (its
@@ -717,7 +718,8 @@ class CombinedStrategy:
             self._drift_since_s = st.record_start_s
         if aircraft.t_s < m._next_replan_s:
             return None
-        if aircraft.t_s < self._drift_since_s + m.config.handover_delay_s:
+        early = aircraft.t_s < self._drift_since_s + m.config.handover_delay_s
+        if early and not st.replan_requested:  # a drift that cannot clear replans at once
             return None
         cp = m.reference.closest_point((aircraft.east_m, aircraft.north_m), m._ref_hint)
         m._ref_hint = cp

@@ -36,6 +36,7 @@ __all__ = [
     "brute_force_min_separation",
     "compile_kernels",
     "signed_distance_m",
+    "time_to_go_s",
 ]
 
 _INF = math.inf
@@ -82,6 +83,30 @@ def signed_distance_m(
         )
         return math.hypot(*(max(v, 0.0) for v in q)) + min(max(q), 0.0)
     raise TypeError(f"not an obstacle shape: {obstacle!r}")
+
+
+def time_to_go_s(
+    obstacle: VerticalCylinder | Box | Sphere,
+    position_enu_m: tuple[float, float, float],
+    velocity_enu_mps: tuple[float, float, float],
+    t_s: float,
+    dt_s: float = 0.05,
+) -> float:
+    """The true time to go ``tau = -r / r_dot`` (s) of an aircraft at ``position_enu_m`` moving
+    at ``velocity_enu_mps`` to ``obstacle`` at ``t_s``: ``r`` the distance to its surface
+    (:func:`signed_distance_m`), ``r_dot`` its rate (central difference over ``dt_s``, both
+    moving). ``inf`` when the distance does not shrink. The aircraft's side estimates the same
+    quantity (:func:`sna.avoidance.detection.time_to_go_s`)."""
+    r = signed_distance_m(obstacle, position_enu_m, t_s)
+
+    def at(dt: float) -> float:
+        p = tuple(c + v * dt for c, v in zip(position_enu_m, velocity_enu_mps, strict=True))
+        return signed_distance_m(obstacle, p, t_s + dt)  # type: ignore[arg-type]
+
+    r_dot = (at(dt_s) - at(-dt_s)) / (2.0 * dt_s)
+    if r_dot >= 0.0:
+        return math.inf
+    return max(r, 0.0) / -r_dot
 
 
 def brute_force_height_above_ground_m(
