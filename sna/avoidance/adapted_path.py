@@ -184,6 +184,8 @@ class AdaptedPathConfig:
     """Bound of the deviation from the original course (``[avoidance] max_deviation_deg``)."""
     deviation_step_rad: float = math.radians(5.0)
     """Step of the drift candidates beyond the Table 2 angle (and of a turn further out)."""
+    lost_after_s: float = 0.25
+    """A track of unknown motion without a return for this long is decided as static."""
     threat_horizon_s: float = 25.0
     """How far ahead (in time, at the ground speed) the path still to be flown is checked for
     threats and drift candidates for clearance."""
@@ -387,6 +389,8 @@ class AvoidanceState:
     pending_path: BezierPath | None = None
     pending_events: tuple[Event, ...] = ()
     replan_requested: bool = False
+    decided_tracks: frozenset[int] = frozenset()
+    """Tracks lost before their motion was known that were decided as static (once)."""
     """The current drift cannot keep ``clearance_m`` within ``max_drift_rad``: a strategy with a
     planner replans now (:class:`~sna.avoidance.map_strategy.CombinedStrategy`)."""
 
@@ -534,16 +538,32 @@ def avoidance_on_sample(
     return replace(state, pending_events=state.pending_events + tuple(events))
 
 
+class _Cue(NamedTuple):
+    """What a lateral decision is about: a return (its time, horizontal distance ``D`` and hit
+    point), or a track lost before its motion was known (its last return)."""
+
+    t_s: float
+    distance_m: float
+    hit_enu_m: Vec3
+
+
 def _assess(
-    track: Track, ret: ObstacleReturn, aircraft: AircraftState, config: AdaptedPathConfig
+    track: Track,
+    ret: _Cue | ObstacleReturn,
+    aircraft: AircraftState,
+    config: AdaptedPathConfig,
+    lost: bool = False,
 ) -> tuple[Category, float, bool] | None:
     """``(category, time to go, moving)`` of a return whose track may need a manoeuvre now, or
     None when it needs none yet: its motion is still unknown (and it is farther than Table 2's
     near distance, so there is time to learn it), or it is traffic that is not closing, or
     traffic whose time to go is above ``ra_time_to_go_s`` (and farther than near: the TA
-    stands, the RA waits)."""
+    stands, the RA waits). A ``lost`` track (no return for ``lost_after_s`` before its motion
+    was known) is taken for static: nothing more will be learnt about it."""
     dcfg, table = config.detection, config.table
     near = ret.distance_m < table.near_m
+    if lost:
+        return table.classify(ret.distance_m), math.inf, False
     if not motion_known(track, dcfg) and not near:
         return None
     if not is_moving(track, dcfg):
@@ -564,16 +584,17 @@ def _assess(
 def _lateral_decision(
     state: AvoidanceState,
     track: Track,
-    ret: ObstacleReturn,
+    ret: _Cue | ObstacleReturn,
     aircraft: AircraftState,
     config: AdaptedPathConfig,
     events: list[Event],
+    lost: bool = False,
 ) -> AvoidanceState:
     """The RA side of an obstacle return: a manoeuvre only for a track that needs one now
     (:func:`_assess`) and that threatens the path still to be flown (:func:`_threatens`); a new
     drift from nominal flight or a rejoin, or a turn further out during a drift. Everything else
     is remembered (the track) and changes nothing."""
-    assessed = _assess(track, ret, aircraft, config)
+    assessed = _assess(track, ret, aircraft, config, lost)
     if assessed is None:
         return state
     category, tau, moving = assessed
@@ -594,6 +615,8 @@ def _lateral_decision(
         side, least = side_from_curvature(cp.curvature_1pm, config), 0.0
     state = replace(state, manoeuvre_tracks=state.manoeuvre_tracks | {track.id})
     side, deviation, clear = _choose_drift(state, aircraft, cp, category, side, least, config)
+    if drifting and side is state.side and abs(deviation - state.drift_rad) < 1e-9:
+        return replace(state, replan_requested=not clear)  # already flying it
     events.extend(_close_record(state, ret.t_s))  # the open drift or rejoin ends here
     manoeuvre = state.manoeuvre_tracks if drifting else frozenset({track.id})
     state = _start_drift(
@@ -616,6 +639,32 @@ def _lateral_decision(
         )
     )
     events.append(Advisory(ret.t_s, AdvisoryLevel.RA, ret.distance_m))
+    return state
+
+
+def _decide_lost(
+    state: AvoidanceState, aircraft: AircraftState, config: AdaptedPathConfig, events: list[Event]
+) -> AvoidanceState:
+    """Tracks whose returns stopped (``lost_after_s``) before their motion was known are decided
+    once, as static obstacles at their remembered position (a scan weave that crosses an object
+    once gives a burst of a few tenths of a second: waiting for more could be too late)."""
+    dcfg = config.detection
+    t = aircraft.t_s
+    lost = [
+        tr
+        for tr in state.tracks
+        if tr.id not in state.decided_tracks
+        and t - tr.last_t_s > config.lost_after_s
+        and not motion_known(tr, dcfg)
+        and track_extent_m(tr) <= dcfg.wide_obstacle_m
+    ]
+    for tr in lost:
+        pe, pn = memory_position_en_m(tr, t, dcfg)
+        distance = math.hypot(pe - aircraft.east_m, pn - aircraft.north_m)
+        cue = _Cue(tr.last_t_s, distance, tr.last_hit_enu_m)
+        state = _lateral_decision(state, tr, cue, aircraft, config, events, lost=True)
+    if lost:
+        state = replace(state, decided_tracks=state.decided_tracks | {tr.id for tr in lost})
     return state
 
 
@@ -848,6 +897,11 @@ def avoidance_update(
     offset, rejoin once every remembered obstacle of the drift is passed, finish a rejoin once
     the aircraft is back on the original path, forget tracks far behind."""
     t = aircraft.t_s
+    if state.tracks:
+        lost_events: list[Event] = []
+        state = _decide_lost(state, aircraft, config, lost_events)
+        if lost_events:
+            state = replace(state, pending_events=state.pending_events + tuple(lost_events))
     events: list[Event] = list(state.pending_events)
     dt = 0.0 if math.isnan(state.last_update_s) else max(t - state.last_update_s, 0.0)
 
