@@ -742,8 +742,9 @@ def _choose_drift(
     the Table 2 angle, each in steps of ``deviation_step_rad`` up to ``max_drift_rad``. The
     first that keeps ``clearance_m`` from every remembered track (predicted) wins, in the
     order: preferred at its first angle, other at its first angle, then both sides step by
-    step (preferred first). None clear: the candidate at the bound with the larger clearance,
-    and ``clear`` False (the drift cannot clear: hand over to replanning)."""
+    step (preferred first). None clear: the candidate at the bound with the larger clearance
+    (during a drift, ``least_rad > 0``: the preferred side, the one being flown), and ``clear``
+    False (the drift cannot clear: hand over to replanning)."""
     bound = config.max_drift_rad
     step = config.deviation_step_rad
     table_rad = min(config.table.drift_rad(category), bound)
@@ -769,6 +770,8 @@ def _choose_drift(
             return side, dev, True
         if dev >= bound and clearance > best[0]:
             best = (clearance, side, dev)
+    if least_rad > 0.0:  # drifting already: hold the side (no flip-flop at the bound)
+        return preferred, bound, False
     return best[1], best[2], False
 
 

@@ -31,15 +31,12 @@ beams, or an ADS-B report (its position as ``hit_enu_m``, the own position as or
 same :func:`associate` later. A measurement joins the track whose predicted position is nearest
 within the gate:
 
-- a static track (its motion classified, see below) or a moving one: horizontal distance to the
-  track's remembered position (a mover's extrapolated with its velocity) within
-  ``association_gate_m`` (plus ``velocity_slack_mps`` per second since the last return for a
-  mover);
-- a track whose motion is not yet known (its returns span less than ``motion_min_span_s``): it
-  may be a mover coming towards the aircraft, so its gate grows along the line of sight towards
-  the aircraft by ``max_object_speed_mps`` per second since its last return (at most
-  ``memory_extrapolation_s``); across the line of sight it stays ``association_gate_m``. A scan
-  weave that crosses a head-on intruder every few seconds so keeps it one track.
+- horizontal distance to the track's remembered position (a mover's extrapolated with its
+  velocity) within ``association_gate_m``, plus ``velocity_slack_mps`` per second since the
+  last return for a mover. A track of unknown motion gets no more: growing its gate towards
+  the aircraft (for a mover that a scan weave ranges in bursts a few seconds apart) merged
+  neighbouring trees of a forest into spurious movers; such a mover gives one track per burst,
+  each decided as static when lost (:mod:`sna.avoidance.adapted_path`).
 
 Motion (:func:`is_moving`): the object's horizontal velocity is the least-squares slope of its
 hit points (world frame: the aircraft's own motion is removed by construction, the hit point is
@@ -111,9 +108,6 @@ class DetectionConfig:
     """A beam pointing down by at least this angle gives a terrain return."""
     association_gate_m: float = 12.0
     """A return joins a track when its hit point is this close (horizontally) to the track."""
-    max_object_speed_mps: float = 35.0
-    """Fastest object the gate of a track of unknown motion allows for (towards the aircraft,
-    along the line of sight)."""
     velocity_slack_mps: float = 3.0
     """A moving track's gate grows by this per second since its last return (velocity error)."""
     motion_window_s: float = 5.0
@@ -143,7 +137,6 @@ class DetectionConfig:
                 raise InputError(f"{name}: must be finite, got {getattr(self, name)!r}")
         for name in (
             "association_gate_m",
-            "max_object_speed_mps",
             "velocity_slack_mps",
             "motion_window_s",
             "motion_sigmas",
@@ -271,7 +264,7 @@ def _recent_stats(track: Track, config: DetectionConfig) -> _Recent:
     t_mean = sum(h[0] for h in recent) / n
     stt = sum((h[0] - t_mean) ** 2 for h in recent)
     velocity = None
-    if n >= 2 and recent[-1][0] - recent[0][0] >= config.motion_min_span_s:
+    if n >= 2 and recent[-1][0] - recent[0][0] >= config.motion_min_span_s - 1e-6:
         ve = sum((h[0] - t_mean) * (h[1] - e_mean) for h in recent) / stt
         vn = sum((h[0] - t_mean) * (h[2] - n_mean) for h in recent) / stt
         velocity = (ve, vn)
@@ -294,9 +287,10 @@ def track_velocity_en_mps(track: Track, config: DetectionConfig) -> tuple[float,
 
 
 def motion_known(track: Track, config: DetectionConfig) -> bool:
-    """True once the track's recent hits span ``motion_min_span_s``: moving or static is then
-    decided (:func:`is_moving`); before, the object may be either."""
-    return track_velocity_en_mps(track, config) is not None
+    """True once the track's returns span ``motion_min_span_s`` (from its first return): moving
+    or static is then decided (:func:`is_moving`: a track whose recent hits give no fit is
+    static); before, the object may be either."""
+    return track.last_t_s - track.first_t_s >= config.motion_min_span_s - 1e-6
 
 
 def radial_velocity_mps(track: Track, config: DetectionConfig) -> float | None:
@@ -386,22 +380,11 @@ def gate_distance_m(track: Track, measurement: Measurement, config: DetectionCon
     """Horizontal distance (m) of ``measurement`` from ``track``'s prediction, less what the
     track's motion allows for (see the module docstring): compare with ``association_gate_m``."""
     e, n, _ = measurement.hit_enu_m
-    dt = max(min(measurement.t_s - track.last_t_s, config.memory_extrapolation_s), 0.0)
+    dt = max(min(measurement.t_s - track.last_t_s, config.motion_window_s), 0.0)
     pe, pn = memory_position_en_m(track, measurement.t_s, config)
     de, dn = e - pe, n - pn
-    if motion_known(track, config):
-        slack = config.velocity_slack_mps * dt if is_moving(track, config) else 0.0
-        return max(math.hypot(de, dn) - slack, 0.0)
-    oe, on, _ = measurement.origin_enu_m
-    d = math.hypot(e - oe, n - on)
-    if d < 1e-9:
-        return math.hypot(de, dn)
-    le, ln = (e - oe) / d, (n - on) / d
-    radial = de * le + dn * ln  # < 0: the object came closer
-    across = -de * ln + dn * le
-    if radial < 0.0:
-        radial = min(radial + config.max_object_speed_mps * dt, 0.0)
-    return math.hypot(radial, across)
+    slack = config.velocity_slack_mps * dt if is_moving(track, config) else 0.0
+    return max(math.hypot(de, dn) - slack, 0.0)
 
 
 def associate(

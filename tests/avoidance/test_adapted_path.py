@@ -3,7 +3,6 @@ advisories and the vertical (PULL_UP) avoidance, on real Bézier paths."""
 
 from __future__ import annotations
 
-import itertools
 import math
 
 import numpy as np
@@ -28,7 +27,7 @@ from sna.avoidance.adapted_path import (
     side_from_curvature,
 )
 from sna.avoidance.categories import AdvisoryLevel, Category, Direction
-from sna.avoidance.detection import Detection, DetectionConfig
+from sna.avoidance.detection import Detection
 from sna.dynamics.interface import AircraftState
 from sna.errors import InputError
 from sna.paths.bezier import BezierPath
@@ -38,6 +37,9 @@ CFG = AdaptedPathConfig()
 LEFT_TURN = BezierPath.from_points([(0.0, 0.0), (300.0, 0.0), (600.0, 200.0)])
 RIGHT_TURN = BezierPath.from_points([(0.0, 0.0), (300.0, 0.0), (600.0, -200.0)])
 STRAIGHT = BezierPath.from_points([(0.0, 0.0), (2000.0, 0.0)])
+GENTLE_LEFT = BezierPath.from_points([(0.0, 0.0), (500.0, 0.0), (1000.0, 40.0)])
+"""A left turn gentle enough that what lies 351 m along the nose at s = 100 m is on the path
+(4 m from it): in the way."""
 S_CURVE = BezierPath.from_points(
     [(0.0, 0.0), (400.0, 0.0), (800.0, 150.0), (1200.0, 0.0), (1600.0, 0.0)], "interpolate"
 )
@@ -88,9 +90,28 @@ def drift_line_course(path: BezierPath) -> float:
     return float(path.heading(path.length_m - 1.0))
 
 
-def step(state: AvoidanceState, aircraft: AircraftState, range_m: float | None = None):
+def step(
+    state: AvoidanceState,
+    aircraft: AircraftState,
+    range_m: float | None = None,
+    history_s: float = 0.9,
+):
+    """One update at ``aircraft``; with ``range_m``, a static object at that range along the
+    nose, ranged every 0.1 s over the ``history_s`` before (from the aircraft's positions back
+    along its course): a return decides only once the track's motion is known (issue 14)."""
     if range_m is not None:
-        state = avoidance_on_sample(state, level_return(aircraft, range_m), aircraft, CFG)
+        h = aircraft.heading_rad
+        hit = (aircraft.east_m + range_m * math.sin(h), aircraft.north_m + range_m * math.cos(h))
+        v = math.hypot(aircraft.v_east_mps, aircraft.v_north_mps)
+        for k in range(round(history_s / 0.1), -1, -1):
+            back = v * 0.1 * k
+            earlier = aircraft._replace(
+                t_s=round(aircraft.t_s - 0.1 * k, 9),
+                east_m=aircraft.east_m - back * math.sin(h),
+                north_m=aircraft.north_m - back * math.cos(h),
+            )
+            r = math.hypot(hit[0] - earlier.east_m, hit[1] - earlier.north_m)
+            state = avoidance_on_sample(state, level_return(earlier, r), earlier, CFG)
     return avoidance_update(state, aircraft, CFG)
 
 
@@ -198,9 +219,9 @@ def events_of(kind: type, events: tuple) -> list:
 
 
 def test_first_detection_gives_ta_then_ra_and_a_5_degree_drift_right() -> None:
-    state = avoidance_start(LEFT_TURN)
+    state = avoidance_start(GENTLE_LEFT)
     s0 = 100.0
-    aircraft = on_path(LEFT_TURN, s0, 5.0)
+    aircraft = on_path(GENTLE_LEFT, s0, 5.0)
     state, out = step(state, aircraft, 351.0)
     assert state.phase is Phase.DRIFT
     levels = [e.level for e in events_of(Advisory, out.events)]
@@ -213,80 +234,92 @@ def test_first_detection_gives_ta_then_ra_and_a_5_degree_drift_right() -> None:
     assert det.direction is Direction.RIGHT
     assert det.kappa_per_m > 0.0
     assert det.range_m == pytest.approx(351.0)
+    # the TA came with the first return, 0.9 s (the time to learn the motion) before the RA
+    ta, ra = events_of(Advisory, out.events)
+    assert ra.t_s - ta.t_s == pytest.approx(0.9) and ta.range_m == pytest.approx(369.0)
+    assert not det.moving and det.time_to_go_s == math.inf
     assert det.position_enu_m == pytest.approx((aircraft.east_m, aircraft.north_m, 50.0))
     assert out.path is not None
     # the drift differs from the original course by +5 deg (to the right)
-    original_course = float(LEFT_TURN.heading(s0))
+    original_course = float(GENTLE_LEFT.heading(s0))
     assert math.degrees(drift_line_course(out.path) - original_course) == pytest.approx(5.0)
     # a second update hands out nothing new
     state, again = step(state, on_path(out.path, 2.0, 5.1))
     assert again.path is None and again.events == ()
 
 
-def test_escalation_iii_ii_i_keeps_the_side() -> None:
-    state = avoidance_start(S_CURVE)
-    # detection where kappa > 0 (x ~ 300): right
-    a1 = on_path(S_CURVE, 300.0, 0.0)
-    assert S_CURVE.closest_point((a1.east_m, a1.north_m)).curvature_1pm > 0.0
+def test_escalation_iii_ii_i_on_obstacles_in_the_way_of_the_drift() -> None:
+    """Each new obstacle lies on the path being flown (the drift line): III (5 deg), then II,
+    then I; the deviation grows, stays on the side that is clear and never passes the bound."""
+    state = avoidance_start(STRAIGHT)
+    a1 = on_path(STRAIGHT, 100.0, 10.0)
     state, out1 = step(state, a1, 340.0)
-    # later returns come where the planned path turns right (kappa < 0), closer each time
-    a2 = on_path(S_CURVE, 900.0, 1.0)
-    a3 = on_path(S_CURVE, 930.0, 2.0)
-    assert S_CURVE.closest_point((a2.east_m, a2.north_m)).curvature_1pm < 0.0
+    drift1 = out1.path
+    a2 = on_path(drift1, 120.0, 20.0)
     state, out2 = step(state, a2, 280.0)
-    state, out3 = step(state, a3, 140.0)
+    drift2 = out2.path
+    a3 = on_path(drift2, 100.0, 30.0)
+    state, out3 = step(state, a3, 140.0, history_s=0.0)  # I: nearer than 150 m, at once
     dets = [events_of(Detection, o.events)[0] for o in (out1, out2, out3)]
     assert [d.category for d in dets] == [Category.III, Category.II, Category.I]
-    assert {d.direction for d in dets} == {Direction.RIGHT}
-    for aircraft, out, deg in ((a1, out1, 5.0), (a2, out2, 10.0), (a3, out3, 15.0)):
-        assert out.path is not None
-        ref = float(S_CURVE.heading(S_CURVE.closest_point((aircraft.east_m, aircraft.north_m)).s_m))
-        delta = math.degrees(math.remainder(drift_line_course(out.path) - ref, 2 * math.pi))
-        assert delta == pytest.approx(deg, abs=1e-6)
-        assert [e.level for e in events_of(Advisory, out.events)][-1] is AdvisoryLevel.RA
+    deviations = [math.degrees(drift_line_course(o.path) - math.pi / 2) for o in (out1, out2, out3)]
+    assert deviations[0] == pytest.approx(5.0)
+    assert deviations[0] < abs(deviations[1]) < abs(deviations[2]) <= 30.0 + 1e-9
+    assert [e.level for e in events_of(Advisory, out3.events)][-1] is AdvisoryLevel.RA
     # each escalation closes the previous drift record
     records = events_of(Manoeuvre, out2.events) + events_of(Manoeuvre, out3.events)
-    assert [(r.category, r.drift_deg) for r in records] == [
-        (Category.III, pytest.approx(5.0)),
-        (Category.II, pytest.approx(10.0)),
-    ]
-    # a farther return of the same obstacle (15 m back, the same hit point) while still
-    # turning onto the drift line: no de-escalation, no new path
-    a4 = on_path(S_CURVE, 915.0, 2.5)
+    assert [r.category for r in records] == [Category.III, Category.II]
+    # the same obstacle again from the drift it caused: no new RA, no new path
+    a4 = on_path(out3.path, 6.0, 30.3)
     hit3 = dets[2].hit_enu_m
-    state, out4 = step(state, a4, math.hypot(hit3[0] - a4.east_m, hit3[1] - a4.north_m))
-    assert out4.path is None and out4.events == ()
+    state, out4 = step(
+        state, a4, math.hypot(hit3[0] - a4.east_m, hit3[1] - a4.north_m), history_s=0.0
+    )
+    assert out4.path is None and not events_of(Advisory, out4.events)
     assert state.category is Category.I
-    assert math.degrees(state.drift_rad) == pytest.approx(15.0)
 
 
-def test_the_papers_fig7_states_b_and_c_give_iii_then_i_to_the_right() -> None:
-    """The paper's own Fig. 7 events, replayed at its states (our flight does not reach C: see
-    tests/avoidance/test_strategy.py): at B (349, 100) heading east, O1 (700, 100) at 351 m is
-    category III, 5 deg right; at C (583, 55) the beam on O2 (700, 50) at 117 m is a new
-    obstacle of category I: the drift escalates, still right (kappa > 0), by the Table 2
-    difference (15 - 5 deg) beyond the drift course held since B, so at least 15 deg from the
-    original course (which has turned left by C)."""
-    fig7 = BezierPath.from_points([(100.0, 100.0), (350.0, 97.0), (700.0, 100.0), (1000.0, 700.0)])
+def test_an_obstacle_beside_the_path_is_tracked_but_not_avoided() -> None:
+    """Item 1 of issue 14: a static object 40 m beside the path ahead (outside the 20 m
+    clearance) gives a TA and a track, no RA, no detection, no path; the same object on the
+    path gives the drift."""
+    for offset_m, avoided in ((40.0, False), (60.0, False), (8.0, True), (0.0, True)):
+        state = avoidance_start(STRAIGHT)
+        aircraft = on_path(STRAIGHT, 100.0, 5.0)
+        bearing = math.atan2(300.0, -offset_m)  # east 300 m, offset_m to the right
+        state, out = step(state, aircraft._replace(heading_rad=bearing), 300.0)
+        levels = [a.level for a in events_of(Advisory, out.events)]
+        assert levels[0] is AdvisoryLevel.TA and len(state.tracks) == 1
+        assert (out.path is not None) is avoided
+        assert (AdvisoryLevel.RA in levels) is avoided
+        assert bool(events_of(Detection, out.events)) is avoided
+
+
+def test_the_papers_fig7_states_b_and_c_on_the_fixed_path() -> None:
+    """The paper's Fig. 7 states on scenarios/paper_fig7.toml's path (issue 14: it runs into
+    O1): at B (349, 100) heading east, O1 (700, 100) at 351 m is category III, 5 deg right. At
+    the paper's C (583, 55) the beam on O2 (700, 50) at 117 m: O2 lies 23 m from our 5 deg drift
+    line (which passes between the towers), outside the clearance, so it is tracked (TA) and
+    the drift is not escalated (the paper's C needs ~11 deg of mean deviation from B)."""
+    fig7 = BezierPath.from_points(
+        [(100.0, 100.0), (440.0, 99.0), (760.0, 102.0), (1000.0, 100.0), (1000.0, 700.0)]
+    )
     b = pose(12.5, 349.0, 100.0, math.pi / 2)
     state = avoidance_start(fig7)
     state, out_b = step(state, b, 351.0)
-    toward_o2 = math.atan2(700.0 - 583.0, 50.0 - 55.0)  # course (from north) C -> O2
-    c = pose(24.6, 583.0, 55.0, toward_o2)
-    state, out_c = step(state, c, 117.0)
-    det_b, det_c = (events_of(Detection, o.events)[0] for o in (out_b, out_c))
+    (det_b,) = events_of(Detection, out_b.events)
     assert (det_b.category, det_b.direction) == (Category.III, Direction.RIGHT)
-    assert (det_c.category, det_c.direction) == (Category.I, Direction.RIGHT)
-    assert det_b.kappa_per_m > 0.0 and det_c.kappa_per_m > 0.0
-    assert det_c.range_m == pytest.approx(117.0)
-    assert out_c.path is not None and state.category is Category.I
-    held, escalated = drift_line_course(out_b.path), drift_line_course(out_c.path)
+    assert det_b.kappa_per_m > 0.0
+    held = drift_line_course(out_b.path)
     ref_b = float(fig7.heading(fig7.closest_point((349.0, 100.0)).s_m))
     assert math.degrees(held - ref_b) == pytest.approx(5.0)
-    assert math.degrees(escalated - held) == pytest.approx(10.0)
-    ref = float(fig7.heading(fig7.closest_point((583.0, 55.0)).s_m))
-    assert math.degrees(math.remainder(escalated - ref, 2 * math.pi)) >= 15.0
-    assert [e.level for e in events_of(Advisory, out_c.events)][-1] is AdvisoryLevel.RA
+    c_on_drift = out_b.path.closest_point((583.0, 55.0))
+    c = on_path(out_b.path, c_on_drift.s_m, 24.6)
+    toward_o2 = math.atan2(700.0 - c.east_m, 50.0 - c.north_m)
+    r = math.hypot(700.0 - c.east_m, 50.0 - c.north_m) - 5.0
+    state, out_c = step(state, c._replace(heading_rad=toward_o2), r)
+    assert [e.level for e in events_of(Advisory, out_c.events)] == [AdvisoryLevel.TA]
+    assert out_c.path is None and state.category is Category.III
 
 
 def test_an_obstacle_on_the_drift_line_turns_further_out_by_its_angle() -> None:
@@ -310,32 +343,23 @@ def test_an_obstacle_on_the_drift_line_turns_further_out_by_its_angle() -> None:
     assert (last.category, last.drift_deg) == (Category.III, pytest.approx(10.0))
 
 
-def test_a_remembered_obstacle_still_ahead_once_established_turns_further_out() -> None:
-    """A wall at x = 440 m (rule 3 off, so it stays an obstacle): while the aircraft turns onto
-    the 5 deg drift line its returns change nothing; once established on the line (course
-    within 2 deg) a return means the line still hits it: 5 + 5 deg."""
-    config = AdaptedPathConfig(
-        entry_leg_m=10.0, detection=DetectionConfig(wide_obstacle_m=math.inf)
-    )
-
-    def go(state: AvoidanceState, aircraft: AircraftState, range_m: float):
-        state = avoidance_on_sample(state, level_return(aircraft, range_m), aircraft, config)
-        return avoidance_update(state, aircraft, config)
-
-    state, out = go(avoidance_start(STRAIGHT), on_path(STRAIGHT, 100.0, 0.0), 340.0)
-    drift = out.path
-    replanned_at = None
-    for k in range(1, 40):
-        a = on_path(drift, 2.0 * k, 0.1 * k)
-        state, out = go(state, a, (440.0 - a.east_m) / math.sin(a.heading_rad))
-        if out.path is not None:
-            replanned_at = a
-            break
-    assert replanned_at is not None
-    off_deg = math.degrees(replanned_at.heading_rad - math.pi / 2)
-    assert 3.0 < off_deg < 5.0 + 1e-9  # established: within 2 deg of the 5 deg drift course
-    assert len(state.tracks) == 1 and state.category is Category.III
-    assert math.degrees(drift_line_course(out.path) - math.pi / 2) == pytest.approx(10.0)
+def test_a_drift_that_cannot_clear_is_bounded_and_asks_for_a_replan() -> None:
+    """A row of posts 15 m apart across the path, 60 m either side, 120 m ahead (remembered, one
+    in the way of every drift up to the bound): the deviation stops at max_drift_rad (30 deg
+    by default) and the state asks for replanning."""
+    state = avoidance_start(STRAIGHT)
+    aircraft = on_path(STRAIGHT, 100.0, 5.0)
+    for k, offset in enumerate(range(-60, 61, 15)):
+        bearing = math.atan2(120.0, -float(offset))
+        t = 5.0 - 0.05 * (9 - k)
+        state, _ = step(state, aircraft._replace(t_s=t, heading_rad=bearing), 120.0, 0.0)
+    state, _ = step(state, aircraft, 120.0, history_s=0.0)
+    assert state.phase is Phase.DRIFT and state.replan_requested
+    assert math.degrees(state.drift_rad) == pytest.approx(30.0)
+    config = AdaptedPathConfig(max_drift_rad=math.radians(20.0))
+    assert config.max_drift_rad == pytest.approx(math.radians(20.0))
+    with pytest.raises(InputError, match="max_drift_rad"):
+        AdaptedPathConfig(max_drift_rad=math.radians(80.0))
 
 
 def fly_along(state: AvoidanceState, path: BezierPath, s0: float, t0: float, seconds: float):
@@ -394,28 +418,25 @@ def test_finish_closes_the_open_drift() -> None:
     assert events == (Manoeuvre(3.0, 9.0, ManoeuvreKind.DRIFT, Category.II, Direction.RIGHT, 10.0),)
 
 
-def test_moving_obstacle_escalates_by_time_to_go() -> None:
-    """Head-on traffic at 20 m/s, first seen at 340 m (III by distance): once its motion is
-    known, tau = D / 40 m/s is below 10 s and the category becomes I."""
+def test_moving_obstacle_gets_ta_then_an_ra_by_time_to_go() -> None:
+    """Head-on traffic at 20 m/s, first seen at 360 m: TA at once; the RA waits until its motion
+    is known (0.9 s of returns), then moving, tau = D / 40 m/s (below 10 s): category I."""
     state = avoidance_start(STRAIGHT)
     outs = []
-    for k in range(6):
+    for k in range(12):
         t = 0.1 * k
         aircraft = pose(t, 20.0 * t, 0.0, math.pi / 2)
         hit_e = 360.0 - 20.0 * t
-        state, out = step(state, aircraft, hit_e - aircraft.east_m)
+        state, out = step(state, aircraft, hit_e - aircraft.east_m, history_s=0.0)
         outs.append(out)
     dets = [d for o in outs for d in events_of(Detection, o.events)]
-    assert dets[0].category is Category.III and not dets[0].moving
-    escalated = dets[-1]
-    assert escalated.moving
-    assert escalated.category is Category.I
-    assert escalated.time_to_go_s == pytest.approx(escalated.range_m / 40.0, rel=1e-6)
-    levels = [a.level for o in outs for a in events_of(Advisory, o.events)]
-    assert levels == [AdvisoryLevel.TA, AdvisoryLevel.RA, AdvisoryLevel.RA]
-
-
-# ------------------------------------------------------------------------------------ vertical
+    first = dets[0]
+    assert first.moving and first.category is Category.I
+    assert first.t_s == pytest.approx(0.9)
+    assert first.time_to_go_s == pytest.approx(first.range_m / 40.0, rel=1e-6)
+    levels = [(a.t_s, a.level) for o in outs for a in events_of(Advisory, o.events)]
+    assert [lv for _, lv in levels] == [AdvisoryLevel.TA, AdvisoryLevel.RA]
+    assert levels[0][0] < levels[1][0]
 
 
 def ground_return(aircraft: AircraftState) -> PerceivedSample:
@@ -537,10 +558,9 @@ def test_manager_invariants_over_random_return_sequences(
     assert not any(t in terrain_times for t in paths_at)
     drifts = [e for e in events if isinstance(e, Manoeuvre) and e.kind is ManoeuvreKind.DRIFT]
     for record in drifts:
-        table_deg = math.degrees(CFG.table.drift_rad(record.category))
+        table_deg = min(math.degrees(CFG.table.drift_rad(record.category)), 30.0)
         assert record.drift_deg >= table_deg - 1e-9
         assert record.direction in (Direction.LEFT, Direction.RIGHT)
-    # consecutive drift records (escalations, no rejoin between) keep the side
-    for a, b in itertools.pairwise(drifts):
-        if b.t_start_s == a.t_end_s:
-            assert a.direction is b.direction
+    # the deviation is bounded (issue 14)
+    for record in drifts:
+        assert record.drift_deg <= math.degrees(CFG.max_drift_rad) + 1e-9
