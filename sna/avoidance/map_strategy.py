@@ -67,7 +67,14 @@ from sna.avoidance.adapted_path import (
     Phase,
 )
 from sna.avoidance.categories import AdvisoryLevel, Category, CategoryTable, Direction
-from sna.avoidance.detection import Detection, DetectionConfig, perceive_return
+from sna.avoidance.detection import (
+    Detection,
+    DetectionConfig,
+    ObstacleReturn,
+    Track,
+    associate,
+    perceive_return,
+)
 from sna.avoidance.replan import ReplanParams, ReplanResult, replan
 from sna.avoidance.strategy import AdaptedPathStrategy, Decision
 from sna.dynamics.interface import AircraftState
@@ -182,6 +189,8 @@ class MapStrategyConfig:
     kappa_threshold_1pm: float = 1e-5
     default_side: Direction = Direction.RIGHT
     threat_m: float = 10.0
+    track_memory_s: float = 60.0
+    """Tracks of the ``distance_transform`` strategy unseen for this long are forgotten."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "default_side", Direction(self.default_side))
@@ -208,7 +217,7 @@ class MapStrategyConfig:
 class _Trigger:
     """The return that made a replan due (kept until the replan is done or cancelled)."""
 
-    __slots__ = ("distance_m", "hit_enu_m", "kappa_1pm", "position_enu_m", "t_s")
+    __slots__ = ("distance_m", "hit_enu_m", "kappa_1pm", "position_enu_m", "t_s", "track_id")
 
     def __init__(
         self,
@@ -217,7 +226,9 @@ class _Trigger:
         hit_enu_m: tuple[float, float, float],
         position_enu_m: tuple[float, float, float],
         kappa_1pm: float,
+        track_id: int,
     ) -> None:
+        self.track_id = track_id
         self.t_s = t_s
         self.distance_m = distance_m
         self.hit_enu_m = hit_enu_m
@@ -292,13 +303,15 @@ class DistanceTransformStrategy:
         self._set_path(original_path)
         self._trigger: _Trigger | None = None
         self._due = False
-        self._ta_open = False
         self._next_replan_s = -math.inf
         self._pending_path: BezierPath | None = None
         self._pending_events: list[Event] = []
         self._record: tuple[float, Category | None, Direction, float] | None = None
         self._junction_s_m = math.nan
-        self._detections = 0
+        self._tracks: tuple[Track, ...] = ()
+        self._next_track_id = 0
+        self._next_forget_s = -math.inf
+        self._ta_tracks: set[int] = set()
         self.map_updates = 0
         """Samples that flipped at least one cell."""
         self.replans = 0
@@ -386,10 +399,28 @@ class DistanceTransformStrategy:
         self.update_cost_s.append(time.perf_counter() - t0)
         return changes.occupied
 
-    def _note_trigger(self, sample: PerceivedSample, aircraft: AircraftState) -> None:
+    def _track_return(self, sample: PerceivedSample) -> tuple[ObstacleReturn, int, bool] | None:
+        """The sample's return associated with the tracker (the one of
+        :mod:`sna.avoidance.detection`): ``(return, track id, new track)``, None without a
+        return. One object is one track, however many replans it causes."""
         ret = perceive_return(sample, self.config.detection)
         if ret is None:
+            return None
+        self._tracks, index, new = associate(
+            self._tracks, ret, self.config.detection, self._next_track_id
+        )
+        self._next_track_id += int(new)
+        return ret, self._tracks[index].id, new
+
+    def _forget_tracks(self, aircraft: AircraftState) -> None:
+        """Tracks whose last return is ``track_memory_s`` old are dropped (once a second)."""
+        if aircraft.t_s < self._next_forget_s:
             return
+        self._next_forget_s = aircraft.t_s + 1.0
+        keep = aircraft.t_s - self.config.track_memory_s
+        self._tracks = tuple(tr for tr in self._tracks if tr.last_t_s >= keep)
+
+    def _note_trigger(self, ret: ObstacleReturn, track_id: int, aircraft: AircraftState) -> None:
         if self._trigger is None:
             cp = self.reference.closest_point((aircraft.east_m, aircraft.north_m), self._ref_hint)
             self._ref_hint = cp
@@ -399,10 +430,11 @@ class DistanceTransformStrategy:
                 ret.hit_enu_m,
                 (aircraft.east_m, aircraft.north_m, aircraft.up_m),
                 cp.curvature_1pm,
+                track_id,
             )
-        if not self._ta_open:
+        if track_id not in self._ta_tracks:  # one TA per object
             self._pending_events.append(Advisory(ret.t_s, AdvisoryLevel.TA, ret.distance_m))
-            self._ta_open = True
+            self._ta_tracks.add(track_id)
         self._due = True
 
     def _close_record(self, t_s: float) -> None:
@@ -468,12 +500,11 @@ class DistanceTransformStrategy:
                     trig.kappa_1pm,
                     trig.position_enu_m,
                     trig.hit_enu_m,
-                    self._detections,
+                    trig.track_id,
                     math.inf,
                     False,
                 )
             )
-            self._detections += 1
         distance = trig.distance_m if trig is not None else distance_m
         self._pending_events.append(Advisory(t, AdvisoryLevel.RA, distance))
         # the record's angle: that of a symmetric detour with the same offset and length
@@ -483,7 +514,6 @@ class DistanceTransformStrategy:
         self._set_path(result.path)
         self._trigger = None
         self._due = False
-        self._ta_open = False
         self.replans += 1
         return result.path
 
@@ -563,8 +593,13 @@ class DistanceTransformStrategy:
         """Map the perceived sample; a newly occupied cell near the path ahead makes a replan
         due (and raises a TA)."""
         new = self._map_sample(sample)
-        if new.shape[0] and self._near_path_ahead(self.spec.centers_enu_m(new)):
-            self._note_trigger(sample, aircraft)
+        tracked = self._track_return(sample)
+        if (
+            tracked is not None
+            and new.shape[0]
+            and self._near_path_ahead(self.spec.centers_enu_m(new))
+        ):
+            self._note_trigger(tracked[0], tracked[1], aircraft)
 
     def _track(self, aircraft: AircraftState) -> None:
         cp = self.path.closest_point((aircraft.east_m, aircraft.north_m), self._hint)
@@ -581,7 +616,6 @@ class DistanceTransformStrategy:
         if s_conf is None:  # the cells were freed again
             self._due = False
             self._trigger = None
-            self._ta_open = False
             return None
         self._next_replan_s = aircraft.t_s + self.config.min_replan_interval_s
         result = self._replan_now(aircraft, self._side(aircraft))
@@ -595,6 +629,7 @@ class DistanceTransformStrategy:
         """Track the aircraft on the current path, close a passed replan record, replan when
         due (at most once per ``min_replan_interval_s``)."""
         self._track(aircraft)
+        self._forget_tracks(aircraft)
         path = self._pending_path
         self._pending_path = None
         new = self._due_replan(aircraft)
@@ -679,12 +714,16 @@ class CombinedStrategy:
                     self.map._close_record(aircraft.t_s)
                     self.map._due = False
                     self.map._trigger = None
-                    self.map._ta_open = False
                     self.mode = _Mode.ADAPTED
                 else:
                     self.adapted.state = self._suppressed(before, after)
             elif new.shape[0] and self.map._near_path_ahead(self.map.spec.centers_enu_m(new)):
-                self.map._note_trigger(sample, aircraft)
+                ret = perceive_return(sample, self.map.config.detection)
+                track_id = next((tr.id for tr in after.tracks if tr.last_t_s == sample.t_s), None)
+                if ret is not None and track_id is not None:
+                    # the adapted manager's track (one tracker): it gave the TA already
+                    self.map._ta_tracks.add(track_id)
+                    self.map._note_trigger(ret, track_id, aircraft)
 
     @staticmethod
     def _suppressed(before: AvoidanceState, after: AvoidanceState) -> AvoidanceState:

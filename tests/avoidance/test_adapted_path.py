@@ -544,7 +544,11 @@ def test_manager_invariants_over_random_return_sequences(
         state, out = avoidance_update(state, aircraft, CFG)
         events.extend(out.events)
         if out.path is not None:
-            paths_at.append(t)
+            # a path at a terrain sample is a rejoin or answers an obstacle return (one lost
+            # before its motion was known is decided later), never the terrain return
+            decided = any(isinstance(e, Detection) and e.t_s != t for e in out.events)
+            if not decided and state.phase is not Phase.REJOIN:
+                paths_at.append(t)
             path, s = out.path, 0.0
         s += 2.0
     _, tail = avoidance_finish(state, 0.1 * len(returns))

@@ -132,20 +132,33 @@ def test_returns_are_associated_by_the_proximity_of_their_hit_points() -> None:
 
 def test_velocity_and_time_to_go_from_two_returns_of_a_closing_obstacle() -> None:
     # aircraft flying east at 20 m/s; the object comes head-on at 20 m/s
-    first = perceive_return(sample(0.0, 500.0, origin=(0.0, 0.0, 50.0)), CFG)
-    second = perceive_return(sample(0.5, 480.0, origin=(10.0, 0.0, 50.0)), CFG)
-    assert first is not None and second is not None
-    tracks, _, _ = associate((), first, CFG, 0)
-    tracks, _, new = associate(tracks, second, CFG, 1)
-    assert not new
+    # ranged every 0.1 s for 1 s (the hit moves 2 m per sample: one track); two returns 1 s
+    # apart alone would be 20 m apart, outside the gate of a track of unknown motion
+    tracks: tuple = ()
+    second = None
+    for k in range(11):
+        t = 0.1 * k
+        second = perceive_return(sample(t, 500.0 - 40.0 * t, origin=(20.0 * t, 0.0, 50.0)), CFG)
+        assert second is not None
+        tracks, _, new = associate(tracks, second, CFG, k)
+        assert new is (k == 0)
+    far = perceive_return(sample(2.0, 420.0, origin=(40.0, 0.0, 50.0)), CFG)
+    assert associate(tracks[:1], far, CFG, 1)[2] is False  # a mover's gate follows it
+    lone = perceive_return(sample(1.0, 460.0, origin=(20.0, 0.0, 50.0)), CFG)
+    assert (
+        associate(associate((), perceive_return(sample(0.0, 500.0), CFG), CFG, 0)[0], lone, CFG, 1)[
+            2
+        ]
+        is True
+    )
     track = tracks[0]
     assert track_velocity_en_mps(track, CFG) == pytest.approx((-20.0, 0.0))
     assert is_moving(track, CFG)
-    closing = closing_speed_mps(track, (10.0, 0.0), (20.0, 0.0), 0.5, CFG)
+    closing = closing_speed_mps(track, (20.0, 0.0), (20.0, 0.0), 1.0, CFG)
     assert closing == pytest.approx(40.0)
-    assert time_to_go_s(second.distance_m, closing) == pytest.approx(480.0 / 40.0)
+    assert time_to_go_s(second.distance_m, closing) == pytest.approx(460.0 / 40.0)
     # its remembered position moves on with it
-    assert memory_position_en_m(track, 1.5, CFG) == pytest.approx((470.0, 0.0))
+    assert memory_position_en_m(track, 2.0, CFG) == pytest.approx((460.0, 0.0))
 
 
 def test_a_static_obstacle_closes_at_the_own_speed_and_noise_does_not_make_it_move() -> None:
@@ -227,7 +240,11 @@ def test_a_moving_cylinder_seen_by_the_real_laser_shows_its_closing_speed() -> N
     )
     assert closing == pytest.approx(30.0, abs=2.0)
     assert time_to_go_s(ret.distance_m, closing) == pytest.approx(ret.distance_m / 30.0, rel=0.08)
-    assert motion_threshold_mps(0.5, CFG) == pytest.approx(4.0 + 7.0 / 0.5)
+    # two hits 0.5 s apart: 2 m/s + 3 standard errors of the slope + a 5 m slide
+    sigma = (1.0 / math.sqrt(3.0)) / math.sqrt(0.5 * 0.5**2)
+    assert motion_threshold_mps(0.5, CFG) == pytest.approx(2.0 + 3.0 * sigma + 5.0 / 0.5)
+    # a track whose hits do not spread across the line of sight cannot be a sliding footprint
+    assert motion_threshold_mps(0.5, CFG, across_spread_m=0.0) == pytest.approx(2.0 + 3 * sigma)
 
 
 @pytest.mark.parametrize(

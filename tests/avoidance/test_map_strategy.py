@@ -225,19 +225,26 @@ def test_combined_after_the_handover_drifts_only_for_a_threat_to_the_flown_path(
     decision = strategy.update(state._replace(t_s=t))
     assert decision.path is None and strategy.mode == "map"
     assert not [e for e in decision.events if isinstance(e, (Detection, Manoeuvre))]
-    # a return from right on the flown path ahead: the immediate drift takes over again
+    # returns from right on the flown path ahead, 0.9 s of them (the motion known: static),
+    # while the map may not replan (its rate limit): the immediate drift takes over again
+    strategy.map._next_replan_s = t + 10.0
     s_here = path.closest_point(here).s_m
     ahead = path.position(s_here + 200.0)
     to_hit = ahead - here
     u = to_hit / np.hypot(*to_hit)
-    t += 0.1
-    threat = PerceivedSample(t, (*here, 50.0), (float(u[0]), float(u[1]), 0.0), 200.0)
-    strategy.on_sample(threat, state._replace(t_s=t))
-    decision = strategy.update(state._replace(t_s=t))
+    events = []
+    for _ in range(10):
+        t += 0.1
+        threat = PerceivedSample(t, (*here, 50.0), (float(u[0]), float(u[1]), 0.0), 200.0)
+        strategy.on_sample(threat, state._replace(t_s=t))
+        decision = strategy.update(state._replace(t_s=t))
+        events.extend(decision.events)
+        if decision.path is not None:
+            break
     assert decision.path is not None and strategy.mode == "adapted"
-    kinds = [e.kind for e in decision.events if isinstance(e, Manoeuvre)]
+    kinds = [e.kind for e in events if isinstance(e, Manoeuvre)]
     assert kinds == ["replan"]  # the replan record closed where the drift begins
-    assert [e for e in decision.events if isinstance(e, Detection)]
+    assert [e for e in events if isinstance(e, Detection)]
 
 
 @pytest.mark.parametrize("kind", ["distance_transform", "combined"])

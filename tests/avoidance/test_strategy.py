@@ -29,9 +29,11 @@ from sna.sensing.laser import LaserConfig, LaserRangeFinder
 from sna.world.raycast import Raycaster
 from sna.world.shapes import Terrain, VerticalCylinder, World
 
-# The original path of the Fig. 7 check: from A (100, 100), east along y ~ 98-100 near
-# x = 350 with kappa > 0 there (the start of the planned left turn towards (1000, 700)).
-FIG7_PATH = BezierPath.from_points([(100.0, 100.0), (350.0, 97.0), (700.0, 100.0), (1000.0, 700.0)])
+# The original path of the Fig. 7 check (scenarios/paper_fig7.toml): from A (100, 100), east
+# along y ~ 99-100 through O1 (700, 100), kappa > 0 near B (349, 100), north at x ~ 1000.
+FIG7_PATH = BezierPath.from_points(
+    [(100.0, 100.0), (440.0, 99.0), (760.0, 102.0), (1000.0, 100.0), (1000.0, 700.0)]
+)
 B = (349.0, 100.0)
 
 
@@ -146,11 +148,12 @@ def test_fig7_first_detection_is_category_iii_to_the_right_near_b(fig7: Flight) 
     assert first.direction is Direction.RIGHT
     assert first.kappa_per_m > 0.0
     assert first.hit_enu_m[0] == pytest.approx(695.0, abs=1.5)
-    # TA then RA at the same sample, before anything else
+    # TA at the first return (360 m), the RA once 0.9 s of returns tell a static tower
     adv = fig7.of(Advisory)
     assert [a.level for a in adv[:2]] == [AdvisoryLevel.TA, AdvisoryLevel.RA]
-    assert adv[0].t_s == adv[1].t_s == first.t_s
-    assert fig7.events.index(adv[0]) < fig7.events.index(adv[1])
+    assert adv[1].t_s == first.t_s
+    assert adv[1].t_s - adv[0].t_s == pytest.approx(0.9, abs=1e-6)
+    assert adv[0].range_m > 355.0
 
 
 def test_fig7_drift_is_5_degrees_right_of_the_original_course(fig7: Flight) -> None:
@@ -198,19 +201,23 @@ def test_fig7_no_collision_and_the_papers_second_obstacle(fig7: Flight) -> None:
     assert all(oid != 2 for _, oid in fig7.returns)
 
 
-def test_a_second_obstacle_on_the_drift_line_escalates_and_keeps_the_side() -> None:
-    """Obstacle 2 placed on the 5 deg drift line: its closer returns escalate III -> II (-> I),
-    always to the right, and both obstacles are cleared."""
-    world = World(obstacles=(cylinder(1, 700.0, 100.0), cylinder(2, 640.0, 72.0)))
+def test_a_second_obstacle_on_the_drift_line_escalates_to_the_side_that_is_clear() -> None:
+    """Obstacle 2 placed on the 5 deg (right) drift line: its returns escalate III -> II. A 10 deg
+    drift further right would not keep 20 m from it; 10 deg to the left of the original course
+    keeps it from both: that side is taken (issue 14, item 6), and both obstacles are cleared
+    by more than the clearance."""
+    world = World(obstacles=(cylinder(1, 700.0, 100.0), cylinder(2, 640.0, 78.0)))
     flight = fly(FIG7_PATH, world, AdaptedPathStrategy(FIG7_PATH), t_end_s=120.0)
     dets = flight.of(Detection)
     severities = [d.category.severity for d in dets]
     assert len(dets) >= 2 and severities == sorted(severities)
     assert max(severities) > Category.III.severity
-    assert {d.direction for d in dets} == {Direction.RIGHT}
-    # clear of both (radius 5 m, the P 200's half span 1 m)
-    assert min_distance_m(flight, 700.0, 100.0) > 15.0
-    assert min_distance_m(flight, 640.0, 72.0) > 10.0
+    assert dets[0].direction is Direction.RIGHT and dets[1].direction is Direction.LEFT
+    assert len({d.track_id for d in dets}) == 2  # one track per obstacle
+    drifts = [m for m in flight.of(Manoeuvre) if m.kind is ManoeuvreKind.DRIFT]
+    assert max(m.drift_deg for m in drifts) <= 30.0
+    assert min_distance_m(flight, 700.0, 100.0) > 25.0
+    assert min_distance_m(flight, 640.0, 78.0) > 25.0
     assert math.dist(flight.track[-1, 1:3], FIG7_PATH.end_m) <= 10.0
 
 
