@@ -1,0 +1,297 @@
+"""Encounters the loop was not tuned on (issue 14, items 1, 5 and 6), flown through the real loop
+(:func:`sna.sim.run_scenario`) with both backends: small generated scenario texts that vary the
+geometry, the speed and the seed.
+
+- item 1: an obstacle is avoided only when it is in the way of the path still to be flown; one
+  that the beam sees beside the path is tracked (TA) and nothing else happens;
+- item 5: head-on and converging intruders at 5-25 m/s, ranged continuously for at least a
+  second, are recognised as moving, with a time to go within 20 % of the truth at the first RA,
+  and the TA comes before the RA;
+- item 6: in clutter the deviation stays within its bound (30 deg), one tree is one track, and a
+  row of trees the drift cannot clear is handed over to replanning (``combined``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from sna.paths.bezier import BezierPath
+from sna.scenario import LoadedScenario, parse_scenario
+from sna.sim import Outcome, RunResult, run_scenario
+
+DYNAMICS = ("kinematic", "jsbsim")
+
+
+def fly(text: str, dynamics: str, name: str = "encounter.toml") -> RunResult:
+    loaded = LoadedScenario(parse_scenario(text, source=name), Path(name), text)
+    return run_scenario(loaded, dynamics=dynamics)
+
+
+def header(
+    *,
+    seed: int,
+    waypoints: list[tuple[float, float]],
+    airspeed_mps: float,
+    strategy: str,
+    duration_s: float,
+    rate_hz: float = 10.0,
+    scan: bool = False,
+) -> str:
+    (x0, y0), (x1, y1) = waypoints[0], waypoints[1]
+    heading = math.degrees(math.atan2(x1 - x0, y1 - y0))
+    points = ", ".join(f"[{x:.3f}, {y:.3f}]" for x, y in waypoints)
+    return f"""schema_version = 1
+name = "encounter"
+seed = {seed}
+dynamics = "jsbsim"
+[sim]
+duration_s = {duration_s}
+[initial]
+position_m = [{x0}, {y0}]
+alt_msl_m = 100.0
+heading_deg = {heading:.6f}
+airspeed_mps = {airspeed_mps}
+[path]
+waypoints_m = [{points}]
+alt_msl_m = 100.0
+airspeed_mps = {airspeed_mps}
+[sensor]
+rate_hz = {rate_hz}
+[scan]
+enabled = {"true" if scan else "false"}
+[avoidance]
+strategy = "{strategy}"
+"""
+
+
+def tower(oid: int, x: float, y: float, radius_m: float = 4.0) -> str:
+    return f"""[[obstacles]]
+kind = "cylinder"
+id = {oid}
+centre_en_m = [{x:.3f}, {y:.3f}]
+radius_m = {radius_m}
+height_m = 200.0
+"""
+
+
+def levels(result: RunResult, level: str) -> list[dict[str, Any]]:
+    return [a for a in result.advisories if a["level"] == level]
+
+
+# ------------------------------------------------------------------- item 1: what is in the way
+
+# (waypoints, airspeed, seed): gentle turns left and right, three speeds
+TURNS = [
+    ([(0.0, 0.0), (400.0, 0.0), (800.0, 150.0), (1000.0, 500.0)], 20.0, 1),
+    ([(0.0, 0.0), (400.0, 0.0), (800.0, -150.0), (1000.0, -500.0)], 16.0, 2),
+    ([(0.0, 0.0), (450.0, 10.0), (850.0, 200.0), (1000.0, 600.0)], 24.0, 3),
+]
+
+
+def beside_the_turn(waypoints: list[tuple[float, float]]) -> tuple[float, float, float]:
+    """Where the beam looks at s = 200 m: 350 m along the tangent; and how far that point lies
+    from the path (the outside of the turn, like the old Fig. 7)."""
+    path = BezierPath.from_points(waypoints)
+    e, n = (float(c) for c in path.position(200.0))
+    te, tn = (float(c) for c in path.tangent(200.0))
+    x, y = e + 350.0 * te, n + 350.0 * tn
+    return x, y, path.closest_point((x, y)).distance_m
+
+
+@pytest.mark.parametrize("dynamics", DYNAMICS)
+@pytest.mark.parametrize(("waypoints", "airspeed_mps", "seed"), TURNS)
+def test_an_obstacle_beside_the_path_is_tracked_and_left_alone(
+    dynamics: str, waypoints: list[tuple[float, float]], airspeed_mps: float, seed: int
+) -> None:
+    x, y, off_path_m = beside_the_turn(waypoints)
+    assert off_path_m > 40.0  # the geometry: well outside the 20 m clearance
+    text = header(
+        seed=seed, waypoints=waypoints, airspeed_mps=airspeed_mps, strategy="adapted_path",
+        duration_s=40.0,
+    ) + tower(1, x, y)  # fmt: skip
+    result = fly(text, dynamics)
+    assert levels(result, "TA")  # seen and tracked ...
+    assert not levels(result, "RA")  # ... and no resolution, no manoeuvre
+    assert result.detections == () and result.manoeuvres == ()
+    assert result.min_separation_m > 30.0
+
+
+# (waypoints, airspeed, seed, offset of the tower from the path): straight enough for 360 m
+# before the tower that the forward beam can see it (in a turn a single beam sees a point of
+# the path only within sqrt(2 R / kappa): README, "Known limitations"); offsets within the
+# tower radius (4 m), so that the beam on the path hits it
+IN_THE_WAY = [
+    ([(0.0, 0.0), (450.0, 0.0), (750.0, 2.0), (1000.0, 120.0), (1100.0, 400.0)], 20.0, 1, 0.0),
+    ([(0.0, 0.0), (450.0, 0.0), (750.0, -3.0), (1000.0, -120.0), (1100.0, -400.0)], 16.0, 2, 2.5),
+    ([(0.0, 0.0), (500.0, 10.0), (800.0, 15.0), (1000.0, 150.0), (1050.0, 450.0)], 24.0, 3, -3.0),
+]
+
+
+@pytest.mark.parametrize("dynamics", DYNAMICS)
+@pytest.mark.parametrize(("waypoints", "airspeed_mps", "seed", "offset_m"), IN_THE_WAY)
+def test_an_obstacle_in_the_way_is_avoided_once(
+    dynamics: str,
+    waypoints: list[tuple[float, float]],
+    airspeed_mps: float,
+    seed: int,
+    offset_m: float,
+) -> None:
+    path = BezierPath.from_points(waypoints)
+    (x, y), (nx, ny) = (
+        tuple(float(c) for c in v) for v in (path.position(500.0), path.normal(500.0))
+    )
+    x, y = x + offset_m * nx, y + offset_m * ny
+    base = dict(seed=seed, waypoints=waypoints, airspeed_mps=airspeed_mps, duration_s=40.0)
+    result = fly(header(strategy="adapted_path", **base) + tower(1, x, y), dynamics)
+    assert result.outcome is not Outcome.COLLISION
+    assert result.min_separation_m > 10.0
+    (ta,) = levels(result, "TA")
+    ra = levels(result, "RA")
+    assert ra and ta["t_s"] < ra[0]["t_s"]
+    first = result.detections[0]
+    assert first["obstacle_id"] == 1 and not first["moving"]
+    assert first["category"] == "III"
+    assert {d["track_id"] for d in result.detections} == {first["track_id"]}
+    if dynamics == "kinematic":  # the same world flown without avoidance runs into it
+        blind = fly(header(strategy="none", **base) + tower(1, x, y), dynamics)
+        assert blind.outcome is Outcome.COLLISION or blind.min_separation_m < 5.0
+
+
+# --------------------------------------------------------------------- item 5: movers as moving
+
+
+def intruder(
+    speed_mps: float, off_head_on_deg: float, y_cross_m: float, x_cross_m: float = 420.0
+) -> str:
+    """A sphere (radius 5 m) at the flight level whose straight track crosses the path line
+    (north = ``y_cross_m``) at ``x_cross_m`` east 6 s after the start, moving at ``speed_mps``
+    ``off_head_on_deg`` from head-on (0: head-on, westbound)."""
+    a = math.radians(off_head_on_deg)
+    ve, vn = -speed_mps * math.cos(a), speed_mps * math.sin(a)
+    x0, y0 = x_cross_m - 6.0 * ve, y_cross_m - 6.0 * vn
+    return f"""[[obstacles]]
+kind = "sphere"
+id = 1
+centre_enu_m = [{x0:.3f}, {y0:.3f}, 100.0]
+radius_m = 5.0
+velocity_enu_mps = [{ve:.4f}, {vn:.4f}, 0.0]
+"""
+
+
+# (speed, angle from head-on, where it crosses the path line, airspeed, seed). The own
+# airspeed stays near the paper's 20 m/s: on JSBSim the body-fixed beam points up by the trim
+# pitch, which grows at lower speeds (at 18 m/s a 5 m sphere at the flight level is first hit
+# at 160 m instead of 360 m); matching the twin's beam to JSBSim's is issue 14's item 3.
+INTRUDERS = [
+    (5.0, 0.0, 0.0, 20.0, 11),
+    (15.0, 0.0, 2.0, 20.0, 12),
+    (25.0, 0.0, -2.0, 21.0, 13),
+    (8.0, 10.0, 0.0, 20.0, 14),
+    (20.0, -6.0, 0.0, 20.0, 15),
+]
+
+
+@pytest.mark.parametrize("dynamics", DYNAMICS)
+@pytest.mark.parametrize(("speed", "angle", "y_cross", "airspeed", "seed"), INTRUDERS)
+def test_an_intruder_is_moving_with_its_time_to_go_and_ta_before_ra(
+    dynamics: str, speed: float, angle: float, y_cross: float, airspeed: float, seed: int
+) -> None:
+    text = header(
+        seed=seed, waypoints=[(0.0, 0.0), (1400.0, 0.0)], airspeed_mps=airspeed,
+        strategy="adapted_path", duration_s=35.0,
+    ) + intruder(speed, angle, y_cross)  # fmt: skip
+    result = fly(text, dynamics)
+    assert result.outcome is not Outcome.COLLISION
+    assert result.min_separation_m > 10.0
+    ta, ra = levels(result, "TA"), levels(result, "RA")
+    assert ta and ra
+    assert ta[0]["t_s"] < ra[0]["t_s"]  # first seen at ~360 m: time for both
+    first = result.detections[0]
+    assert first["t_s"] == ra[0]["t_s"] and first["obstacle_id"] == 1
+    assert first["moving"] is True
+    truth = first["time_to_go_truth_s"]
+    assert truth is not None and first["time_to_go_s"] is not None
+    assert abs(first["time_to_go_s"] - truth) <= 0.2 * truth
+    assert first["time_to_go_s"] <= 10.0 or first["range_m"] < 150.0  # RA by time to go
+    assert first["category"] == "I"
+
+
+# ------------------------------------------------------------------------- item 6: clutter
+
+
+def forest(seed: int, count: int, strip_m: float) -> str:
+    return f"""[forest]
+count = {count}
+area_min_en_m = [150.0, {-strip_m}]
+area_max_en_m = [900.0, {strip_m}]
+radius_min_m = 2.0
+radius_max_m = 5.0
+height_m = 150.0
+keep_clear_m = 120.0
+"""
+
+
+CLUTTER = [(21, 14, 120.0, 20.0), (22, 20, 150.0, 18.0), (23, 10, 80.0, 22.0)]
+
+
+def one_tree_one_track(result: RunResult) -> None:
+    tracks_of: dict[Any, set[int]] = defaultdict(set)
+    trees_of: dict[int, set[Any]] = defaultdict(set)
+    for d in result.detections:
+        tracks_of[d["obstacle_id"]].add(d["track_id"])
+        trees_of[d["track_id"]].add(d["obstacle_id"])
+    assert all(len(v) == 1 for v in tracks_of.values()), dict(tracks_of)
+    assert all(len(v) == 1 for v in trees_of.values()), dict(trees_of)
+
+
+@pytest.mark.parametrize("dynamics", DYNAMICS)
+@pytest.mark.parametrize(("seed", "count", "strip_m", "airspeed"), CLUTTER)
+@pytest.mark.parametrize("strategy", ["adapted_path", "distance_transform"])
+def test_clutter_bounded_deviation_and_one_track_per_tree(
+    dynamics: str, seed: int, count: int, strip_m: float, airspeed: float, strategy: str
+) -> None:
+    text = header(
+        seed=seed, waypoints=[(0.0, 0.0), (1050.0, 0.0)], airspeed_mps=airspeed,
+        strategy=strategy, duration_s=75.0, rate_hz=20.0, scan=True,
+    ) + forest(seed, count, strip_m)  # fmt: skip
+    result = fly(text, dynamics)
+    assert result.outcome is Outcome.REACHED_GOAL
+    assert result.min_separation_m > 5.0
+    drifts = [m["drift_deg"] for m in result.manoeuvres if m["kind"] == "drift"]
+    assert max(drifts, default=0.0) <= 30.0 + 1e-9
+    one_tree_one_track(result)
+
+
+def row_of_trees(gap_north_m: float) -> str:
+    """Trees every 12 m across the path at x = 600, from 90 m south to 90 m north, with a gap
+    of 40 m centred ``gap_north_m``: no drift within 30 deg clears it from 350 m."""
+    rows = []
+    oid = 1
+    for k in range(-8, 9):
+        y = 11.0 * k
+        if abs(y - gap_north_m) < 20.0:
+            continue
+        rows.append(tower(oid, 600.0 + 0.5 * abs(k), y, 2.0))
+        oid += 1
+    return "".join(rows)
+
+
+@pytest.mark.parametrize("dynamics", DYNAMICS)
+@pytest.mark.parametrize("gap_north_m", [-130.0, 130.0])
+def test_a_row_the_drift_cannot_clear_is_handed_to_the_planner(
+    dynamics: str, gap_north_m: float
+) -> None:
+    base = dict(seed=31, waypoints=[(0.0, 0.0), (1200.0, 0.0)], airspeed_mps=20.0)
+    text = header(strategy="combined", duration_s=80.0, **base) + row_of_trees(gap_north_m)
+    result = fly(text, dynamics)
+    kinds = [m["kind"] for m in result.manoeuvres]
+    assert "replan" in kinds
+    drifts = [m["drift_deg"] for m in result.manoeuvres if m["kind"] == "drift"]
+    assert max(drifts, default=0.0) <= 30.0 + 1e-9
+    assert result.outcome is not Outcome.COLLISION
+    assert result.min_separation_m > 5.0
