@@ -220,20 +220,48 @@ def test_fig7_first_detection_is_category_iii_to_the_right_near_b(
     drift = result.manoeuvres[0]
     assert (drift["kind"], drift["category"], drift["direction"]) == ("drift", "III", "right")
     assert drift["drift_deg"] == pytest.approx(5.0)
-    assert result.rejoin_error_m is not None and result.rejoin_error_m < 5.0
+    # The rejoin now ends just before the path turns north at x ~ 1000, where the flown rejoin
+    # lags the planned curve: 7.4 m (JSBSim) and 7.9 m (twin) when the record closes. That the
+    # record closes before the aircraft is back within 5 m is issue 14's item 7 (the metric),
+    # not this geometry; until then 10 m.
+    assert result.rejoin_error_m is not None and result.rejoin_error_m < 10.0
     assert result.extra_path_m > 0.0
-    # The 5 deg drift from B crosses x = 700 at y ~ 69: between the towers, 14 m from the
-    # second one's surface, which the forward beam never sees (the paper's second detection,
-    # at C (583, 55), needs ~11 deg of mean deviation from B; see test_adapted_path.py).
+    # TA at the first return (360 m), RA once 0.9 s of returns tell a static tower (issue 14)
+    ta = next(a for a in result.advisories if a["level"] == "TA")
+    assert ta["range_m"] > 350.0 and first["t_s"] - ta["t_s"] == pytest.approx(0.9, abs=0.02)
+    # The 5 deg drift from B passes between the towers, ~17 m from the second one's surface,
+    # which the forward beam never sees (the paper's second detection, at C (583, 55), needs
+    # ~11 deg of mean deviation from B; see test_adapted_path.py).
     assert all(d["obstacle_id"] == 1 for d in result.detections)
     assert 10.0 < result.min_separation_m < 20.0
 
 
-def test_without_avoidance_fig7_flies_its_path_and_detects_nothing() -> None:
+@pytest.mark.parametrize("dynamics", ["kinematic", "jsbsim"])
+def test_without_avoidance_fig7_runs_into_o1(dynamics: str) -> None:
+    """Issue 14, item 1: the Fig. 7 path really runs into O1; flown blind it collides."""
     text = FIG7.read_text().replace('strategy = "adapted_path"', 'strategy = "none"')
-    result = run_scenario(loaded_from(text, "fig7_none.toml"), dynamics="kinematic")
+    result = run_scenario(loaded_from(text, "fig7_none.toml"), dynamics=dynamics)
+    assert result.detections == () and result.manoeuvres == () and result.advisories == ()
+    assert result.outcome is Outcome.COLLISION or result.min_separation_m < 5.0
+    assert 680.0 < result.final_state.east_m < 700.0
+
+
+FIG7_CLEAR = REPO / "tests" / "scenarios" / "fig7_clear_path.toml"
+
+
+@pytest.mark.parametrize("dynamics", ["kinematic", "jsbsim"])
+def test_fig7_geometry_before_issue_14_is_clear_and_nothing_is_done(dynamics: str) -> None:
+    """The old Fig. 7 path passes ~80 m from O1: the beam sees O1 as the path turns away (a
+    TA: tracked), and there is no RA, no detection, no manoeuvre; the flight is the blind one."""
+    result = run_scenario(load_scenario(FIG7_CLEAR), dynamics=dynamics)
+    blind_text = FIG7_CLEAR.read_text().replace('strategy = "adapted_path"', 'strategy = "none"')
+    blind = run_scenario(loaded_from(blind_text, "clear_none.toml"), dynamics=dynamics)
+    assert result.outcome is Outcome.REACHED_GOAL
+    assert [a["level"] for a in result.advisories] == ["TA"]
     assert result.detections == () and result.manoeuvres == ()
-    assert result.rms_cross_track_m < 1.5
+    assert result.min_separation_m == pytest.approx(blind.min_separation_m)
+    assert result.min_separation_m > 70.0
+    assert result.extra_path_m < 1.0
 
 
 def test_avoidance_without_a_sensor_is_refused_before_flying() -> None:

@@ -184,6 +184,9 @@ class AdaptedPathConfig:
     """Bound of the deviation from the original course (``[avoidance] max_deviation_deg``)."""
     deviation_step_rad: float = math.radians(5.0)
     """Step of the drift candidates beyond the Table 2 angle (and of a turn further out)."""
+    deviation_hold_m: float = 2.0
+    """When no drift clears, the one being flown is kept unless another clears this much
+    more (m)."""
     lost_after_s: float = 0.25
     """A track of unknown motion without a return for this long is decided as static."""
     threat_horizon_s: float = 25.0
@@ -218,7 +221,9 @@ class AdaptedPathConfig:
             "rejoin_retry_s",
             "max_drift_rad",
             "deviation_step_rad",
+            "deviation_hold_m",
             "threat_horizon_s",
+            "lost_after_s",
             "min_turn_radius_m",
             "forget_behind_m",
             "pull_up_time_s",
@@ -241,6 +246,7 @@ class AdaptedPathConfig:
             "descent_rate_mps",
             "deviation_step_rad",
             "threat_horizon_s",
+            "lost_after_s",
         ):
             if getattr(self, name) <= 0.0:
                 raise InputError(f"{name}: must be > 0, got {getattr(self, name)!r}")
@@ -742,37 +748,54 @@ def _choose_drift(
     the Table 2 angle, each in steps of ``deviation_step_rad`` up to ``max_drift_rad``. The
     first that keeps ``clearance_m`` from every remembered track (predicted) wins, in the
     order: preferred at its first angle, other at its first angle, then both sides step by
-    step (preferred first). None clear: the candidate at the bound with the larger clearance
-    (during a drift, ``least_rad > 0``: the preferred side, the one being flown), and ``clear``
-    False (the drift cannot clear: hand over to replanning)."""
+    step (preferred first). None clear: ``clear`` False (the drift cannot clear: hand over to
+    replanning) and the candidate of the largest clearance over every angle from the Table 2
+    one to the bound on both sides; during a drift the one being flown is kept unless another
+    clears at least ``deviation_hold_m`` more (no flip-flop)."""
     bound = config.max_drift_rad
-    step = config.deviation_step_rad
     table_rad = min(config.table.drift_rad(category), bound)
     other = Direction.LEFT if preferred is Direction.RIGHT else Direction.RIGHT
-    starts = {preferred: min(max(table_rad, least_rad), bound), other: table_rad}
-    order: list[tuple[Direction, float]] = [(preferred, starts[preferred]), (other, table_rad)]
-    k = 1
-    while any(starts[side] + k * step < bound + step for side in (preferred, other)):
-        for side in (preferred, other):
-            dev = starts[side] + k * step
-            if dev < bound + step:
-                order.append((side, min(dev, bound)))
-        k += 1
+    first = min(max(table_rad, least_rad), bound)
+    order = [(preferred, first), (other, table_rad)]
+    order += _interleaved(preferred, first, other, table_rad, config)
     ahead = tuple(
         tr
         for tr in state.tracks
         if not _is_passed(tr, aircraft, _course(aircraft), config.detection, config)
     )
-    best: tuple[float, Direction, float] = (-math.inf, preferred, bound)
+    seen: dict[tuple[Direction, float], float] = {}
     for side, dev in order:
         clearance = _drift_clearance_m(state, aircraft, cp, side, dev, ahead, config)
+        seen[(side, dev)] = clearance
         if clearance >= config.clearance_m:
             return side, dev, True
-        if dev >= bound and clearance > best[0]:
-            best = (clearance, side, dev)
-    if least_rad > 0.0:  # drifting already: hold the side (no flip-flop at the bound)
-        return preferred, bound, False
-    return best[1], best[2], False
+    every = [(preferred, table_rad), *_interleaved(preferred, table_rad, other, table_rad, config)]
+    for side, dev in every:
+        if (side, dev) not in seen:
+            seen[(side, dev)] = _drift_clearance_m(state, aircraft, cp, side, dev, ahead, config)
+    (side, dev), clearance = max(seen.items(), key=lambda item: item[1])
+    if least_rad > 0.0 and state.side is not None:  # drifting: hold unless clearly better
+        now = (state.side, state.drift_rad)
+        held = _drift_clearance_m(state, aircraft, cp, now[0], now[1], ahead, config)
+        if held >= clearance - config.deviation_hold_m:
+            return now[0], now[1], False
+    return side, dev, False
+
+
+def _interleaved(
+    a: Direction, a_from: float, b: Direction, b_from: float, config: AdaptedPathConfig
+) -> list[tuple[Direction, float]]:
+    """Angles beyond ``a_from`` on side ``a`` and ``b_from`` on side ``b`` in steps of
+    ``deviation_step_rad`` up to ``max_drift_rad`` (the bound itself included), a first."""
+    bound, step = config.max_drift_rad, config.deviation_step_rad
+    out: list[tuple[Direction, float]] = []
+    k = 1
+    while a_from + k * step < bound + step or b_from + k * step < bound + step:
+        for side, start in ((a, a_from), (b, b_from)):
+            if start + k * step < bound + step:
+                out.append((side, min(start + k * step, bound)))
+        k += 1
+    return [c for i, c in enumerate(out) if c not in out[:i]]
 
 
 def _drift_clearance_m(

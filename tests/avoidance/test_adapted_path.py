@@ -345,8 +345,8 @@ def test_an_obstacle_on_the_drift_line_turns_further_out_by_its_angle() -> None:
 
 def test_a_drift_that_cannot_clear_is_bounded_and_asks_for_a_replan() -> None:
     """A row of posts 15 m apart across the path, 60 m either side, 120 m ahead (remembered, one
-    in the way of every drift up to the bound): the deviation stops at max_drift_rad (30 deg
-    by default) and the state asks for replanning."""
+    in the way of every drift up to the bound): no drift beyond max_drift_rad (30 deg by
+    default), the one of the largest clearance is flown and the state asks for replanning."""
     state = avoidance_start(STRAIGHT)
     aircraft = on_path(STRAIGHT, 100.0, 5.0)
     for k, offset in enumerate(range(-60, 61, 15)):
@@ -355,7 +355,7 @@ def test_a_drift_that_cannot_clear_is_bounded_and_asks_for_a_replan() -> None:
         state, _ = step(state, aircraft._replace(t_s=t, heading_rad=bearing), 120.0, 0.0)
     state, _ = step(state, aircraft, 120.0, history_s=0.0)
     assert state.phase is Phase.DRIFT and state.replan_requested
-    assert math.degrees(state.drift_rad) == pytest.approx(30.0)
+    assert 15.0 - 1e-9 <= math.degrees(state.drift_rad) <= 30.0 + 1e-9
     config = AdaptedPathConfig(max_drift_rad=math.radians(20.0))
     assert config.max_drift_rad == pytest.approx(math.radians(20.0))
     with pytest.raises(InputError, match="max_drift_rad"):

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pytest
 
-from sna.avoidance.adapted_path import Manoeuvre, ManoeuvreKind
+from sna.avoidance.adapted_path import AdaptedPathConfig, Manoeuvre, ManoeuvreKind
 from sna.avoidance.categories import AdvisoryLevel, Category, Direction
 from sna.avoidance.detection import Detection
 from sna.avoidance.map_strategy import (
@@ -206,6 +206,23 @@ def test_combined_drifts_first_and_hands_over_to_the_replanned_path() -> None:
     d = np.hypot(flight.track[:, 1] - TREE[0], flight.track[:, 2] - TREE[1]) - 5.0
     assert float(d.min()) > CLEARANCE_M - 2.0
     assert ORIGINAL.closest_point(flight.track[-1, 1:]).distance_m < 1e-6
+
+
+def test_combined_hands_a_drift_that_cannot_clear_to_the_planner_at_once() -> None:
+    """Issue 14, item 6: with a deviation bound too small to clear the tree (1 deg: no drift
+    keeps 20 m from it), the drift asks for replanning and the hand-over comes at once, not
+    after the handover delay; the bound is never passed."""
+    adapted = AdaptedPathConfig(max_drift_rad=math.radians(1.0), deviation_step_rad=0.01)
+    strategy = CombinedStrategy(ORIGINAL, SPEC, adapted)
+    flight = fly(tree_world(TREE), strategy)
+    drifts = flight.manoeuvres("drift")
+    replans = flight.manoeuvres("replan")
+    assert drifts and replans
+    assert all(d.drift_deg <= 1.0 + 1e-9 for d in drifts)
+    delay = MapStrategyConfig().handover_delay_s
+    assert replans[0].t_start_s - drifts[0].t_start_s < 0.5 * delay
+    d = np.hypot(flight.track[:, 1] - TREE[0], flight.track[:, 2] - TREE[1]) - 5.0
+    assert float(d.min()) > CLEARANCE_M - 2.0
 
 
 def test_combined_after_the_handover_drifts_only_for_a_threat_to_the_flown_path() -> None:
