@@ -649,13 +649,14 @@ def _lateral_decision(
 
 
 def _decide_lost(
-    state: AvoidanceState, aircraft: AircraftState, config: AdaptedPathConfig, events: list[Event]
+    state: AvoidanceState, aircraft: AircraftState, config: AdaptedPathConfig
 ) -> AvoidanceState:
     """Tracks whose returns stopped (``lost_after_s``) before their motion was known are decided
     once, as static obstacles at their remembered position (a scan weave that crosses an object
     once gives a burst of a few tenths of a second: waiting for more could be too late)."""
     dcfg = config.detection
     t = aircraft.t_s
+    events: list[Event] = []
     lost = [
         tr
         for tr in state.tracks
@@ -670,7 +671,11 @@ def _decide_lost(
         cue = _Cue(tr.last_t_s, distance, tr.last_hit_enu_m)
         state = _lateral_decision(state, tr, cue, aircraft, config, events, lost=True)
     if lost:
-        state = replace(state, decided_tracks=state.decided_tracks | {tr.id for tr in lost})
+        state = replace(
+            state,
+            decided_tracks=state.decided_tracks | {tr.id for tr in lost},
+            pending_events=state.pending_events + tuple(events),
+        )
     return state
 
 
@@ -924,10 +929,7 @@ def avoidance_update(
     the aircraft is back on the original path, forget tracks far behind."""
     t = aircraft.t_s
     if state.tracks:
-        lost_events: list[Event] = []
-        state = _decide_lost(state, aircraft, config, lost_events)
-        if lost_events:
-            state = replace(state, pending_events=state.pending_events + tuple(lost_events))
+        state = _decide_lost(state, aircraft, config)
     events: list[Event] = list(state.pending_events)
     dt = 0.0 if math.isnan(state.last_update_s) else max(t - state.last_update_s, 0.0)
 
