@@ -61,7 +61,13 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from sna.avoidance.categories import AdvisoryLevel, Category, CategoryTable, Direction
+from sna.avoidance.categories import (
+    AdvisoryLevel,
+    Category,
+    CategoryTable,
+    Direction,
+    more_severe,
+)
 from sna.avoidance.detection import (
     Detection,
     DetectionConfig,
@@ -72,9 +78,11 @@ from sna.avoidance.detection import (
     closing_speed_mps,
     is_moving,
     memory_position_en_m,
+    motion_known,
     perceive_return,
     time_to_go_s,
     track_extent_m,
+    track_velocity_en_mps,
 )
 from sna.dynamics.interface import AircraftState
 from sna.errors import InputError
@@ -172,11 +180,18 @@ class AdaptedPathConfig:
     rejoin_angle_rad: float = math.radians(20.0)
     """Rejoin point at least |cross-track| / tan(this) ahead."""
     rejoin_retry_s: float = 1.0
-    established_rad: float = math.radians(2.0)
-    """On the drift line: the course within this of the drift course. A return of a remembered
-    obstacle once established means it is still on the drift line."""
-    max_drift_rad: float = math.radians(60.0)
-    """Cap of the accumulated deviation from the original course."""
+    max_drift_rad: float = math.radians(30.0)
+    """Bound of the deviation from the original course (``[avoidance] max_deviation_deg``)."""
+    deviation_step_rad: float = math.radians(5.0)
+    """Step of the drift candidates beyond the Table 2 angle (and of a turn further out)."""
+    deviation_hold_m: float = 2.0
+    """When no drift clears, the one being flown is kept unless another clears this much
+    more (m)."""
+    lost_after_s: float = 0.25
+    """A track of unknown motion without a return for this long is decided as static."""
+    threat_horizon_s: float = 25.0
+    """How far ahead (in time, at the ground speed) the path still to be flown is checked for
+    threats and drift candidates for clearance."""
     min_turn_radius_m: float = 80.0
     """The rejoin curve's radius never drops below this (m); the P 200 at 20 m/s and 35° bank
     turns on about 58 m."""
@@ -204,8 +219,11 @@ class AdaptedPathConfig:
             "clearance_m",
             "rejoin_ahead_m",
             "rejoin_retry_s",
-            "established_rad",
             "max_drift_rad",
+            "deviation_step_rad",
+            "deviation_hold_m",
+            "threat_horizon_s",
+            "lost_after_s",
             "min_turn_radius_m",
             "forget_behind_m",
             "pull_up_time_s",
@@ -219,7 +237,17 @@ class AdaptedPathConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise InputError(f"{name}: must be finite and >= 0, got {value!r}")
-        for name in ("entry_leg_m", "rejoin_ahead_m", "climb_rate_mps", "descent_rate_mps"):
+        if not 0.0 < self.max_drift_rad < math.radians(75.0):
+            raise InputError(f"max_drift_rad: must be in (0, 75°), got {self.max_drift_rad!r}")
+        for name in (
+            "entry_leg_m",
+            "rejoin_ahead_m",
+            "climb_rate_mps",
+            "descent_rate_mps",
+            "deviation_step_rad",
+            "threat_horizon_s",
+            "lost_after_s",
+        ):
             if getattr(self, name) <= 0.0:
                 raise InputError(f"{name}: must be > 0, got {getattr(self, name)!r}")
         if not 0.0 < self.rejoin_angle_rad < math.pi / 2.0:
@@ -366,6 +394,11 @@ class AvoidanceState:
     next_forget_s: float = -math.inf
     pending_path: BezierPath | None = None
     pending_events: tuple[Event, ...] = ()
+    replan_requested: bool = False
+    decided_tracks: frozenset[int] = frozenset()
+    """Tracks lost before their motion was known that were decided as static (once)."""
+    """The current drift cannot keep ``clearance_m`` within ``max_drift_rad``: a strategy with a
+    planner replans now (:class:`~sna.avoidance.map_strategy.CombinedStrategy`)."""
 
 
 def avoidance_start(original: BezierPath) -> AvoidanceState:
@@ -399,6 +432,16 @@ def _close_record(state: AvoidanceState, t_s: float) -> tuple[Event, ...]:
     return (Manoeuvre(state.record_start_s, t_s, kind, state.category, state.side, drift_deg),)
 
 
+def _limited_target(target_rad: float, aircraft: AircraftState) -> float:
+    """The drift course, never more than 75° from the current course (a drift, not a turn)."""
+    course = _course(aircraft)
+    limit = math.radians(75.0)
+    turn = math.remainder(target_rad - course, 2.0 * math.pi)
+    if abs(turn) > limit:
+        return course + math.copysign(limit, turn)
+    return target_rad
+
+
 def _start_drift(
     state: AvoidanceState,
     aircraft: AircraftState,
@@ -414,12 +457,8 @@ def _start_drift(
     at ``max_drift_rad``, and never more than 75° from the current course)."""
     reference = math.atan2(cp.tangent_east, cp.tangent_north)
     deviation = min(deviation_rad, config.max_drift_rad)
-    target = drift_course_rad(reference, side, deviation)
+    target = _limited_target(drift_course_rad(reference, side, deviation), aircraft)
     course = _course(aircraft)
-    limit = math.radians(75.0)
-    turn = math.remainder(target - course, 2.0 * math.pi)
-    if abs(turn) > limit:
-        target = course + math.copysign(limit, turn)
     path = drift_path(
         (aircraft.east_m, aircraft.north_m),
         course,
@@ -501,90 +540,290 @@ def avoidance_on_sample(
         return replace(state, pending_events=state.pending_events + tuple(events))
     if new:
         events.append(Advisory(ret.t_s, AdvisoryLevel.TA, ret.distance_m))
-    moving = is_moving(track, dcfg)
-    tau = math.inf
-    if moving:
-        closing = closing_speed_mps(
-            track,
-            (aircraft.east_m, aircraft.north_m),
-            (aircraft.v_east_mps, aircraft.v_north_mps),
-            ret.t_s,
-            dcfg,
-        )
-        tau = time_to_go_s(ret.distance_m, closing)
-        category = config.table.classify_moving(ret.distance_m, tau)
-    else:
-        category = config.table.classify(ret.distance_m)
-    state, cp = _project_original(state, aircraft)
-    kappa = cp.curvature_1pm
-    position = (aircraft.east_m, aircraft.north_m, aircraft.up_m)
+    state = _lateral_decision(state, track, ret, aircraft, config, events)
+    return replace(state, pending_events=state.pending_events + tuple(events))
 
-    def detection(direction: Direction) -> Detection:
-        return Detection(
+
+class _Cue(NamedTuple):
+    """What a lateral decision is about: a return (its time, horizontal distance ``D`` and hit
+    point), or a track lost before its motion was known (its last return)."""
+
+    t_s: float
+    distance_m: float
+    hit_enu_m: Vec3
+
+
+def _assess(
+    track: Track,
+    ret: _Cue | ObstacleReturn,
+    aircraft: AircraftState,
+    config: AdaptedPathConfig,
+    lost: bool = False,
+) -> tuple[Category, float, bool] | None:
+    """``(category, time to go, moving)`` of a return whose track may need a manoeuvre now, or
+    None when it needs none yet: its motion is still unknown (and it is farther than Table 2's
+    near distance, so there is time to learn it), or it is traffic that is not closing, or
+    traffic whose time to go is above ``ra_time_to_go_s`` (and farther than near: the TA
+    stands, the RA waits). A ``lost`` track (no return for ``lost_after_s`` before its motion
+    was known) is taken for static: nothing more will be learnt about it."""
+    dcfg, table = config.detection, config.table
+    near = ret.distance_m < table.near_m
+    if lost:
+        return table.classify(ret.distance_m), math.inf, False
+    if not motion_known(track, dcfg) and not near:
+        return None
+    if not is_moving(track, dcfg):
+        return table.classify(ret.distance_m), math.inf, False
+    closing = closing_speed_mps(
+        track,
+        (aircraft.east_m, aircraft.north_m),
+        (aircraft.v_east_mps, aircraft.v_north_mps),
+        ret.t_s,
+        dcfg,
+    )
+    tau = time_to_go_s(ret.distance_m, closing)
+    if math.isinf(tau) or (tau > table.ra_time_to_go_s and not near):
+        return None
+    return table.classify_moving(ret.distance_m, tau), tau, True
+
+
+def _lateral_decision(
+    state: AvoidanceState,
+    track: Track,
+    ret: _Cue | ObstacleReturn,
+    aircraft: AircraftState,
+    config: AdaptedPathConfig,
+    events: list[Event],
+    lost: bool = False,
+) -> AvoidanceState:
+    """The RA side of an obstacle return: a manoeuvre only for a track that needs one now
+    (:func:`_assess`) and that threatens the path still to be flown (:func:`_threatens`); a new
+    drift from nominal flight or a rejoin, or a turn further out during a drift. Everything else
+    is remembered (the track) and changes nothing."""
+    assessed = _assess(track, ret, aircraft, config, lost)
+    if assessed is None:
+        return state
+    category, tau, moving = assessed
+    # hysteresis: a track the drift already answers must come a quarter closer to escalate
+    margin = 0.75 if track.id in state.manoeuvre_tracks else 1.0
+    if not _threatens(state, track, aircraft, config, margin * config.clearance_m):
+        return state
+    state, cp = _project_original(state, aircraft)
+    drifting = state.phase is Phase.DRIFT and state.category is not None
+    if drifting:
+        assert state.category is not None and state.side is not None
+        category = more_severe(category, state.category)
+        reference = math.atan2(cp.tangent_east, cp.tangent_north)
+        sign = 1.0 if state.side is Direction.RIGHT else -1.0
+        deviation = sign * math.remainder(state.drift_course_rad - reference, 2.0 * math.pi)
+        side, least = state.side, deviation + config.deviation_step_rad
+    else:
+        side, least = side_from_curvature(cp.curvature_1pm, config), 0.0
+    state = replace(state, manoeuvre_tracks=state.manoeuvre_tracks | {track.id})
+    side, deviation, clear = _choose_drift(state, aircraft, cp, category, side, least, config)
+    if drifting and side is state.side and abs(deviation - state.drift_rad) < 1e-9:
+        return replace(state, replan_requested=not clear)  # already flying it
+    events.extend(_close_record(state, ret.t_s))  # the open drift or rejoin ends here
+    manoeuvre = state.manoeuvre_tracks if drifting else frozenset({track.id})
+    state = _start_drift(
+        state, aircraft, cp, category, side, deviation, ret.distance_m, ret.t_s, config
+    )
+    state = replace(state, manoeuvre_tracks=manoeuvre, replan_requested=not clear)
+    position = (aircraft.east_m, aircraft.north_m, aircraft.up_m)
+    events.append(
+        Detection(
             ret.t_s,
             ret.distance_m,
             category,
-            direction,
-            kappa,
+            side,
+            cp.curvature_1pm,
             position,
             ret.hit_enu_m,
             track.id,
             tau,
             moving,
         )
+    )
+    events.append(Advisory(ret.t_s, AdvisoryLevel.RA, ret.distance_m))
+    return state
 
-    if moving and math.isinf(tau):
-        # Traffic that is not closing: remembered (TA above), no manoeuvre.
-        return replace(state, pending_events=state.pending_events + tuple(events))
-    table = config.table
-    if state.phase is Phase.DRIFT and state.category is not None and state.side is not None:
-        side = state.side
-        sign = 1.0 if side is Direction.RIGHT else -1.0
-        reference = math.atan2(cp.tangent_east, cp.tangent_north)
-        deviation = sign * math.remainder(state.drift_course_rad - reference, 2.0 * math.pi)
-        established = (
-            abs(math.remainder(_course(aircraft) - state.drift_course_rad, 2.0 * math.pi))
-            < config.established_rad
-        )
-        replan = None
-        if category.severity > state.category.severity:
-            # escalation: the larger Table 2 angle (at least as far out as now)
-            replan = (
-                category,
-                max(
-                    table.drift_rad(category),
-                    deviation + table.drift_rad(category) - table.drift_rad(state.category),
-                ),
-            )
-        elif track.id not in state.manoeuvre_tracks or established:
-            # something on the drift line itself: turn further out by its Table 2 angle
-            replan = state.category, deviation + table.drift_rad(category)
-        if replan is not None:
-            events.extend(_close_record(state, ret.t_s))
-            state = _start_drift(
-                state, aircraft, cp, replan[0], side, replan[1], ret.distance_m, ret.t_s, config
-            )
-            events.append(detection(side))
-            events.append(Advisory(ret.t_s, AdvisoryLevel.RA, ret.distance_m))
-        state = replace(state, manoeuvre_tracks=state.manoeuvre_tracks | {track.id})
-    else:
-        events.extend(_close_record(state, ret.t_s))  # an open rejoin ends here
-        side = side_from_curvature(kappa, config)
-        state = _start_drift(
+
+def _decide_lost(
+    state: AvoidanceState, aircraft: AircraftState, config: AdaptedPathConfig
+) -> AvoidanceState:
+    """Tracks whose returns stopped (``lost_after_s``) before their motion was known are decided
+    once, as static obstacles at their remembered position (a scan weave that crosses an object
+    once gives a burst of a few tenths of a second: waiting for more could be too late)."""
+    dcfg = config.detection
+    t = aircraft.t_s
+    events: list[Event] = []
+    lost = [
+        tr
+        for tr in state.tracks
+        if tr.id not in state.decided_tracks
+        and t - tr.last_t_s > config.lost_after_s
+        and not motion_known(tr, dcfg)
+        and track_extent_m(tr) <= dcfg.wide_obstacle_m
+    ]
+    for tr in lost:
+        pe, pn = memory_position_en_m(tr, t, dcfg)
+        distance = math.hypot(pe - aircraft.east_m, pn - aircraft.north_m)
+        cue = _Cue(tr.last_t_s, distance, tr.last_hit_enu_m)
+        state = _lateral_decision(state, tr, cue, aircraft, config, events, lost=True)
+    if lost:
+        state = replace(
             state,
-            aircraft,
-            cp,
-            category,
-            side,
-            table.drift_rad(category),
-            ret.distance_m,
-            ret.t_s,
-            config,
+            decided_tracks=state.decided_tracks | {tr.id for tr in lost},
+            pending_events=state.pending_events + tuple(events),
         )
-        state = replace(state, manoeuvre_tracks=frozenset({track.id}))
-        events.append(detection(side))
-        events.append(Advisory(ret.t_s, AdvisoryLevel.RA, ret.distance_m))
-    return replace(state, pending_events=state.pending_events + tuple(events))
+    return state
+
+
+def _path_ahead_m(path: BezierPath, s_m: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Positions (east, north; m) at arc lengths ``s_m``, beyond the end along the end tangent
+    (as the follower flies it)."""
+    inside = np.minimum(s_m, path.length_m)
+    xy = path.position(inside)
+    beyond = s_m - inside
+    if np.any(beyond > 0.0):
+        te, tn = (float(c) for c in path.tangent(path.length_m))
+        xy = xy + beyond[:, None] * np.array((te, tn))[None, :]
+    return xy
+
+
+def _predicted_clearance_m(
+    path: BezierPath,
+    s_from_m: float,
+    tracks: tuple[Track, ...],
+    aircraft: AircraftState,
+    config: AdaptedPathConfig,
+) -> float:
+    """Least predicted horizontal distance (m) between the aircraft flying ``path`` from
+    ``s_from_m`` at its ground speed for ``threat_horizon_s`` and each narrow track: a static
+    track's remembered points (:func:`_track_points`), a moving track's remembered position
+    moved on with its velocity at the same times (its closest approach). ``inf`` without
+    tracks."""
+    dcfg = config.detection
+    speed = max(math.hypot(aircraft.v_east_mps, aircraft.v_north_mps), 1.0)
+    length = speed * config.threat_horizon_s
+    s = s_from_m + np.linspace(0.0, length, max(math.ceil(length / 5.0), 1) + 1)
+    xy = _path_ahead_m(path, s)
+    t = (s - s_from_m) / speed
+    best = math.inf
+    for tr in tracks:
+        if track_extent_m(tr) > dcfg.wide_obstacle_m:
+            continue
+        if is_moving(tr, dcfg):
+            v = track_velocity_en_mps(tr, dcfg)
+            assert v is not None
+            pe, pn = memory_position_en_m(tr, aircraft.t_s, dcfg)
+            d = np.hypot(xy[:, 0] - (pe + v[0] * t), xy[:, 1] - (pn + v[1] * t))
+            best = min(best, float(d.min()))
+            continue
+        for pe, pn in _track_points(tr, aircraft.t_s, dcfg):
+            best = min(best, float(np.hypot(xy[:, 0] - pe, xy[:, 1] - pn).min()))
+    return best
+
+
+def _threatens(
+    state: AvoidanceState,
+    track: Track,
+    aircraft: AircraftState,
+    config: AdaptedPathConfig,
+    clearance_m: float,
+) -> bool:
+    """A track is a threat when its predicted closest approach to the path still to be flown
+    (the current path from the aircraft's closest point) is inside ``clearance_m``."""
+    cp = state.path.closest_point((aircraft.east_m, aircraft.north_m), state.path_hint)
+    return _predicted_clearance_m(state.path, cp.s_m, (track,), aircraft, config) < clearance_m
+
+
+def _choose_drift(
+    state: AvoidanceState,
+    aircraft: AircraftState,
+    cp: ClosestPoint,
+    category: Category,
+    preferred: Direction,
+    least_rad: float,
+    config: AdaptedPathConfig,
+) -> tuple[Direction, float, bool]:
+    """The drift to fly: ``(side, deviation from the original course, clear)``.
+
+    Candidates: the preferred side from ``max(Table 2 angle, least_rad)``, the other side from
+    the Table 2 angle, each in steps of ``deviation_step_rad`` up to ``max_drift_rad``. The
+    first that keeps ``clearance_m`` from every remembered track (predicted) wins, in the
+    order: preferred at its first angle, other at its first angle, then both sides step by
+    step (preferred first). None clear: ``clear`` False (the drift cannot clear: hand over to
+    replanning) and the candidate of the largest clearance over every angle from the Table 2
+    one to the bound on both sides; during a drift the one being flown is kept unless another
+    clears at least ``deviation_hold_m`` more (no flip-flop)."""
+    bound = config.max_drift_rad
+    table_rad = min(config.table.drift_rad(category), bound)
+    other = Direction.LEFT if preferred is Direction.RIGHT else Direction.RIGHT
+    first = min(max(table_rad, least_rad), bound)
+    order = [(preferred, first), (other, table_rad)]
+    order += _interleaved(preferred, first, other, table_rad, config)
+    ahead = tuple(
+        tr
+        for tr in state.tracks
+        if not _is_passed(tr, aircraft, _course(aircraft), config.detection, config)
+    )
+    seen: dict[tuple[Direction, float], float] = {}
+    for side, dev in order:
+        clearance = _drift_clearance_m(state, aircraft, cp, side, dev, ahead, config)
+        seen[(side, dev)] = clearance
+        if clearance >= config.clearance_m:
+            return side, dev, True
+    every = [(preferred, table_rad), *_interleaved(preferred, table_rad, other, table_rad, config)]
+    for side, dev in every:
+        if (side, dev) not in seen:
+            seen[(side, dev)] = _drift_clearance_m(state, aircraft, cp, side, dev, ahead, config)
+    (side, dev), clearance = max(seen.items(), key=lambda item: item[1])
+    if least_rad > 0.0 and state.side is not None:  # drifting: hold unless clearly better
+        now = (state.side, state.drift_rad)
+        held = _drift_clearance_m(state, aircraft, cp, now[0], now[1], ahead, config)
+        if held >= clearance - config.deviation_hold_m:
+            return now[0], now[1], False
+    return side, dev, False
+
+
+def _interleaved(
+    a: Direction, a_from: float, b: Direction, b_from: float, config: AdaptedPathConfig
+) -> list[tuple[Direction, float]]:
+    """Angles beyond ``a_from`` on side ``a`` and ``b_from`` on side ``b`` in steps of
+    ``deviation_step_rad`` up to ``max_drift_rad`` (the bound itself included), a first."""
+    bound, step = config.max_drift_rad, config.deviation_step_rad
+    out: list[tuple[Direction, float]] = []
+    k = 1
+    while a_from + k * step < bound + step or b_from + k * step < bound + step:
+        for side, start in ((a, a_from), (b, b_from)):
+            if start + k * step < bound + step:
+                out.append((side, min(start + k * step, bound)))
+        k += 1
+    return [c for i, c in enumerate(out) if c not in out[:i]]
+
+
+def _drift_clearance_m(
+    state: AvoidanceState,
+    aircraft: AircraftState,
+    cp: ClosestPoint,
+    side: Direction,
+    deviation_rad: float,
+    tracks: tuple[Track, ...],
+    config: AdaptedPathConfig,
+) -> float:
+    """Predicted clearance (m) of the drift path ``deviation_rad`` to ``side`` from the
+    remembered ``tracks``."""
+    reference = math.atan2(cp.tangent_east, cp.tangent_north)
+    target = _limited_target(drift_course_rad(reference, side, deviation_rad), aircraft)
+    path = drift_path(
+        (aircraft.east_m, aircraft.north_m),
+        _course(aircraft),
+        target,
+        config.drift_extra_m,
+        config,
+    )
+    return _predicted_clearance_m(path, 0.0, tracks, aircraft, config)
 
 
 def _track_points(track: Track, t_s: float, config: DetectionConfig) -> list[tuple[float, float]]:
@@ -689,6 +928,8 @@ def avoidance_update(
     offset, rejoin once every remembered obstacle of the drift is passed, finish a rejoin once
     the aircraft is back on the original path, forget tracks far behind."""
     t = aircraft.t_s
+    if state.tracks:
+        state = _decide_lost(state, aircraft, config)
     events: list[Event] = list(state.pending_events)
     dt = 0.0 if math.isnan(state.last_update_s) else max(t - state.last_update_s, 0.0)
 
@@ -738,6 +979,7 @@ def avoidance_update(
                 junction_s_m=junction,
                 record_start_s=t,
                 manoeuvre_tracks=frozenset(),
+                replan_requested=False,
             )
             pending_path = path
         elif passed:

@@ -203,6 +203,7 @@ def adapted_path_config(scenario: Scenario) -> AdaptedPathConfig:
         clearance_m=spec.clearance_m,
         pull_up_time_s=spec.pull_up_time_s,
         climb_rate_mps=spec.climb_rate_mps,
+        max_drift_rad=math.radians(spec.max_deviation_deg),
     )
 
 

@@ -27,9 +27,11 @@ import numpy as np
 from sna.avoidance.adapted_path import Advisory, Manoeuvre
 from sna.avoidance.detection import Detection
 from sna.avoidance.strategy import events_to_json
+from sna.dynamics.interface import AircraftState
 from sna.paths.bezier import BezierPath
 from sna.sensing.base import SampleBatch
-from sna.sim.result import Outcome, RunResult
+from sna.sim.result import Outcome, RunResult, finite_or_none
+from sna.world.separation import time_to_go_s as truth_time_to_go_s
 from sna.world.shapes import STATIC
 
 if TYPE_CHECKING:
@@ -75,10 +77,12 @@ class MetricsObserver:
         self.path_length_m = 0.0
         self.rejoin_error_m = math.nan
         self.events: list[Any] = []
-        self.return_ids: dict[float, int | None] = {}  # truth: sample time -> obstacle id
+        # truth, for evaluation: sample time -> (obstacle id, true time to go)
+        self.return_ids: dict[float, tuple[int | None, float]] = {}
 
     def on_start(self, flight: Flight) -> None:
-        """Nothing to measure before the first step."""
+        """The truth obstacles by id (for the returns' truth)."""
+        self._by_id = {o.id: o for o in flight.context.world.obstacles}
 
     def on_path(self, flight: Flight, path: BezierPath) -> None:
         """A path swap is not measured (its events are)."""
@@ -95,11 +99,12 @@ class MetricsObserver:
                 ).distance_m
 
     def on_samples(self, flight: Flight, batch: SampleBatch) -> None:
-        """The truth id of every return, for the detections' ``obstacle_id``."""
+        """The truth of every return (the obstacle it hit, the true time to go to it), for the
+        detections' ``obstacle_id`` and ``time_to_go_truth_s``."""
         ids = self.return_ids
-        for sample in batch.samples:
-            if sample.range_m is not None:
-                ids.setdefault(sample.t_s, sample.truth_obstacle_id)
+        for sample, pose in zip(batch.samples, batch.poses, strict=True):
+            if sample.range_m is not None and sample.t_s not in ids:
+                ids[sample.t_s] = _return_truth(self._by_id, sample, pose)
 
     def on_step(self, flight: Flight) -> None:
         """Path length, tracking (on control steps), separation and clearance, coverage."""
@@ -134,7 +139,9 @@ class MetricsObserver:
         grouped = events_to_json(self.events)
         detection_events = [e for e in self.events if isinstance(e, Detection)]
         for detection, event in zip(grouped["detections"], detection_events, strict=True):
-            detection["obstacle_id"] = self.return_ids.get(event.t_s)
+            obstacle_id, tau_s = self.return_ids.get(event.t_s, (None, math.inf))
+            detection["obstacle_id"] = obstacle_id
+            detection["time_to_go_truth_s"] = finite_or_none(tau_s)
         # the part of the original path the flight covered: up to the final position's
         # closest point (a run ends within the goal radius, short of the path's end)
         flown_on_original_m = flight.path.closest_point((state.east_m, state.north_m)).s_m
@@ -156,6 +163,24 @@ class MetricsObserver:
             manoeuvres=tuple(grouped["manoeuvres"]),
             extra_path_m=self.path_length_m - flown_on_original_m,
         )
+
+
+def _return_truth(
+    by_id: dict[int, Any], sample: Any, pose: AircraftState
+) -> tuple[int | None, float]:
+    """The truth side of a return: the obstacle it hit and the true time to go to it
+    (:func:`sna.world.separation.time_to_go_s`; inf for the ground or terrain)."""
+    oid = sample.truth_obstacle_id
+    obstacle = by_id.get(oid) if oid is not None else None
+    if obstacle is None:
+        return oid, math.inf
+    tau_s = truth_time_to_go_s(
+        obstacle,
+        (pose.east_m, pose.north_m, pose.up_m),
+        (pose.v_east_mps, pose.v_north_mps, pose.v_up_mps),
+        sample.t_s,
+    )
+    return oid, tau_s
 
 
 def path_points(path: BezierPath, flight_up_m: float) -> np.ndarray:

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pytest
 
-from sna.avoidance.adapted_path import Manoeuvre, ManoeuvreKind
+from sna.avoidance.adapted_path import AdaptedPathConfig, Manoeuvre, ManoeuvreKind
 from sna.avoidance.categories import AdvisoryLevel, Category, Direction
 from sna.avoidance.detection import Detection
 from sna.avoidance.map_strategy import (
@@ -208,6 +208,23 @@ def test_combined_drifts_first_and_hands_over_to_the_replanned_path() -> None:
     assert ORIGINAL.closest_point(flight.track[-1, 1:]).distance_m < 1e-6
 
 
+def test_combined_hands_a_drift_that_cannot_clear_to_the_planner_at_once() -> None:
+    """Issue 14, item 6: with a deviation bound too small to clear the tree (1 deg: no drift
+    keeps 20 m from it), the drift asks for replanning and the hand-over comes at once, not
+    after the handover delay; the bound is never passed."""
+    adapted = AdaptedPathConfig(max_drift_rad=math.radians(1.0), deviation_step_rad=0.01)
+    strategy = CombinedStrategy(ORIGINAL, SPEC, adapted)
+    flight = fly(tree_world(TREE), strategy)
+    drifts = flight.manoeuvres("drift")
+    replans = flight.manoeuvres("replan")
+    assert drifts and replans
+    assert all(d.drift_deg <= 1.0 + 1e-9 for d in drifts)
+    delay = MapStrategyConfig().handover_delay_s
+    assert replans[0].t_start_s - drifts[0].t_start_s < 0.5 * delay
+    d = np.hypot(flight.track[:, 1] - TREE[0], flight.track[:, 2] - TREE[1]) - 5.0
+    assert float(d.min()) > CLEARANCE_M - 2.0
+
+
 def test_combined_after_the_handover_drifts_only_for_a_threat_to_the_flown_path() -> None:
     strategy = CombinedStrategy(ORIGINAL, SPEC)
     flight = fly(tree_world(TREE), strategy, t_end_s=20.0, finish=False)
@@ -225,19 +242,26 @@ def test_combined_after_the_handover_drifts_only_for_a_threat_to_the_flown_path(
     decision = strategy.update(state._replace(t_s=t))
     assert decision.path is None and strategy.mode == "map"
     assert not [e for e in decision.events if isinstance(e, (Detection, Manoeuvre))]
-    # a return from right on the flown path ahead: the immediate drift takes over again
+    # returns from right on the flown path ahead, 0.9 s of them (the motion known: static),
+    # while the map may not replan (its rate limit): the immediate drift takes over again
+    strategy.map._next_replan_s = t + 10.0
     s_here = path.closest_point(here).s_m
     ahead = path.position(s_here + 200.0)
     to_hit = ahead - here
     u = to_hit / np.hypot(*to_hit)
-    t += 0.1
-    threat = PerceivedSample(t, (*here, 50.0), (float(u[0]), float(u[1]), 0.0), 200.0)
-    strategy.on_sample(threat, state._replace(t_s=t))
-    decision = strategy.update(state._replace(t_s=t))
+    events = []
+    for _ in range(10):
+        t += 0.1
+        threat = PerceivedSample(t, (*here, 50.0), (float(u[0]), float(u[1]), 0.0), 200.0)
+        strategy.on_sample(threat, state._replace(t_s=t))
+        decision = strategy.update(state._replace(t_s=t))
+        events.extend(decision.events)
+        if decision.path is not None:
+            break
     assert decision.path is not None and strategy.mode == "adapted"
-    kinds = [e.kind for e in decision.events if isinstance(e, Manoeuvre)]
+    kinds = [e.kind for e in events if isinstance(e, Manoeuvre)]
     assert kinds == ["replan"]  # the replan record closed where the drift begins
-    assert [e for e in decision.events if isinstance(e, Detection)]
+    assert [e for e in events if isinstance(e, Detection)]
 
 
 @pytest.mark.parametrize("kind", ["distance_transform", "combined"])
