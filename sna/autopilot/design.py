@@ -51,7 +51,17 @@ __all__ = [
 
 DESIGN_PM_DEG = 50.0
 DESIGN_GM_DB = 8.0
-LOOPS = ("yaw_damper", "roll", "course", "pitch", "altitude", "airspeed")
+LOOPS = (
+    "yaw_damper",
+    "roll",
+    "course",
+    "pitch",
+    "energy",
+    "balance",
+    "altitude",
+    "airspeed",
+)
+G_MPS2 = 9.80665
 
 # Servo lag of the control surfaces (a digital hobby servo: ~0.1 s per 60°, about a 0.05 s
 # first-order lag for small moves) and of the motor and propeller spinning up.
@@ -84,7 +94,10 @@ _LOOP_OUTPUT = {
     "course": "phi_c",
     "pitch": "elv_c",
     "altitude": "theta_c",
-    "airspeed": "thr_c",
+    "energy": "thr_c",
+    "balance": "theta_c",
+    "altitude": "hdot_c",
+    "airspeed": "vdot_c",
 }
 
 
@@ -103,8 +116,9 @@ class LoopMargins:
 def plant(linear_model: object, control_dt_s: float) -> control.InputOutputSystem:
     """The linear P 200 with servo lags and the control-rate delay, as a named-signal system.
 
-    Inputs ``thr_c, ail_c, elv_c, rud_c`` (normalized commands); outputs the state deviations
-    ``V, alpha, theta, q, beta, phi, p, psi, r, h`` in SI units.
+    Inputs ``thr_c, ail_c, elv_c, rud_c`` (normalized commands) and ``hdot_c`` (the TECS's
+    climb-rate command, m/s); outputs the state deviations ``V, alpha, theta, q, beta, phi, p,
+    psi, r, h`` in SI units, the flight-path angle ``gamma`` and ``gam_c = hdot_c / V``.
     """
     # North and east position feed nothing back: drop them (they are pure integrators).
     states = tuple(s for s in linear_model.state_names if s not in ("north_m", "east_m"))  # type: ignore[attr-defined]
@@ -128,12 +142,25 @@ def plant(linear_model: object, control_dt_s: float) -> control.InputOutputSyste
         actuators.append(
             control.ss(servo, inputs=f"{signal}_c", outputs=signal, name=f"act_{signal}")
         )
+    # The flight-path angle (wings level, calm air: gamma = theta - alpha) and the TECS's
+    # climb-rate command as a flight-path angle (gamma_c = hdot_c / V, at the trim speed here;
+    # the flown law divides by the measured airspeed).
+    airspeed = float(linear_model.x0[list(linear_model.state_names).index("airspeed_mps")])  # type: ignore[attr-defined]
+    kinematics = control.ss(
+        [],
+        [],
+        [],
+        [[1.0, -1.0, 0.0], [0.0, 0.0, 1.0 / airspeed]],
+        inputs=["theta", "alpha", "hdot_c"],
+        outputs=["gamma", "gam_c"],
+        name="kinematics",
+    )
     return control.interconnect(
-        [airframe, *actuators],
-        inplist=[f"{s}_c" for s in inputs],
-        outlist=names,
-        inputs=[f"{s}_c" for s in inputs],
-        outputs=names,
+        [airframe, *actuators, kinematics],
+        inplist=[f"{s}_c" for s in inputs] + ["hdot_c"],
+        outlist=[*names, "gamma", "gam_c"],
+        inputs=[f"{s}_c" for s in inputs] + ["hdot_c"],
+        outputs=[*names, "gamma", "gam_c"],
         name="p200",
     )
 
@@ -177,11 +204,45 @@ def _controllers(gains: AutopilotGains, loops: Sequence[str]) -> list[control.St
         blocks.append(_pi_block("course", "psi_c", "psi", "phi_c", gains.course))
     if "pitch" in loops:
         blocks.append(_pi_block("pitch", "theta_c", "theta", "elv_c", gains.pitch, -1.0, "q"))
+    if "energy" in loops or "balance" in loops:
+        tau = gains.vdot_filter_s
+        blocks.append(
+            control.ss(
+                [[-1.0 / tau]],
+                [[1.0 / tau]],
+                [[-1.0 / tau]],
+                [[1.0 / tau]],
+                inputs=["V"],
+                outputs=["vdot"],
+                name="vdot_filter",
+            )
+        )
+    if "energy" in loops:
+        blocks.append(_tecs_block("energy", "thr_c", gains.energy, 1.0))
+    if "balance" in loops:
+        blocks.append(_tecs_block("balance", "theta_c", gains.balance, -1.0))
     if "altitude" in loops:
-        blocks.append(_pi_block("altitude", "h_c", "h", "theta_c", gains.altitude))
+        blocks.append(_pi_block("altitude", "h_c", "h", "hdot_c", gains.altitude))
     if "airspeed" in loops:
-        blocks.append(_pi_block("airspeed", "V_c", "V", "thr_c", gains.airspeed))
+        blocks.append(_pi_block("airspeed", "V_c", "V", "vdot_c", gains.airspeed))
     return blocks
+
+
+def _tecs_block(name: str, out: str, g: LoopGains, speed_sign: float) -> control.StateSpace:
+    """A TECS loop: ``out = kp e + ki ∫e`` with ``e = (γc − γ) ± (V̇c − V̇)/g``: the total
+    energy rate error (``+``, drives throttle) or the energy balance rate error (``−``, drives
+    the pitch command). Every term in rad (specific energy rate over airspeed)."""
+    k = speed_sign / G_MPS2
+    row = [1.0, -1.0, k, -k]
+    return control.ss(
+        [[0.0]],
+        [row],
+        [[g.ki]],
+        [[g.kp * v for v in row]],
+        inputs=["gam_c", "gamma", "vdot_c", "vdot"],
+        outputs=[out],
+        name=name,
+    )
 
 
 def _reference_of(loop: str) -> str:
@@ -189,6 +250,8 @@ def _reference_of(loop: str) -> str:
         "roll": "phi_c",
         "course": "psi_c",
         "pitch": "theta_c",
+        "energy": "hdot_c",
+        "balance": "vdot_c",
         "altitude": "h_c",
         "airspeed": "V_c",
     }.get(loop, "")
@@ -247,17 +310,22 @@ def closed_loop(
     )
 
 
-# Surface loops drive a control input; guidance loops command a surface loop. A surface loop's
-# margins are taken with the other surface loops closed and the guidance loops open (the usual
-# inner-loop practice: closing an outer integrator around an inner loop adds low-frequency
-# crossings that say nothing about the inner loop); a guidance loop's with every other loop closed.
-SURFACE_LOOPS = ("yaw_damper", "roll", "pitch", "airspeed")
-GUIDANCE_LOOPS = ("course", "altitude")
+# Attitude loops drive a control surface; the TECS pair (energy: throttle, balance: the pitch
+# command) sits on the attitude loops; guidance loops command those. Each loop's margins are
+# taken with the loops beneath it closed and the loops above it open (the usual inner-loop
+# practice: closing an outer integrator around an inner loop adds low-frequency crossings that
+# say nothing about the inner loop); a guidance loop's with every other loop closed.
+ATTITUDE_LOOPS = ("yaw_damper", "roll", "pitch")
+TECS_LOOPS = ("energy", "balance")
+SURFACE_LOOPS = ATTITUDE_LOOPS + TECS_LOOPS
+GUIDANCE_LOOPS = ("course", "altitude", "airspeed")
 
 
 def context_loops(loop: str) -> list[str]:
     """The loops closed while ``loop`` is broken for its margins (``loop`` included)."""
-    if loop in SURFACE_LOOPS:
+    if loop in ATTITUDE_LOOPS:
+        return list(ATTITUDE_LOOPS)
+    if loop in TECS_LOOPS:
         return list(SURFACE_LOOPS)
     return list(LOOPS)
 
@@ -396,25 +464,37 @@ def _dutch_roll_damping(system: control.InputOutputSystem) -> float:
 SHAPES: dict[str, list[tuple[float, float]]] = {
     "roll": [(r, td) for r in (0.5, 1.0) for td in (0.05, 0.1, 0.15, 0.2, 0.3)],
     "pitch": [(r, td) for r in (0.5, 1.0, 2.0) for td in (0.05, 0.1, 0.15, 0.2)],
-    "airspeed": [(r, 0.0) for r in (0.1, 0.2, 0.5)],
+    # The TECS pair: PI on the energy rate errors (the integrators hold the trim throttle and
+    # pitch, so the outer loops need none).
+    "energy": [(r, 0.0) for r in (0.2, 0.5, 1.0)],
+    "balance": [(r, 0.0) for r in (0.2, 0.5, 1.0)],
     # The heading integrates the bank, so a proportional course loop already follows steps and
     # ramps without steady error (course is measured over ground, so wind needs no integrator
     # either); an integrator would make the loop type 2 and every course step overshoot.
     "course": [(0.0, 0.0)],
-    "altitude": [(r, 0.0) for r in (0.02, 0.05, 0.1)],
+    # Height and speed errors become climb-rate and acceleration commands: proportional (the
+    # energy and balance integrators already remove any steady error).
+    "altitude": [(0.0, 0.0)],
+    "airspeed": [(0.0, 0.0)],
 }
 
 
 # Highest crossover each loop may have at any design speed (rad/s). The attitude loops stay
 # below a third of the 60 Hz control rate's Nyquist-limited bandwidth and well inside the servo
-# bandwidth; each guidance loop sits about a decade below the attitude loop it commands, and the
-# throttle loop below the motor and propeller's spin-up (0.15 s) so throttle does not chatter.
+# bandwidth; the TECS pair a few times below the pitch loop (and the throttle below the motor
+# and propeller's spin-up, 0.15 s, so throttle does not chatter); the guidance loops about a
+# decade below the attitude loops. The height and speed loops are capped lower still: what they
+# command is a climb rate and an acceleration, and a slow outer loop is what keeps a large step
+# from asking for more energy than the motor has (the limits in :mod:`sna.autopilot.tecs` do
+# the rest).
 CROSSOVER_CAP_RADPS = {
     "roll": 10.0,
     "pitch": 10.0,
-    "airspeed": 1.0,
+    "energy": 1.5,
+    "balance": 2.0,
     "course": 0.8,
-    "altitude": 1.0,
+    "altitude": 0.4,
+    "airspeed": 0.4,
 }
 
 
@@ -423,14 +503,15 @@ def design_autopilot(
 ) -> tuple[AutopilotGains, list[LoopMargins]]:
     """Design every loop at all ``linear_models`` (trim airspeed in m/s → linear model).
 
-    Order: yaw damper, roll, pitch, airspeed (surface loops), then course and altitude. Returns
+    Order: yaw damper, roll, pitch, the TECS energy and balance loops (surface loops), then
+    course, altitude and airspeed. Returns
     the gains and the margins of every loop at every speed (:func:`loop_margins`).
     """
     dt = 1.0 / control_rate_hz
     plants = {v: plant(lm, dt) for v, lm in sorted(linear_models.items())}
     gains = AutopilotGains.zero(control_rate_hz, tuple(sorted(linear_models)))
     gains = _yaw_damper(plants, gains)
-    for loop in ("roll", "pitch", "airspeed", "course", "altitude"):
+    for loop in ("roll", "pitch", "energy", "balance", "course", "altitude", "airspeed"):
         gains = _search(plants, gains, loop, SHAPES[loop])
     if not all(is_stable(p, gains) for p in plants.values()):
         raise RuntimeError("the complete autopilot is not stable at every design speed")
@@ -462,7 +543,7 @@ def kinematic_twin_response(
     surface = list(SURFACE_LOOPS)
     bank = closed_loop(p200, gains, surface)
     bank_tau = _time_to_63(bank[bank.output_labels.index("phi"), "phi_c"], 5.0)
-    level = [*surface, "altitude"]
+    level = [*surface, "altitude", "airspeed"]
     speed = closed_loop(p200, gains, level)
     speed_tau = _time_to_63(speed[speed.output_labels.index("V"), "V_c"], 30.0)
     height = closed_loop(p200, gains, level)

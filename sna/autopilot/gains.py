@@ -29,7 +29,7 @@ __all__ = [
     "save_gains",
 ]
 
-GAINS_FILE_VERSION = 1
+GAINS_FILE_VERSION = 2
 
 
 @dataclass(frozen=True, slots=True)
@@ -60,7 +60,15 @@ class AutopilotGains:
     course: LoopGains
     pitch: LoopGains
     altitude: LoopGains
+    """TECS outer loop: climb-rate command ``hdot_c = kp (h_c − h)``, m/s per m."""
     airspeed: LoopGains
+    """TECS outer loop: acceleration command ``vdot_c = kp (V_c − V)``, m/s² per m/s."""
+    energy: LoopGains
+    """TECS total energy rate loop: throttle from ``(γc − γ) + (V̇c − V̇)/g`` (rad)."""
+    balance: LoopGains
+    """TECS energy balance loop: pitch command (rad) from ``(γc − γ) − (V̇c − V̇)/g``."""
+    vdot_filter_s: float = 0.3
+    """Time constant of the filtered derivative that gives the TECS the airspeed rate, s."""
 
     @classmethod
     def zero(
@@ -69,7 +77,10 @@ class AutopilotGains:
         """All loops open (the starting point of a design)."""
         nil = LoopGains(0.0)
         return cls(
-            control_rate_hz, design_airspeeds_mps, YawDamperGains(0.0), nil, nil, nil, nil, nil
+            control_rate_hz,
+            design_airspeeds_mps,
+            YawDamperGains(0.0),
+            *(nil,) * 7,
         )
 
     def replace(self, **changes: Any) -> AutopilotGains:
@@ -119,6 +130,9 @@ def load_gains(path: Path | None = None) -> AutopilotGains:
             pitch=LoopGains(**data["pitch"]),
             altitude=LoopGains(**data["altitude"]),
             airspeed=LoopGains(**data["airspeed"]),
+            energy=LoopGains(**data["energy"]),
+            balance=LoopGains(**data["balance"]),
+            vdot_filter_s=float(data["vdot_filter_s"]),
         )
     except (KeyError, TypeError, ValueError, AttributeError) as error:
         raise AircraftFileError(f"{path}: not a valid gains file: {error!s}") from None

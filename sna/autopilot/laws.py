@@ -9,9 +9,10 @@ Loops (gains from :mod:`sna.autopilot.gains`, structure and signs as in
   makes the take-over bumpless and then decays with ``course_bias_decay_s`` (a proportional
   loop cannot hold a bias forever: in a crosswind it would become a steady cross-track error);
 - bank → aileron: ``δa = PI(φc − φ) − kd p``;
-- altitude → pitch: ``θc = PI(hc − h)``, limited to [``pitch_min_rad``, ``pitch_max_rad``];
+- altitude and airspeed → pitch command and throttle: the total energy control of
+  :mod:`sna.autopilot.tecs` (climb-rate and acceleration limits, airspeed priority when the
+  throttle is at a stop), ``θc`` limited to [``pitch_min_rad``, ``pitch_max_rad``];
 - pitch → elevator: ``δe = −[PI(θc − θ) − kd q]`` (positive elevator pitches nose down);
-- airspeed → throttle: ``δt = PI(Vc − V)`` in [0, 1];
 - yaw damper: ``δr = δr_trim + k_r · washout(r)``.
 
 Every PID has clamping anti-windup, output saturation and an output rate limit, and
@@ -22,10 +23,11 @@ trim (the commands the aircraft flies with when the autopilot takes over).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from sna.autopilot.gains import AutopilotGains, LoopGains
 from sna.autopilot.pid import DerivativeMethod, Pid, PidGains, PidLimits
+from sna.autopilot.tecs import Tecs, TecsLimits
 from sna.dynamics.interface import AircraftState, SurfaceCommand
 from sna.errors import InputError
 from sna.guidance.path_follower import wrap_angle
@@ -52,6 +54,8 @@ class AutopilotLimits:
     throttle_rate_per_s: float = 2.0
     course_bias_decay_s: float = 3.0
     """Time constant of the course loop's engagement bias."""
+    tecs: TecsLimits = field(default_factory=TecsLimits)
+    """Climb-rate, vertical-acceleration and acceleration limits of the energy control."""
 
     def __post_init__(self) -> None:
         if not 0.0 < self.bank_limit_rad < math.radians(75.0):
@@ -97,12 +101,11 @@ class Autopilot:
     """
 
     __slots__ = (
-        "_airspeed",
-        "_altitude",
         "_k",
         "_pitch",
         "_roll",
         "_rudder_trim",
+        "_tecs",
         "_x",
         "bank_cmd_rad",
         "dt_s",
@@ -123,11 +126,11 @@ class Autopilot:
         if gains.course.ki != 0.0 or gains.course.kd != 0.0:
             raise InputError("the course loop is proportional: ki and kd must be 0")
         self._roll = _pid(gains.roll, dt_s, -1.0, 1.0, lim.surface_rate_per_s)
-        # no rate limit on the pitch command: the altitude loop's rate step is not used
-        self._altitude = _pid(gains.altitude, dt_s, lim.pitch_min_rad, lim.pitch_max_rad, math.inf)
         # the pitch PID's output is minus the elevator
         self._pitch = _pid(gains.pitch, dt_s, -1.0, 1.0, lim.surface_rate_per_s)
-        self._airspeed = _pid(gains.airspeed, dt_s, 0.0, 1.0, lim.throttle_rate_per_s)
+        self._tecs = Tecs(
+            gains, dt_s, lim.tecs, lim.pitch_min_rad, lim.pitch_max_rad, lim.throttle_rate_per_s
+        )
         tau = gains.yaw_damper.washout_s
         washout_a = dt_s / (tau + dt_s)  # backward-Euler low-pass inside the washout
         self._k = (
@@ -137,16 +140,18 @@ class Autopilot:
             washout_a,
             gains.yaw_damper.k_r,
             *_loop_constants(self._roll, rate_form=True),
-            *_loop_constants(self._altitude, rate_form=False)[:6],
             *_loop_constants(self._pitch, rate_form=True),
-            *_loop_constants(self._airspeed, rate_form=False),
         )
         self._rudder_trim = 0.0
         self.bank_cmd_rad = 0.0
         self.pitch_cmd_rad = 0.0
-        # roll: integral, previous error, output; altitude: integral, derivative, previous
-        # error, output; pitch as roll; airspeed as altitude; course bias; washout state
-        self._x = [0.0] * 16
+        # roll: integral, previous error, output; pitch the same; course bias; washout state
+        self._x = [0.0] * 8
+
+    @property
+    def tecs(self) -> Tecs:
+        """The energy control (its speed weight and climb-rate command, for logs and tests)."""
+        return self._tecs
 
     def engage(
         self,
@@ -165,26 +170,17 @@ class Autopilot:
         course_bias = a.roll_rad - bank_ff_rad - self._k[0] * course_error
         self._roll.engage(self.bank_cmd_rad - a.roll_rad, trim.aileron_norm)
         self.pitch_cmd_rad = a.pitch_rad
-        self._altitude.engage(alt_cmd_msl_m - a.alt_msl_m, a.pitch_rad)
         self._pitch.engage(self.pitch_cmd_rad - a.pitch_rad, -trim.elevator_norm)
-        self._airspeed.engage(airspeed_cmd_mps - a.airspeed_mps, trim.throttle_norm)
+        self._tecs.engage(a.airspeed_mps, a.v_up_mps, a.pitch_rad, trim.throttle_norm)
         self._rudder_trim = trim.rudder_norm
-        r, h, p, v = self._roll, self._altitude, self._pitch, self._airspeed
+        r, p = self._roll, self._pitch
         self._x = [
             r.integral,
             r.prev_error,
             r.output,
-            h.integral,
-            h.derivative,
-            h.prev_error,
-            h.output,
             p.integral,
             p.prev_error,
             p.output,
-            v.integral,
-            v.derivative,
-            v.prev_error,
-            v.output,
             course_bias,
             a.r_radps,
         ]
@@ -222,28 +218,15 @@ class Autopilot:
             r_lo,
             r_hi,
             r_rate,
-            h_kp,
-            h_ki,
-            h_a,
-            h_c,
-            h_lo,
-            h_hi,
             p_kp,
             p_ki,
             p_kd,
             p_lo,
             p_hi,
             p_rate,
-            v_kp,
-            v_ki,
-            v_a,
-            v_c,
-            v_lo,
-            v_hi,
-            v_rate,
         ) = self._k
-        (r_i, r_e, r_o, h_i, h_d, h_e, h_o, p_i, p_e, p_o, v_i, v_d, v_e, v_o, bias, wash) = self._x
-        # fields of AircraftState by index: 4, 5 velocity east/north, 7 roll, 8 pitch,
+        (r_i, r_e, r_o, p_i, p_e, p_o, bias, wash) = self._x
+        # fields of AircraftState by index: 4, 5 velocity east/north, 6 up, 7 roll, 8 pitch,
         # 10-12 p, q, r, 13 airspeed, 16 alt_msl
         bias *= bias_keep
         error = course_cmd_rad - _atan2(a[4], a[5])  # a.course_rad
@@ -276,22 +259,8 @@ class Autopilot:
         r_i, r_e, r_o = integral, error, out
         aileron = out
 
-        # altitude: Pid.step(alt_cmd - alt), no rate limit
-        error = alt_cmd_msl_m - a[16]
-        integral = h_i + h_ki * (error + h_e)
-        h_d = h_a * h_d + h_c * (error - h_e)
-        unlimited = h_kp * error + integral + h_d
-        out = unlimited
-        if out > h_hi:
-            out = h_hi
-        elif out < h_lo:
-            out = h_lo
-        if out != unlimited and (
-            (unlimited > out and integral > h_i) or (unlimited < out and integral < h_i)
-        ):
-            integral = h_i
-        h_i, h_e, h_o = integral, error, out
-        pitch_cmd = out
+        # altitude and airspeed: the energy control
+        pitch_cmd, throttle = self._tecs.step(a[13], a[6], a[16], alt_cmd_msl_m, airspeed_cmd_mps)
         self.pitch_cmd_rad = pitch_cmd
 
         # pitch: -Pid.step(pitch_cmd - pitch, -q)
@@ -314,47 +283,10 @@ class Autopilot:
         p_i, p_e, p_o = integral, error, out
         elevator = -out
 
-        # airspeed: Pid.step(airspeed_cmd - airspeed)
-        error = airspeed_cmd_mps - a[13]
-        integral = v_i + v_ki * (error + v_e)
-        v_d = v_a * v_d + v_c * (error - v_e)
-        unlimited = v_kp * error + integral + v_d
-        out = unlimited
-        if out > v_hi:
-            out = v_hi
-        elif out < v_lo:
-            out = v_lo
-        if out > v_o + v_rate:
-            out = v_o + v_rate
-        elif out < v_o - v_rate:
-            out = v_o - v_rate
-        if out != unlimited and (
-            (unlimited > out and integral > v_i) or (unlimited < out and integral < v_i)
-        ):
-            integral = v_i
-        throttle = out
-
         # yaw damper: rudder trim + k_r · washout(r)
         r = a[12]
         wash += washout_a * (r - wash)
         rudder = self._rudder_trim + k_r * (r - wash)
         rudder = -1.0 if rudder < -1.0 else (1.0 if rudder > 1.0 else rudder)
-        self._x = [
-            r_i,
-            r_e,
-            r_o,
-            h_i,
-            h_d,
-            h_e,
-            h_o,
-            p_i,
-            p_e,
-            p_o,
-            integral,
-            v_d,
-            error,
-            out,
-            bias,
-            wash,
-        ]
+        self._x = [r_i, r_e, r_o, p_i, p_e, p_o, bias, wash]
         return _new_tuple(SurfaceCommand, (aileron, elevator, rudder, throttle))

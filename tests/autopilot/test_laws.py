@@ -11,6 +11,7 @@ import pytest
 from sna.autopilot.gains import AutopilotGains, LoopGains, load_gains
 from sna.autopilot.laws import Autopilot, AutopilotLimits
 from sna.autopilot.pid import DerivativeMethod, Pid, PidGains, PidLimits
+from sna.autopilot.tecs import G_MPS2
 from sna.dynamics.interface import AircraftState, SurfaceCommand
 from sna.dynamics.jsbsim_fdm import FdmConfig, JSBSimFDM
 from sna.errors import InputError
@@ -190,9 +191,13 @@ class _PidCascade:
         self.course_kp = gains.course.kp
         self.keep = math.exp(-dt_s / limits.course_bias_decay_s)
         self.roll = pid(gains.roll, -1.0, 1.0, limits.surface_rate_per_s)
-        self.altitude = pid(gains.altitude, limits.pitch_min_rad, limits.pitch_max_rad, math.inf)
         self.pitch = pid(gains.pitch, -1.0, 1.0, limits.surface_rate_per_s)
-        self.airspeed = pid(gains.airspeed, 0.0, 1.0, limits.throttle_rate_per_s)
+        # the energy control: two PIs on the energy rate errors (see sna.autopilot.tecs)
+        self.energy = pid(gains.energy, 0.0, 1.0, limits.throttle_rate_per_s)
+        self.balance = pid(gains.balance, limits.pitch_min_rad, limits.pitch_max_rad, math.inf)
+        self.gains, self.dt_s = gains, dt_s
+        self.airspeed_lp = self.climb_cmd = 0.0
+        self.weight = 1.0
         self.washout_a = dt_s / (gains.yaw_damper.washout_s + dt_s)
         self.k_r = gains.yaw_damper.k_r
         self.bias = self.washout = self.rudder_trim = 0.0
@@ -201,9 +206,10 @@ class _PidCascade:
         course, alt, speed, ff = cmd
         self.bias = a.roll_rad - ff - self.course_kp * wrap_angle(course - a.course_rad)
         self.roll.engage(0.0, trim.aileron_norm)
-        self.altitude.engage(alt - a.alt_msl_m, a.pitch_rad)
         self.pitch.engage(0.0, -trim.elevator_norm)
-        self.airspeed.engage(speed - a.airspeed_mps, trim.throttle_norm)
+        self.energy.engage(0.0, trim.throttle_norm)
+        self.balance.engage(0.0, a.pitch_rad)
+        self.airspeed_lp, self.climb_cmd, self.weight = a.airspeed_mps, a.v_up_mps, 1.0
         self.rudder_trim = trim.rudder_norm
         self.washout = a.r_radps
 
@@ -214,12 +220,31 @@ class _PidCascade:
         bank = ff + self.course_kp * wrap_angle(course - a.course_rad) + self.bias
         bank = min(max(bank, -lim), lim)
         aileron = self.roll.step(bank - a.roll_rad, -a.p_radps)
-        pitch_cmd = self.altitude.step(alt - a.alt_msl_m)
+        pitch_cmd, throttle = self.tecs(a, alt, speed)
         elevator = -self.pitch.step(pitch_cmd - a.pitch_rad, -a.q_radps)
-        throttle = self.airspeed.step(speed - a.airspeed_mps)
         self.washout += self.washout_a * (a.r_radps - self.washout)
         rudder = min(max(self.rudder_trim + self.k_r * (a.r_radps - self.washout), -1.0), 1.0)
         return aileron, elevator, rudder, throttle, bank, pitch_cmd
+
+    def tecs(self, a: AircraftState, alt: float, speed: float) -> tuple[float, float]:
+        g, t, tecs = self.gains, self.dt_s, self.limits.tecs
+        climb = min(
+            max(g.altitude.kp * (alt - a.alt_msl_m), -tecs.sink_max_mps), tecs.climb_max_mps
+        )
+        step = tecs.vertical_accel_mps2 * t
+        self.climb_cmd = min(max(climb, self.climb_cmd - step), self.climb_cmd + step)
+        accel = g.airspeed.kp * (speed - a.airspeed_mps)
+        accel = min(max(accel, -tecs.accel_max_mps2), tecs.accel_max_mps2)
+        self.airspeed_lp += t / (g.vdot_filter_s + t) * (a.airspeed_mps - self.airspeed_lp)
+        vdot = (a.airspeed_mps - self.airspeed_lp) * (1.0 / g.vdot_filter_s)
+        e_gamma = (self.climb_cmd - a.v_up_mps) / max(a.airspeed_mps, 1.0)
+        e_speed = (accel - vdot) / G_MPS2
+        throttle = self.energy.step(e_gamma + e_speed)
+        w_step = tecs.speed_weight_rate_per_s * t
+        at_stop = throttle in (0.0, 1.0)
+        self.weight = max(self.weight - w_step, 0.0) if at_stop else min(self.weight + w_step, 1.0)
+        pitch = self.balance.step(self.weight * e_gamma - (2.0 - self.weight) * e_speed)
+        return pitch, throttle
 
 
 def _random_state(rng: np.random.Generator, t_s: float) -> AircraftState:
