@@ -93,7 +93,6 @@ _LOOP_OUTPUT = {
     "roll": "ail_c",
     "course": "phi_c",
     "pitch": "elv_c",
-    "altitude": "theta_c",
     "energy": "thr_c",
     "balance": "theta_c",
     "altitude": "hdot_c",

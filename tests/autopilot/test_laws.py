@@ -203,7 +203,7 @@ class _PidCascade:
         self.bias = self.washout = self.rudder_trim = 0.0
 
     def engage(self, a: AircraftState, trim: SurfaceCommand, cmd: tuple[float, ...]) -> None:
-        course, alt, speed, ff = cmd
+        course, _alt, _speed, ff = cmd
         self.bias = a.roll_rad - ff - self.course_kp * wrap_angle(course - a.course_rad)
         self.roll.engage(0.0, trim.aileron_norm)
         self.pitch.engage(0.0, -trim.elevator_norm)
