@@ -62,18 +62,31 @@ def _twin_performance(fdm: JSBSimFDM, model: object) -> dict[str, float]:
     }
 
 
+CLIMB_GAMMA_RAD = 0.1  # the climb at which the TECS throttle feed-forward is taken
+
+
+def _throttle_per_gamma(fdm: JSBSimFDM, airspeed_mps: float) -> float:
+    """Throttle per rad of flight-path angle: trims level and at ``CLIMB_GAMMA_RAD``."""
+    kw = dict(alt_msl_m=DESIGN_ALT_MSL_M, heading_rad=0.0, airspeed_mps=airspeed_mps)
+    climb = fdm.trim(**kw, flight_path_rad=CLIMB_GAMMA_RAD).throttle_norm
+    return (climb - fdm.trim(**kw).throttle_norm) / CLIMB_GAMMA_RAD
+
+
 def design_text() -> str:
     """The gains file's text, computed from the model."""
     models = {}
     performance: dict[str, float] = {}
+    per_gamma = []
     for airspeed in DESIGN_AIRSPEEDS_MPS:
         config = FdmConfig(payload_kg=1.0, origin_alt_msl_m=0.0)
         with JSBSimFDM(config) as fdm:
+            per_gamma.append(_throttle_per_gamma(fdm, airspeed))
             fdm.trim(alt_msl_m=DESIGN_ALT_MSL_M, heading_rad=0.0, airspeed_mps=airspeed)
             models[airspeed] = fdm.linearize()
             if airspeed == TWIN_AIRSPEED_MPS:
                 performance = _twin_performance(fdm, models[airspeed])
-    gains, margins = design_autopilot(models, CONTROL_RATE_HZ)
+    ff = sum(per_gamma) / len(per_gamma)
+    gains, margins = design_autopilot(models, CONTROL_RATE_HZ, ff)
     twin = kinematic_twin_response(plant(models[TWIN_AIRSPEED_MPS], 1.0 / CONTROL_RATE_HZ), gains)
     twin.update(performance)
     record = [

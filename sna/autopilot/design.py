@@ -217,9 +217,9 @@ def _controllers(gains: AutopilotGains, loops: Sequence[str]) -> list[control.St
             )
         )
     if "energy" in loops:
-        blocks.append(_tecs_block("energy", "thr_c", gains.energy, 1.0))
+        blocks.append(_tecs_block("energy", "thr_c", gains.energy, 1.0, gains.energy_ff))
     if "balance" in loops:
-        blocks.append(_tecs_block("balance", "theta_c", gains.balance, -1.0))
+        blocks.append(_tecs_block("balance", "theta_c", gains.balance, -1.0, gains.balance_ff))
     if "altitude" in loops:
         blocks.append(_pi_block("altitude", "h_c", "h", "hdot_c", gains.altitude))
     if "airspeed" in loops:
@@ -227,17 +227,20 @@ def _controllers(gains: AutopilotGains, loops: Sequence[str]) -> list[control.St
     return blocks
 
 
-def _tecs_block(name: str, out: str, g: LoopGains, speed_sign: float) -> control.StateSpace:
-    """A TECS loop: ``out = kp e + ki ∫e`` with ``e = (γc − γ) ± (V̇c − V̇)/g``: the total
-    energy rate error (``+``, drives throttle) or the energy balance rate error (``−``, drives
-    the pitch command). Every term in rad (specific energy rate over airspeed)."""
+def _tecs_block(
+    name: str, out: str, g: LoopGains, speed_sign: float, ff: float
+) -> control.StateSpace:
+    """A TECS loop: ``out = kp e + ki ∫e + ff γc`` with ``e = (γc − γ) ± (V̇c − V̇)/g``: the
+    total energy rate error (``+``, drives throttle) or the energy balance rate error (``−``,
+    drives the pitch command). Every term in rad (specific energy rate over airspeed)."""
     k = speed_sign / G_MPS2
     row = [1.0, -1.0, k, -k]
+    feed = [ff, 0.0, 0.0, 0.0]
     return control.ss(
         [[0.0]],
         [row],
         [[g.ki]],
-        [[g.kp * v for v in row]],
+        [[g.kp * v + f for v, f in zip(row, feed, strict=True)]],
         inputs=["gam_c", "gamma", "vdot_c", "vdot"],
         outputs=[out],
         name=name,
@@ -498,17 +501,20 @@ CROSSOVER_CAP_RADPS = {
 
 
 def design_autopilot(
-    linear_models: dict[float, object], control_rate_hz: float
+    linear_models: dict[float, object], control_rate_hz: float, throttle_per_gamma: float = 0.0
 ) -> tuple[AutopilotGains, list[LoopMargins]]:
     """Design every loop at all ``linear_models`` (trim airspeed in m/s → linear model).
 
-    Order: yaw damper, roll, pitch, the TECS energy and balance loops (surface loops), then
-    course, altitude and airspeed. Returns
-    the gains and the margins of every loop at every speed (:func:`loop_margins`).
+    ``throttle_per_gamma``: the TECS's throttle feed-forward (throttle per rad of steady
+    flight-path angle, from trims). Order: yaw damper, roll, pitch, the TECS energy and balance
+    loops (surface loops), then course, altitude and airspeed. Returns the gains and the
+    margins of every loop at every speed (:func:`loop_margins`).
     """
     dt = 1.0 / control_rate_hz
     plants = {v: plant(lm, dt) for v, lm in sorted(linear_models.items())}
     gains = AutopilotGains.zero(control_rate_hz, tuple(sorted(linear_models)))
+    # TECS feed-forward: the throttle a climb needs (from the trims), and θ = γ + α
+    gains = gains.replace(energy_ff=round(throttle_per_gamma, 4), balance_ff=1.0)
     gains = _yaw_damper(plants, gains)
     for loop in ("roll", "pitch", "energy", "balance", "course", "altitude", "airspeed"):
         gains = _search(plants, gains, loop, SHAPES[loop])

@@ -68,7 +68,11 @@ class AutopilotGains:
     balance: LoopGains
     """TECS energy balance loop: pitch command (rad) from ``(γc − γ) − (V̇c − V̇)/g``."""
     vdot_filter_s: float = 0.3
-    """Time constant of the filtered derivative that gives the TECS the airspeed rate, s."""
+    """Time constant of the low-pass on the TECS's airspeed rate, s."""
+    energy_ff: float = 0.0
+    """Throttle per rad of flight-path command (feed-forward of the TECS energy loop)."""
+    balance_ff: float = 0.0
+    """Pitch per rad of flight-path command (feed-forward of the TECS balance loop)."""
 
     @classmethod
     def zero(
@@ -133,6 +137,8 @@ def load_gains(path: Path | None = None) -> AutopilotGains:
             energy=LoopGains(**data["energy"]),
             balance=LoopGains(**data["balance"]),
             vdot_filter_s=float(data["vdot_filter_s"]),
+            energy_ff=float(data["energy_ff"]),
+            balance_ff=float(data["balance_ff"]),
         )
     except (KeyError, TypeError, ValueError, AttributeError) as error:
         raise AircraftFileError(f"{path}: not a valid gains file: {error!s}") from None

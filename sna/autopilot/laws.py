@@ -171,7 +171,9 @@ class Autopilot:
         self._roll.engage(self.bank_cmd_rad - a.roll_rad, trim.aileron_norm)
         self.pitch_cmd_rad = a.pitch_rad
         self._pitch.engage(self.pitch_cmd_rad - a.pitch_rad, -trim.elevator_norm)
-        self._tecs.engage(a.airspeed_mps, a.v_up_mps, a.pitch_rad, trim.throttle_norm)
+        self._tecs.engage(
+            (a.v_east_mps, a.v_north_mps, a.v_up_mps), a.pitch_rad, trim.throttle_norm
+        )
         self._rudder_trim = trim.rudder_norm
         r, p = self._roll, self._pitch
         self._x = [
@@ -260,7 +262,7 @@ class Autopilot:
         aileron = out
 
         # altitude and airspeed: the energy control
-        pitch_cmd, throttle = self._tecs.step(a[13], a[6], a[16], alt_cmd_msl_m, airspeed_cmd_mps)
+        pitch_cmd, throttle = self._tecs.step(a, alt_cmd_msl_m, airspeed_cmd_mps)
         self.pitch_cmd_rad = pitch_cmd
 
         # pitch: -Pid.step(pitch_cmd - pitch, -q)

@@ -196,7 +196,8 @@ class _PidCascade:
         self.energy = pid(gains.energy, 0.0, 1.0, limits.throttle_rate_per_s)
         self.balance = pid(gains.balance, limits.pitch_min_rad, limits.pitch_max_rad, math.inf)
         self.gains, self.dt_s = gains, dt_s
-        self.airspeed_lp = self.climb_cmd = 0.0
+        self.vdot = self.climb_cmd = 0.0
+        self.velocity = (0.0, 0.0, 0.0)
         self.weight = 1.0
         self.washout_a = dt_s / (gains.yaw_damper.washout_s + dt_s)
         self.k_r = gains.yaw_damper.k_r
@@ -209,7 +210,8 @@ class _PidCascade:
         self.pitch.engage(0.0, -trim.elevator_norm)
         self.energy.engage(0.0, trim.throttle_norm)
         self.balance.engage(0.0, a.pitch_rad)
-        self.airspeed_lp, self.climb_cmd, self.weight = a.airspeed_mps, a.v_up_mps, 1.0
+        self.vdot, self.climb_cmd, self.weight = 0.0, a.v_up_mps, 1.0
+        self.velocity = (a.v_east_mps, a.v_north_mps, a.v_up_mps)
         self.rudder_trim = trim.rudder_norm
         self.washout = a.r_radps
 
@@ -235,16 +237,44 @@ class _PidCascade:
         self.climb_cmd = min(max(climb, self.climb_cmd - step), self.climb_cmd + step)
         accel = g.airspeed.kp * (speed - a.airspeed_mps)
         accel = min(max(accel, -tecs.accel_max_mps2), tecs.accel_max_mps2)
-        self.airspeed_lp += t / (g.vdot_filter_s + t) * (a.airspeed_mps - self.airspeed_lp)
-        vdot = (a.airspeed_mps - self.airspeed_lp) * (1.0 / g.vdot_filter_s)
+        # inertial acceleration along the nose (same arithmetic order as Tecs.step)
+        ve, vn, vu = self.velocity
+        cp = math.cos(a.pitch_rad)
+        along = (
+            (a.v_east_mps - ve) * math.sin(a.heading_rad) * cp
+            + (a.v_north_mps - vn) * math.cos(a.heading_rad) * cp
+            + (a.v_up_mps - vu) * math.sin(a.pitch_rad)
+        ) * (1.0 / t)
+        self.velocity = (a.v_east_mps, a.v_north_mps, a.v_up_mps)
+        self.vdot += t / (g.vdot_filter_s + t) * (along - self.vdot)
+        gamma_c = self.climb_cmd / max(a.airspeed_mps, 1.0)
         e_gamma = (self.climb_cmd - a.v_up_mps) / max(a.airspeed_mps, 1.0)
-        e_speed = (accel - vdot) / G_MPS2
-        throttle = self.energy.step(e_gamma + e_speed)
+        e_speed = (accel - self.vdot) / G_MPS2
+        throttle = self.pi(self.energy, e_gamma + e_speed, g.energy_ff * gamma_c)
         w_step = tecs.speed_weight_rate_per_s * t
         at_stop = throttle in (0.0, 1.0)
         self.weight = max(self.weight - w_step, 0.0) if at_stop else min(self.weight + w_step, 1.0)
-        pitch = self.balance.step(self.weight * e_gamma - (2.0 - self.weight) * e_speed)
+        e_b = self.weight * e_gamma - (2.0 - self.weight) * e_speed
+        # the alpha limit caps the pitch command at theta + alpha_max - alpha
+        ceiling = a.pitch_rad + tecs.alpha_max_rad - a.alpha_rad
+        high = max(min(self.limits.pitch_max_rad, ceiling), self.limits.pitch_min_rad)
+        pitch = self.pi(self.balance, e_b, self.weight * g.balance_ff * gamma_c, high)
         return pitch, throttle
+
+    @staticmethod
+    def pi(pid: Pid, error: float, feed_forward: float, high: float | None = None) -> float:
+        """``Pid.step`` with a feed-forward added before the limits (clamping anti-windup)."""
+        integral = pid.integral + pid._ki_half_t * (error + pid.prev_error)
+        unlimited = pid._kp * error + integral + feed_forward
+        out = min(max(unlimited, pid._out_min), pid._out_max if high is None else high)
+        out = min(max(out, pid.output - pid._rate_step), pid.output + pid._rate_step)
+        if out != unlimited and (
+            (unlimited > out and integral > pid.integral)
+            or (unlimited < out and integral < pid.integral)
+        ):
+            integral = pid.integral
+        pid.integral, pid.prev_error, pid.output = integral, error, out
+        return out
 
 
 def _random_state(rng: np.random.Generator, t_s: float) -> AircraftState:
