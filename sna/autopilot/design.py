@@ -28,6 +28,7 @@ Everything here runs at design time only; at run time the gains are plain floats
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -189,10 +190,10 @@ def _controllers(gains: AutopilotGains, loops: Sequence[str]) -> list[control.St
         blocks.append(
             control.ss(
                 [[-1.0 / tau]],
-                [[1.0 / tau]],
+                [[1.0 / tau, 0.0, 0.0]],
                 [[-yd.k_r]],
-                [[yd.k_r]],
-                inputs=["r"],
+                [[yd.k_r, yd.k_beta, yd.k_ari]],
+                inputs=["r", "beta", "ail_c"],
                 outputs=["rud_c"],
                 name="yaw_damper",
             )
@@ -428,16 +429,27 @@ def _scaled(unit: LoopGains, kp: float) -> LoopGains:
     )
 
 
+BANK_STEP_RAD = math.radians(35.0)
+"""The manoeuvre the turn coordination is designed for: a bank step to the bank limit."""
+_YAW_DAMPER_KR = np.geomspace(0.1, 1.0, 11)
+_ARI_GRID = (0.0, -0.2, -0.4, -0.6, -0.8, -1.0, -1.2)
+_BETA_GRID = (0.0, -0.5, -1.0, -2.0)
+
+
 def _yaw_damper(
     plants: dict[float, control.InputOutputSystem], gains: AutopilotGains
 ) -> AutopilotGains:
-    """Smallest washout yaw-damper gain that brings the Dutch roll damping to >= 0.4 at every
-    speed (or the best damping reachable within the design margins)."""
+    """Turn coordination: washout yaw damper gain ``k_r``, sideslip feedback ``k_beta`` and
+    aileron-rudder interconnect ``k_ari`` that give the smallest worst-case sideslip peak in a
+    35° bank step (linear model, roll loop closed) with the Dutch roll damping >= 0.4 and the
+    design margins (yaw damper loop broken at the rudder) at every speed."""
+    roll = _search(plants, gains, "roll", SHAPES["roll"])  # a first roll loop to fly the step
     best: tuple[float, AutopilotGains] | None = None
-    for k_r in np.geomspace(0.02, 2.0, 25):
-        trial = gains.replace(yaw_damper=YawDamperGains(k_r=float(f"{k_r:.4g}"), washout_s=1.0))
+    for k_r, k_ari, k_beta in itertools.product(_YAW_DAMPER_KR, _ARI_GRID, _BETA_GRID):
+        yd = YawDamperGains(k_r=float(f"{k_r:.4g}"), washout_s=1.0, k_beta=k_beta, k_ari=k_ari)
+        trial = roll.replace(yaw_damper=yd)
         margins = [
-            margins_of(loop_transfer(p, trial, "yaw_damper", ["yaw_damper"]), "yaw_damper", v)
+            margins_of(loop_transfer(p, trial, "yaw_damper", list(ATTITUDE_LOOPS)), "yaw_damper", v)
             for v, p in plants.items()
         ]
         if not _acceptable(margins):
@@ -445,13 +457,24 @@ def _yaw_damper(
         zeta = min(
             _dutch_roll_damping(closed_loop(p, trial, ["yaw_damper"])) for p in plants.values()
         )
-        if zeta >= 0.4:
-            return trial
-        if best is None or zeta > best[0]:
-            best = (zeta, trial)
+        if zeta < 0.4:
+            continue
+        peak = max(bank_step_sideslip_rad(p, trial) for p in plants.values())
+        if best is None or peak < best[0] - 1e-9:
+            best = (peak, gains.replace(yaw_damper=yd))
     if best is None:
-        raise RuntimeError("no yaw damper gain meets the design margins")
+        raise RuntimeError("no yaw damper gains meet the damping and the design margins")
     return best[1]
+
+
+def bank_step_sideslip_rad(p200: control.InputOutputSystem, gains: AutopilotGains) -> float:
+    """Peak |β| of the linear model in a ``BANK_STEP_RAD`` bank step, yaw damper and roll loop
+    closed."""
+    closed = closed_loop(p200, gains, ["yaw_damper", "roll"])
+    beta = closed[closed.output_labels.index("beta"), closed.input_labels.index("phi_c")]
+    t = np.linspace(0.0, 6.0, 601)
+    y = np.squeeze(control.step_response(beta, T=t).outputs) * BANK_STEP_RAD
+    return float(np.max(np.abs(y)))
 
 
 def _dutch_roll_damping(system: control.InputOutputSystem) -> float:

@@ -43,10 +43,14 @@ class LoopGains:
 
 @dataclass(frozen=True, slots=True)
 class YawDamperGains:
-    """``rudder = k_r · τs/(τs + 1) · r`` with the washout time constant ``washout_s``."""
+    """``rudder = k_r · τs/(τs + 1) · r + k_beta · β + k_ari · (aileron − aileron trim)``: the
+    washout yaw damper (time constant ``washout_s``), sideslip feedback (β measured; on the
+    aircraft the lateral accelerometer, a_y ∝ β) and the aileron-rudder interconnect."""
 
     k_r: float
     washout_s: float = 1.0
+    k_beta: float = 0.0
+    k_ari: float = 0.0
 
 
 @dataclass(frozen=True, slots=True)

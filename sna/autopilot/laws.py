@@ -13,7 +13,8 @@ Loops (gains from :mod:`sna.autopilot.gains`, structure and signs as in
   :mod:`sna.autopilot.tecs` (climb-rate and acceleration limits, airspeed priority when the
   throttle is at a stop), ``θc`` limited to [``pitch_min_rad``, ``pitch_max_rad``];
 - pitch → elevator: ``δe = −[PI(θc − θ) − kd q]`` (positive elevator pitches nose down);
-- yaw damper: ``δr = δr_trim + k_r · washout(r)``.
+- turn coordination: ``δr = δr_trim + k_r · washout(r) + k_β β + k_ari (δa − δa_trim)`` (yaw
+  damper, sideslip feedback, aileron-rudder interconnect).
 
 Every PID has clamping anti-windup, output saturation and an output rate limit, and
 :meth:`Autopilot.engage` is bumpless: each integrator is set so that the first outputs equal the
@@ -101,7 +102,10 @@ class Autopilot:
     """
 
     __slots__ = (
+        "_aileron_trim",
         "_k",
+        "_k_ari",
+        "_k_beta",
         "_pitch",
         "_roll",
         "_rudder_trim",
@@ -142,7 +146,9 @@ class Autopilot:
             *_loop_constants(self._roll, rate_form=True),
             *_loop_constants(self._pitch, rate_form=True),
         )
-        self._rudder_trim = 0.0
+        self._rudder_trim = self._aileron_trim = 0.0
+        self._k_beta = gains.yaw_damper.k_beta
+        self._k_ari = gains.yaw_damper.k_ari
         self.bank_cmd_rad = 0.0
         self.pitch_cmd_rad = 0.0
         # roll: integral, previous error, output; pitch the same; course bias; washout state
@@ -175,6 +181,7 @@ class Autopilot:
             (a.v_east_mps, a.v_north_mps, a.v_up_mps), a.pitch_rad, trim.throttle_norm
         )
         self._rudder_trim = trim.rudder_norm
+        self._aileron_trim = trim.aileron_norm
         r, p = self._roll, self._pitch
         self._x = [
             r.integral,
@@ -285,10 +292,15 @@ class Autopilot:
         p_i, p_e, p_o = integral, error, out
         elevator = -out
 
-        # yaw damper: rudder trim + k_r · washout(r)
+        # turn coordination: rudder trim + k_r · washout(r) + k_beta · β + k_ari · Δaileron
         r = a[12]
         wash += washout_a * (r - wash)
-        rudder = self._rudder_trim + k_r * (r - wash)
+        rudder = (
+            self._rudder_trim
+            + k_r * (r - wash)
+            + self._k_beta * a[15]
+            + self._k_ari * (aileron - self._aileron_trim)
+        )
         rudder = -1.0 if rudder < -1.0 else (1.0 if rudder > 1.0 else rudder)
         self._x = [r_i, r_e, r_o, p_i, p_e, p_o, bias, wash]
         return _new_tuple(SurfaceCommand, (aileron, elevator, rudder, throttle))

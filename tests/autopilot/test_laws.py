@@ -213,6 +213,7 @@ class _PidCascade:
         self.vdot, self.climb_cmd, self.weight = 0.0, a.v_up_mps, 1.0
         self.velocity = (a.v_east_mps, a.v_north_mps, a.v_up_mps)
         self.rudder_trim = trim.rudder_norm
+        self.aileron_trim = trim.aileron_norm
         self.washout = a.r_radps
 
     def step(self, a: AircraftState, cmd: tuple[float, ...]) -> tuple[float, ...]:
@@ -225,7 +226,14 @@ class _PidCascade:
         pitch_cmd, throttle = self.tecs(a, alt, speed)
         elevator = -self.pitch.step(pitch_cmd - a.pitch_rad, -a.q_radps)
         self.washout += self.washout_a * (a.r_radps - self.washout)
-        rudder = min(max(self.rudder_trim + self.k_r * (a.r_radps - self.washout), -1.0), 1.0)
+        yd = self.gains.yaw_damper
+        rudder = (
+            self.rudder_trim
+            + self.k_r * (a.r_radps - self.washout)
+            + yd.k_beta * a.beta_rad
+            + yd.k_ari * (aileron - self.aileron_trim)
+        )
+        rudder = min(max(rudder, -1.0), 1.0)
         return aileron, elevator, rudder, throttle, bank, pitch_cmd
 
     def tecs(self, a: AircraftState, alt: float, speed: float) -> tuple[float, float]:
