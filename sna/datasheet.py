@@ -14,8 +14,12 @@ Method of each figure:
 - top level speed: the highest airspeed at which level flight trims (throttle <= 1), bisected;
 - envelope: level trims every 0.25 m/s between stall and top speed (the plot);
 - best glide ratio: the maximum over the envelope (refined by a parabola) of aerodynamic
-  lift / drag; the folding prop adds no drag power-off, so this is
-  the power-off glide ratio;
+  lift / drag (the airframe's); the power-off glide ratio adds the drag of the P 200's fixed
+  13x8 prop at throttle 0 (braked by an ESC with synchronous rectification): lift /
+  (drag − thrust at throttle 0) at that speed;
+- propeller drag: from trimmed level flight at 15.3 and 20 m/s, one step at throttle 0 (the
+  thrust map responds at once): the (negative) thrust; and the most negative thrust over
+  throttle 0-0.6 at 20 m/s (the windmill brake state);
 - 45 deg turn: JSBSim turn trim (level, coordinated) at 20 m/s and 45 deg bank; the margin is
   the thrust and battery power at full throttle (same speed) minus those in the turn;
 - modes: eigenvalues of the longitudinal (V, alpha, theta, q) and lateral (beta, phi, p, r)
@@ -184,6 +188,9 @@ class Datasheet:
     best_lift_to_drag: float
     best_lift_to_drag_speed_mps: float
     turn_45: TurnMargin
+    prop_idle_thrust_n: tuple[tuple[float, float], ...]  # (airspeed m/s, thrust at throttle 0)
+    prop_brake_thrust_n: float  # most negative thrust over throttle 0-0.6 at 20 m/s
+    power_off_glide_ratio: float
     modes: tuple[Modes, ...]
     roll_to_60: tuple[RollResponse, ...]
     hands_off: HandsOff
@@ -301,6 +308,13 @@ def _turn_margin(fdm: JSBSimFDM, airspeed_mps: float, bank_rad: float) -> TurnMa
     )
 
 
+def prop_thrust_n(fdm: JSBSimFDM, airspeed_mps: float, throttle_norm: float) -> float:
+    """Net propeller thrust (negative: drag) at ``throttle_norm``, from level trim."""
+    tp = _trim_level(fdm, airspeed_mps)
+    fdm.step(_hold(tp, throttle_norm=throttle_norm))  # one step: the thrust map responds at once
+    return fdm.property_value("propulsion/p200/thrust-n")
+
+
 def max_level_speed(fdm: JSBSimFDM, lo_mps: float = 25.0, hi_mps: float = 40.0) -> float:
     """Highest airspeed (m/s) at which level flight trims with throttle <= 1 (bisection)."""
     _trim_level(fdm, lo_mps)
@@ -355,6 +369,9 @@ def compute_datasheet(config: FdmConfig | None = None) -> Datasheet:
         envelope = _envelope(fdm, v_stall, v_max)
         best_ld, best_ld_v = _best_glide(envelope)
         turn = _turn_margin(fdm, SIM_SPEED_MPS, math.radians(45.0))
+        idle = tuple((v, prop_thrust_n(fdm, v, 0.0)) for v in (PAPER_SPEED_MPS, SIM_SPEED_MPS))
+        brake = min(prop_thrust_n(fdm, SIM_SPEED_MPS, t / 20.0) for t in range(13))
+        glide_drag = G_MPS2 * mass / best_ld - prop_thrust_n(fdm, best_ld_v, 0.0)
         modes = tuple(linear_modes(fdm, v) for v in (PAPER_SPEED_MPS, SIM_SPEED_MPS))
         rolls = tuple(roll_time_to_bank(fdm, v) for v in (PAPER_SPEED_MPS, SIM_SPEED_MPS))
         hands_off = fly_hands_off(fdm, SIM_SPEED_MPS)
@@ -378,6 +395,9 @@ def compute_datasheet(config: FdmConfig | None = None) -> Datasheet:
             best_lift_to_drag=best_ld,
             best_lift_to_drag_speed_mps=best_ld_v,
             turn_45=turn,
+            prop_idle_thrust_n=idle,
+            prop_brake_thrust_n=brake,
+            power_off_glide_ratio=G_MPS2 * mass / glide_drag,
             modes=modes,
             roll_to_60=rolls,
             hands_off=hands_off,
@@ -409,7 +429,11 @@ def format_datasheet(ds: Datasheet) -> str:
         f"trimmed CLmax {ds.cl_max:.2f}); top level speed {ds.max_level_speed_mps:.2f} m/s",
         f"endurance at {ds.trim_paper_speed.airspeed_mps:.1f} m/s: {ds.endurance_s / 60:.1f} min "
         f"({ds.trim_paper_speed.battery_power_w:.0f} W)",
-        f"best glide ratio {ds.best_lift_to_drag:.2f} at {ds.best_lift_to_drag_speed_mps:.1f} m/s",
+        f"best glide ratio {ds.best_lift_to_drag:.2f} at {ds.best_lift_to_drag_speed_mps:.1f} m/s "
+        f"(airframe); power off, fixed prop braked: {ds.power_off_glide_ratio:.2f}",
+        "prop (fixed 13x8, ESC with synchronous rectification) at throttle 0: "
+        + ", ".join(f"{t:.2f} N at {v:.1f} m/s" for v, t in ds.prop_idle_thrust_n)
+        + f"; most braking at 20 m/s: {ds.prop_brake_thrust_n:.2f} N",
         f"{deg(t.bank_rad):.0f} deg level turn at {t.airspeed_mps:.0f} m/s: throttle "
         f"{t.throttle_norm:.3f}, {t.battery_power_w:.0f} W, radius {t.turn_radius_m:.1f} m; "
         f"margin {t.thrust_margin_n:.2f} N, {t.full_throttle_power_w - t.battery_power_w:.0f} W",

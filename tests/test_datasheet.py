@@ -105,6 +105,18 @@ def test_e_best_glide_ratio(ds: Datasheet) -> None:
     assert ds.best_lift_to_drag >= max(r.lift_to_drag for r in ds.envelope) - 1e-9
 
 
+def test_the_fixed_prop_drags_at_low_throttle(ds: Datasheet) -> None:
+    """Issue 12 item 2: negative thrust of the windmilling, braked prop (BEMT tables), not a
+    clamp at zero. Flown: at throttle 0 the net thrust is a drag at both speeds, growing with
+    speed; the windmill brake state brakes harder; the power-off glide is below the
+    airframe's L/D."""
+    (_, t_low), (_, t_high) = ds.prop_idle_thrust_n
+    assert t_high < t_low < -0.2
+    assert ds.prop_brake_thrust_n < t_high
+    assert ds.prop_brake_thrust_n > -0.6 * _row(ds, 20.0).thrust_n  # < 60 % of the drag
+    assert ds.power_off_glide_ratio < ds.best_lift_to_drag - 1.0
+
+
 def test_f_45_deg_turn_at_20_mps_has_power_margin(ds: Datasheet) -> None:
     t = ds.turn_45
     assert math.degrees(t.bank_rad) == pytest.approx(45.0, abs=0.1)

@@ -749,6 +749,16 @@ def model_xml(d: Derivatives, af: Airframe = AIRFRAME) -> str:
     </engine>
   </propulsion>
 
+  <!-- negative thrust (windmilling and braking prop, Systems/thrust_map.xml): the direct
+       thruster passes on only positive thrust, so the negative part acts here, on the
+       thrust line -->
+  <external_reactions>
+    <force name="prop-drag" frame="BODY" unit="LBS">
+      {_location(prop_x, 0.0, 0.0)}
+      <direction><x> 1 </x><y> 0 </y><z> 0 </z></direction>
+    </force>
+  </external_reactions>
+
   <system file="thrust_map"/>
 
   <flight_control name="p200">

@@ -14,9 +14,11 @@ Method (every number is stated below and in ``README.md``):
    no-load current 1.0 A (a 4S "4020/650 kV" class motor). The ESC applies the duty cycle
    ``throttle`` to the pack voltage: V_motor = throttle * 14.8 V; ESC efficiency 0.95.
 3. Operating point: for each (throttle, airspeed) the prop speed n solves motor torque =
-   prop torque; thrust T = C_T rho n^2 D^4 and battery power P = V_motor I / eta_esc + P_avionics.
-   Thrust is clamped at >= 0 and electrical power at >= 0: an unpowered ESC does not brake the
-   motor, the prop freewheels, and its small drag is part of the airframe's CD0.
+   prop torque; thrust T = C_T rho n^2 D^4 and battery power P = V_motor I / eta_esc + P_avionics
+   (times eta_esc when the current reverses). The P 200 flies a FIXED-pitch prop on an ESC with
+   synchronous rectification: at low throttle the airstream drives the prop, the motor brakes
+   it, and thrust is negative (windmilling and braking drag, from the same BEMT tables, which
+   run from J = 0 to 8).
 
 The tables are computed at ISA sea-level density (1.225 kg/m^3); the JSBSim system scales both
 by the density ratio rho / rho_ref (exact for the prop at fixed n and J; for the motor-prop
@@ -80,10 +82,11 @@ class Propeller:
         cl_lin = self.lift_slope_per_rad * (alpha_rad - self.zero_lift_rad)
         cl = max(-0.6, min(self.cl_max, cl_lin))
         stall_drag = 0.0
-        if cl_lin > self.cl_max:  # past the stall: lift held, drag grows like a flat plate
-            stall_drag = (
-                1.8 * math.sin(min(abs(cl_lin - self.cl_max) / self.lift_slope_per_rad, 1.2)) ** 2
-            )
+        # past the stall, either side (the windmilling blade meets the air at large negative
+        # angles): lift held, drag grows like a flat plate
+        beyond = max(cl_lin - self.cl_max, -0.6 - cl_lin, 0.0)
+        if beyond > 0.0:
+            stall_drag = 1.8 * math.sin(min(beyond / self.lift_slope_per_rad, 1.2)) ** 2
         cd = self.cd_min + self.cd_k * (cl - self.cl_cd_min) ** 2 + stall_drag
         return cl, cd
 
@@ -177,7 +180,11 @@ def prop_coefficients(
     return ct, cp
 
 
-ADVANCE_RATIOS = np.round(np.arange(0.0, 1.201, 0.05), 3)
+ADVANCE_RATIOS = np.concatenate(
+    (np.round(np.arange(0.0, 1.201, 0.05), 3), [1.4, 1.6, 2.0, 2.5, 3.0, 4.0, 6.0, 8.0])
+)
+"""Up to J = 1.2 the working and the light windmilling states; beyond, the prop turning ever
+slower in the airstream (J = 8: about 1/8 of the airspeed's "pitch speed", nearly stopped)."""
 
 
 def _coefficient_curves(prop: Propeller) -> tuple[np.ndarray, np.ndarray]:
@@ -192,37 +199,48 @@ def operating_point(
     prop: Propeller = PROP,
     motor: Motor = MOTOR,
 ) -> tuple[float, float, float]:
-    """(thrust N, battery power W, prop rpm) at sea level for ``throttle`` in [0, 1]."""
+    """(thrust N, battery power W, prop rpm) at sea level for ``throttle`` in [0, 1].
+
+    The ESC has synchronous rectification (active freewheeling, the default of current
+    BLHeli_32/AM32 firmware): the motor sees ``throttle · V_pack`` whatever the current's sign,
+    so when the airstream turns the prop faster than the motor's free speed the current
+    reverses and the motor brakes (and regenerates). Prop speed solves motor torque = prop
+    torque over every state the BEMT tables cover, from driving (J < 0.77) through windmilling
+    to nearly stopped (J = 8, where the prop is held at the table's end: the shorted motor at
+    throttle 0 would stop it). Thrust is negative in the windmilling states. Battery power is
+    ``V I / η_esc + avionics`` when driving and ``V I η_esc + avionics`` when regenerating.
+    """
     ct_j, cp_j = curves
     d = prop.diameter_m
     volts = throttle * PACK_VOLTAGE_V
     kt = motor.kt_nm_per_a
-    if volts <= motor.no_load_current_a * motor.resistance_ohm * 1.01:
-        return 0.0, AVIONICS_POWER_W, 0.0
+    if airspeed_mps <= 0.0 and volts <= motor.no_load_current_a * motor.resistance_ohm * 1.01:
+        return 0.0, AVIONICS_POWER_W, 0.0  # standing still, the motor cannot start
 
     def coeff(table: np.ndarray, n_rps: float) -> float:
         j = airspeed_mps / (n_rps * d)
-        if j <= ADVANCE_RATIOS[-1]:
-            return float(np.interp(j, ADVANCE_RATIOS, table))
-        slope = (table[-1] - table[-2]) / (ADVANCE_RATIOS[-1] - ADVANCE_RATIOS[-2])
-        return float(table[-1] + slope * (j - ADVANCE_RATIOS[-1]))
+        return float(np.interp(j, ADVANCE_RATIOS, table))
+
+    def current(n_rps: float) -> float:
+        return (volts - 2.0 * math.pi * n_rps * kt) / motor.resistance_ohm
 
     def torque_balance(n_rps: float) -> float:
-        current = (volts - 2.0 * math.pi * n_rps * kt) / motor.resistance_ohm
-        q_motor = kt * (current - motor.no_load_current_a)
+        friction = motor.no_load_current_a  # iron and bearing losses oppose the rotation
+        q_motor = kt * (current(n_rps) - friction)
         q_prop = coeff(cp_j, n_rps) * RHO_REF_KGPM3 * n_rps**2 * d**5 / (2.0 * math.pi)
         return q_motor - q_prop
 
-    n_free = volts / (2.0 * math.pi * kt)
-    n_lo = 1.0
-    if torque_balance(n_lo) <= 0.0 or torque_balance(n_free) >= 0.0:
-        # the airstream alone spins the prop at or above the motor's free speed: no drive
-        return 0.0, AVIONICS_POWER_W, 0.0
-    n_rps = brentq(torque_balance, n_lo, n_free, xtol=1e-9)
-    current = (volts - 2.0 * math.pi * n_rps * kt) / motor.resistance_ohm
-    thrust = max(0.0, coeff(ct_j, n_rps) * RHO_REF_KGPM3 * n_rps**2 * d**4)
-    power = max(0.0, volts * current) / ESC_EFFICIENCY + AVIONICS_POWER_W
-    return thrust, power, 60.0 * n_rps
+    n_lo = max(airspeed_mps / (ADVANCE_RATIOS[-1] * d), 1.0)
+    n_hi = max(volts / (2.0 * math.pi * kt), n_lo) * 1.5 + airspeed_mps / (0.5 * d)
+    if torque_balance(n_lo) <= 0.0:
+        n_rps = n_lo  # braked to (nearly) a standstill
+    else:
+        n_rps = brentq(torque_balance, n_lo, n_hi, xtol=1e-9)
+    amps = current(n_rps)
+    thrust = coeff(ct_j, n_rps) * RHO_REF_KGPM3 * n_rps**2 * d**4
+    electric = volts * amps
+    power = electric / ESC_EFFICIENCY if electric > 0.0 else electric * ESC_EFFICIENCY
+    return thrust, power + AVIONICS_POWER_W, 60.0 * n_rps
 
 
 THROTTLES = np.round(np.arange(0.0, 1.0001, 0.05), 3)
@@ -281,8 +299,10 @@ I0 {MOTOR.no_load_current_a} A brushless motor,
   Tables at rho_ref = {RHO_REF_KGPM3} kg/m^3, rows airspeed m/s, columns throttle (duty cycle).
   The engine (Engines/p200_motor.xml, an electric_engine driving a direct thruster) produces
   thrust_lbf = 0.73756 * power_W * fcs/throttle-pos-norm, so this system writes
-  fcs/throttle-pos-norm = thrust / thrust_ref with thrust_ref = {thrust_ref_n:.4f} N, the
-  engine's <power> being chosen to match. fcs/throttle-cmd-norm stays the pilot's throttle.
+  fcs/throttle-pos-norm = max(thrust, 0) / thrust_ref with thrust_ref = {thrust_ref_n:.4f} N, the
+  engine's <power> being chosen to match; negative thrust (windmilling, braking) goes to the
+  external force external_reactions/prop-drag on the thrust line (p200.xml).
+  fcs/throttle-cmd-norm stays the pilot's throttle.
   propulsion/p200/motor-enabled (0 or 1) is cleared by the adapter when the battery is empty.
 
   BEMT propeller coefficients (J, C_T, C_P) used for the tables:
@@ -341,9 +361,21 @@ I0 {MOTOR.no_load_current_a} A brushless motor,
     </fcs_function>
     <fcs_function name="propulsion/p200/thrust-fraction">
       <function>
-        <quotient><property>propulsion/p200/thrust-n</property><value>{thrust_ref_n:.4f}</value></quotient>
+        <quotient>
+          <max><property>propulsion/p200/thrust-n</property><value>0</value></max>
+          <value>{thrust_ref_n:.4f}</value>
+        </quotient>
       </function>
       <output>fcs/throttle-pos-norm</output>
+    </fcs_function>
+    <fcs_function name="propulsion/p200/prop-drag-lbf">
+      <function>
+        <quotient>
+          <min><property>propulsion/p200/thrust-n</property><value>0</value></min>
+          <value>4.4482216152605</value>
+        </quotient>
+      </function>
+      <output>external_reactions/prop-drag/magnitude</output>
     </fcs_function>
   </channel>
 </system>

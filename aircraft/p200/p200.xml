@@ -91,6 +91,16 @@
     </engine>
   </propulsion>
 
+  <!-- negative thrust (windmilling and braking prop, Systems/thrust_map.xml): the direct
+       thruster passes on only positive thrust, so the negative part acts here, on the
+       thrust line -->
+  <external_reactions>
+    <force name="prop-drag" frame="BODY" unit="LBS">
+      <location unit="M"><x> 0.00000 </x><y> 0.00000 </y><z> 0.00000 </z></location>
+      <direction><x> 1 </x><y> 0 </y><z> 0 </z></direction>
+    </force>
+  </external_reactions>
+
   <system file="thrust_map"/>
 
   <flight_control name="p200">

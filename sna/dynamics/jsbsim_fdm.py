@@ -725,7 +725,7 @@ class JSBSimFDM:
             elevator_norm=elevator,
             aileron_norm=aileron,
             rudder_norm=rudder,
-            thrust_n=f["propulsion/engine[0]/thrust-lbs"] * LBF_N,
+            thrust_n=f["propulsion/p200/thrust-n"],  # net: the prop-drag force included
             lift_n=lift,
             drag_n=drag,
             battery_power_w=self._get_power(),

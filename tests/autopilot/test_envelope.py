@@ -6,7 +6,8 @@ altitude steps of ±30 m and ±60 m and avoidance pull-ups (the altitude offset 
 avoidance's 3 m/s), in calm air and in JSBSim's MIL-F-8785C light and moderate turbulence.
 Bounds (the issue's): α at least 2° below the stall α (the lift peak, 12°) and airspeed at
 least 1.15 × the stall speed, in turbulence on 1 s means, with α above the stall α for less than
-0.5 s in all.
+0.5 s in all; |β| <= 5° on 1 s means (coordinated turns, item 5: 7.6° in moderate turbulence
+at 15.3 m/s before).
 
 Where physics forbids a bound, the test says so instead of asserting it: in turbulence the
 airspeed bound is asserted from 15.3 m/s up in light and from 20 m/s up in moderate turbulence,
@@ -110,8 +111,7 @@ def test_turbulent_steps_stay_clear_of_the_stall(
     if turbulence is Turbulence.LIGHT or float(speed) >= 20.0:  # see the module docstring
         assert np.min(moving_mean(run["airspeed"])) >= SPEED_FACTOR * v_stall
     assert _stall_time_s(run) < 0.5
-    if turbulence is Turbulence.LIGHT:  # moderate: up to 7.6° at 15.3 m/s (item 5, open)
-        assert np.max(moving_mean(np.abs(run["beta"]))) <= math.radians(5.0)
+    assert np.max(moving_mean(np.abs(run["beta"]))) <= math.radians(5.0)
 
 
 @pytest.mark.parametrize("step_m", STEPS_M)

@@ -163,13 +163,25 @@ def test_bem_efficiency_curve(prop: ModuleType, thrust_map) -> None:
 
 def test_motor_prop_map_is_monotonic_and_physical(prop: ModuleType, thrust_map) -> None:
     tm = thrust_map
-    assert np.all(np.diff(tm.thrust_n, axis=1) >= -1e-12)  # more throttle, more thrust
-    producing = tm.thrust_n[:, :-1] > 0  # near the freewheel boundary power may dip by mW
+    producing = tm.thrust_n[:, :-1] > 0  # driving states: more throttle, more thrust and power
+    assert np.all(np.diff(tm.thrust_n, axis=1)[producing] > 0)
     assert np.all(np.diff(tm.battery_power_w, axis=1)[producing] > 0)
-    assert np.all(tm.thrust_n >= 0) and np.all(tm.battery_power_w >= prop.AVIONICS_POWER_W)
-    assert np.all(tm.thrust_n[:, 0] == 0)  # throttle 0: no thrust
+    assert np.all(tm.battery_power_w[:, :-1][producing] > prop.AVIONICS_POWER_W)
+    # fixed prop, ESC with synchronous rectification (issue 12 item 2): at throttle 0 in the
+    # airstream the prop windmills against the shorted motor and drags, more with speed; at a
+    # standstill nothing turns
+    idle = tm.thrust_n[:, 0]
+    assert idle[0] == 0.0
+    assert np.all(idle[1:] < 0.0) and np.all(np.diff(idle[1:]) < 0.0)
+    assert np.all(tm.battery_power_w[:, 0] == prop.AVIONICS_POWER_W)  # no duty: no current
+    # the windmill brake state brakes harder than the shorted motor, and regenerates
+    i20 = list(tm.airspeeds_mps).index(20.0)
+    assert tm.thrust_n[i20].min() < idle[i20] < 0.0
+    assert tm.battery_power_w[i20].min() < prop.AVIONICS_POWER_W
     # propulsive efficiency T V / P below prop x motor x ESC, above a sane floor at cruise
     i = list(tm.airspeeds_mps).index(16.0)
-    useful = tm.thrust_n[i] * 16.0 / (tm.battery_power_w[i] - prop.AVIONICS_POWER_W + 1e-9)
+    electric = tm.battery_power_w[i] - prop.AVIONICS_POWER_W
+    driving = (tm.thrust_n[i] > 0.0) & (electric > 1.0)  # not the windmilling states
+    useful = tm.thrust_n[i][driving] * 16.0 / electric[driving]
     assert useful.max() < 0.8 * prop.ESC_EFFICIENCY
     assert useful.max() > 0.45
