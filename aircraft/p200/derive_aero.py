@@ -518,6 +518,24 @@ def _table1(prop: str, rows: list[tuple[float, float]], ind: str) -> str:
     )
 
 
+FLAP_EFFECTIVENESS = ((0.0, 1.0), (10.0, 1.0), (15.0, 0.85), (20.0, 0.72), (25.0, 0.62))
+"""Plain-flap effectiveness K'(|δ| deg): the deflection's lift and moment relative to the
+linear value. Thin-airfoil theory holds to about 10°; beyond, the flow separates off the
+flap's hinge line and K' falls (DATCOM's plain-flap correction for the non-linear range, as
+charted e.g. in Roskam, Airplane Design VI, for flap chords of 25-40 %; values read off and
+rounded): full deflection gives 20-30 % less control power than the linear derivative."""
+
+
+def _effective_deflection_table(max_rad: float) -> list[tuple[float, float]]:
+    """(δ, δ_eff = K'(|δ|) δ) in rad at every 2.5° out to ``max_rad``, both signs."""
+    degs = np.arange(0.0, math.degrees(max_rad) + 1e-9, 2.5)
+    if degs[-1] < math.degrees(max_rad) - 1e-9:
+        degs = np.append(degs, math.degrees(max_rad))
+    xs, ks = zip(*FLAP_EFFECTIVENESS, strict=True)
+    half = [(math.radians(d), math.radians(d) * float(np.interp(d, xs, ks))) for d in degs]
+    return [(-d, -e) for d, e in reversed(half[1:])] + half
+
+
 def _coef(
     name: str, desc: str, factors: list[str], value: float | None = None, table: str = ""
 ) -> str:
@@ -568,7 +586,7 @@ def model_xml(d: Derivatives, af: Airframe = AIRFRAME) -> str:
     prop_x = 0.0
     lift = [
         _coef("CLalpha", "Lift at zero elevator incl. tail and stall (table)", qs, table=cl),
-        _coef("CLde", "Lift due to elevator", [*qs, "fcs/elevator-pos-rad"], v["CLde"]),
+        _coef("CLde", "Lift due to elevator", [*qs, "fcs/elevator-eff-rad"], v["CLde"]),
         _coef(
             "CLq",
             "Lift due to pitch rate",
@@ -601,7 +619,7 @@ def model_xml(d: Derivatives, af: Airframe = AIRFRAME) -> str:
             [*qs, "aero/bi2vel", "velocities/r-aero-rad_sec"],
             v["CYr"],
         ),
-        _coef("CYdr", "Side force due to rudder", [*qs, "fcs/rudder-pos-rad"], v["CYdr"]),
+        _coef("CYdr", "Side force due to rudder", [*qs, "fcs/rudder-eff-rad"], v["CYdr"]),
     ]
     roll = [
         _coef(
@@ -617,8 +635,8 @@ def model_xml(d: Derivatives, af: Airframe = AIRFRAME) -> str:
             [*qsb, "aero/bi2vel", "velocities/r-aero-rad_sec"],
             table=clr,
         ),
-        _coef("Clda", "Roll due to aileron", [*qsb, "fcs/aileron-pos-rad"], v["Clda"]),
-        _coef("Cldr", "Roll due to rudder", [*qsb, "fcs/rudder-pos-rad"], v["Cldr"]),
+        _coef("Clda", "Roll due to aileron", [*qsb, "fcs/aileron-eff-rad"], v["Clda"]),
+        _coef("Cldr", "Roll due to rudder", [*qsb, "fcs/rudder-eff-rad"], v["Cldr"]),
     ]
     pitch = [
         _coef(
@@ -627,7 +645,7 @@ def model_xml(d: Derivatives, af: Airframe = AIRFRAME) -> str:
             qsc,
             table=cm,
         ),
-        _coef("Cmde", "Pitch due to elevator", [*qsc, "fcs/elevator-pos-rad"], v["Cmde"]),
+        _coef("Cmde", "Pitch due to elevator", [*qsc, "fcs/elevator-eff-rad"], v["Cmde"]),
         _coef("Cmq", "Pitch damping", [*qsc, "aero/ci2vel", "velocities/q-aero-rad_sec"], v["Cmq"]),
         _coef(
             "Cmadot",
@@ -648,10 +666,10 @@ def model_xml(d: Derivatives, af: Airframe = AIRFRAME) -> str:
         _coef(
             "Cnda",
             "Adverse yaw due to aileron (table over alpha)",
-            [*qsb, "fcs/aileron-pos-rad"],
+            [*qsb, "fcs/aileron-eff-rad"],
             table=cnda,
         ),
-        _coef("Cndr", "Yaw due to rudder", [*qsb, "fcs/rudder-pos-rad"], v["Cndr"]),
+        _coef("Cndr", "Yaw due to rudder", [*qsb, "fcs/rudder-eff-rad"], v["Cndr"]),
     ]
 
     def axis(name: str, funcs: list[str]) -> str:
@@ -660,7 +678,11 @@ def model_xml(d: Derivatives, af: Airframe = AIRFRAME) -> str:
     def channel(name: str, surface: str, trim: str, out: str, max_rad: float) -> str:
         cmd = f"fcs/{surface}-cmd-norm"
         trim_in = f"\n        <input>fcs/{trim}-trim-cmd-norm</input>"
+        eff = f"fcs/{out}-eff-rad"
         out = f"fcs/{out}-pos-rad"
+        rows = "\n".join(
+            f"            {d:9.5f} {e:9.5f}" for d, e in _effective_deflection_table(max_rad)
+        )
         return f"""    <channel name="{name}">
       <summer name="fcs/{name}-sum">
         <input>{cmd}</input>{trim_in}
@@ -671,6 +693,17 @@ def model_xml(d: Derivatives, af: Airframe = AIRFRAME) -> str:
         <range><min>{-max_rad:.5f}</min><max>{max_rad:.5f}</max></range>
         <output>{out}</output>
       </aerosurface_scale>
+      <fcs_function name="{eff}">
+        <description>Effective deflection: plain-flap effectiveness loss past 10 deg</description>
+        <function>
+          <table>
+            <independentVar>{out}</independentVar>
+            <tableData>
+{rows}
+            </tableData>
+          </table>
+        </function>
+      </fcs_function>
     </channel>"""
 
     channels = "\n".join(

@@ -115,6 +115,33 @@
         <range><min>-0.34907</min><max>0.34907</max></range>
         <output>fcs/elevator-pos-rad</output>
       </aerosurface_scale>
+      <fcs_function name="fcs/elevator-eff-rad">
+        <description>Effective deflection: plain-flap effectiveness loss past 10 deg</description>
+        <function>
+          <table>
+            <independentVar>fcs/elevator-pos-rad</independentVar>
+            <tableData>
+             -0.34907  -0.25133
+             -0.30543  -0.23976
+             -0.26180  -0.22253
+             -0.21817  -0.20180
+             -0.17453  -0.17453
+             -0.13090  -0.13090
+             -0.08727  -0.08727
+             -0.04363  -0.04363
+              0.00000   0.00000
+              0.04363   0.04363
+              0.08727   0.08727
+              0.13090   0.13090
+              0.17453   0.17453
+              0.21817   0.20180
+              0.26180   0.22253
+              0.30543   0.23976
+              0.34907   0.25133
+            </tableData>
+          </table>
+        </function>
+      </fcs_function>
     </channel>
     <channel name="roll">
       <summer name="fcs/roll-sum">
@@ -127,6 +154,33 @@
         <range><min>-0.31416</min><max>0.31416</max></range>
         <output>fcs/aileron-pos-rad</output>
       </aerosurface_scale>
+      <fcs_function name="fcs/aileron-eff-rad">
+        <description>Effective deflection: plain-flap effectiveness loss past 10 deg</description>
+        <function>
+          <table>
+            <independentVar>fcs/aileron-pos-rad</independentVar>
+            <tableData>
+             -0.31416  -0.24253
+             -0.30543  -0.23976
+             -0.26180  -0.22253
+             -0.21817  -0.20180
+             -0.17453  -0.17453
+             -0.13090  -0.13090
+             -0.08727  -0.08727
+             -0.04363  -0.04363
+              0.00000   0.00000
+              0.04363   0.04363
+              0.08727   0.08727
+              0.13090   0.13090
+              0.17453   0.17453
+              0.21817   0.20180
+              0.26180   0.22253
+              0.30543   0.23976
+              0.31416   0.24253
+            </tableData>
+          </table>
+        </function>
+      </fcs_function>
     </channel>
     <channel name="yaw">
       <summer name="fcs/yaw-sum">
@@ -139,6 +193,37 @@
         <range><min>-0.43633</min><max>0.43633</max></range>
         <output>fcs/rudder-pos-rad</output>
       </aerosurface_scale>
+      <fcs_function name="fcs/rudder-eff-rad">
+        <description>Effective deflection: plain-flap effectiveness loss past 10 deg</description>
+        <function>
+          <table>
+            <independentVar>fcs/rudder-pos-rad</independentVar>
+            <tableData>
+             -0.43633  -0.27053
+             -0.39270  -0.26311
+             -0.34907  -0.25133
+             -0.30543  -0.23976
+             -0.26180  -0.22253
+             -0.21817  -0.20180
+             -0.17453  -0.17453
+             -0.13090  -0.13090
+             -0.08727  -0.08727
+             -0.04363  -0.04363
+              0.00000   0.00000
+              0.04363   0.04363
+              0.08727   0.08727
+              0.13090   0.13090
+              0.17453   0.17453
+              0.21817   0.20180
+              0.26180   0.22253
+              0.30543   0.23976
+              0.34907   0.25133
+              0.39270   0.26311
+              0.43633   0.27053
+            </tableData>
+          </table>
+        </function>
+      </fcs_function>
     </channel>
   </flight_control>
 
@@ -199,7 +284,7 @@
         <product>
             <property>aero/qbar-psf</property>
             <property>metrics/Sw-sqft</property>
-            <property>fcs/elevator-pos-rad</property>
+            <property>fcs/elevator-eff-rad</property>
             <value>0.349966</value>
         </product>
       </function>
@@ -325,7 +410,7 @@
         <product>
             <property>aero/qbar-psf</property>
             <property>metrics/Sw-sqft</property>
-            <property>fcs/rudder-pos-rad</property>
+            <property>fcs/rudder-eff-rad</property>
             <value>0.121613</value>
         </product>
       </function>
@@ -380,7 +465,7 @@
             <property>aero/qbar-psf</property>
             <property>metrics/Sw-sqft</property>
             <property>metrics/bw-ft</property>
-            <property>fcs/aileron-pos-rad</property>
+            <property>fcs/aileron-eff-rad</property>
             <value>0.288231</value>
         </product>
       </function>
@@ -390,7 +475,7 @@
             <property>aero/qbar-psf</property>
             <property>metrics/Sw-sqft</property>
             <property>metrics/bw-ft</property>
-            <property>fcs/rudder-pos-rad</property>
+            <property>fcs/rudder-eff-rad</property>
             <value>0.007905</value>
         </product>
       </function>
@@ -448,7 +533,7 @@
             <property>aero/qbar-psf</property>
             <property>metrics/Sw-sqft</property>
             <property>metrics/cbarw-ft</property>
-            <property>fcs/elevator-pos-rad</property>
+            <property>fcs/elevator-eff-rad</property>
             <value>-1.184201</value>
         </product>
       </function>
@@ -525,7 +610,7 @@
             <property>aero/qbar-psf</property>
             <property>metrics/Sw-sqft</property>
             <property>metrics/bw-ft</property>
-            <property>fcs/aileron-pos-rad</property>
+            <property>fcs/aileron-eff-rad</property>
           <table>
             <independentVar>aero/alpha-rad</independentVar>
             <tableData>
@@ -546,7 +631,7 @@
             <property>aero/qbar-psf</property>
             <property>metrics/Sw-sqft</property>
             <property>metrics/bw-ft</property>
-            <property>fcs/rudder-pos-rad</property>
+            <property>fcs/rudder-eff-rad</property>
             <value>-0.052293</value>
         </product>
       </function>

@@ -37,6 +37,7 @@ import control
 import numpy as np
 
 from sna.autopilot.gains import AutopilotGains, LoopGains, YawDamperGains
+from sna.dynamics.interface import SERVO_LAG_S
 
 __all__ = [
     "ACTUATOR_LAG_S",
@@ -64,9 +65,9 @@ LOOPS = (
 )
 G_MPS2 = 9.80665
 
-# Servo lag of the control surfaces (a digital hobby servo: ~0.1 s per 60°, about a 0.05 s
-# first-order lag for small moves) and of the motor and propeller spinning up.
-ACTUATOR_LAG_S = {"thr": 0.15, "ail": 0.05, "elv": 0.05, "rud": 0.05}
+# Servo lag of the control surfaces (sna.dynamics.interface.SERVO_LAG_S, the lag the JSBSim
+# adapter flies) and of the motor and propeller spinning up.
+ACTUATOR_LAG_S = {"thr": 0.15, "ail": SERVO_LAG_S, "elv": SERVO_LAG_S, "rud": SERVO_LAG_S}
 
 _STATE_SIGNALS = {
     "airspeed_mps": "V",

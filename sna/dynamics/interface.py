@@ -23,7 +23,15 @@ from typing import NamedTuple, Protocol
 
 import numpy as np
 
-__all__ = ["AircraftState", "Dynamics", "SurfaceCommand"]
+__all__ = ["SERVO_LAG_S", "SERVO_RATE_NORM_PER_S", "AircraftState", "Dynamics", "SurfaceCommand"]
+
+SERVO_LAG_S = 0.05
+"""The control-surface servos' first-order time constant (bandwidth 20 rad/s, 3.2 Hz): a
+digital hobby servo of the 0.1 s/60° class for small moves. Flown by the JSBSim adapter and
+used by the autopilot's design plant (:mod:`sna.autopilot.design`)."""
+SERVO_RATE_NORM_PER_S = 25.0
+"""The servos' rate limit in normalized travel per second: full throw (−1 to 1) in 0.08 s,
+i.e. 500°/s on a ±20° surface (0.12 s/60°)."""
 
 
 class AircraftState(NamedTuple):

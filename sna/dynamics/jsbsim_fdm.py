@@ -41,7 +41,12 @@ from xml.etree import ElementTree
 import numpy as np
 
 from sna.dynamics.battery import DEFAULT_USABLE_CAPACITY_WH, BatteryPack
-from sna.dynamics.interface import AircraftState, SurfaceCommand
+from sna.dynamics.interface import (
+    SERVO_LAG_S,
+    SERVO_RATE_NORM_PER_S,
+    AircraftState,
+    SurfaceCommand,
+)
 from sna.errors import AircraftFileError, SimulationDiverged, TrimError
 from sna.randomness import stream_int
 
@@ -406,6 +411,11 @@ class JSBSimFDM:
         self._trimmed = False
         self._last_command: tuple[float, ...] = ()
         self._clipped = (0.0, 0.0, 0.0, 0.0)
+        # servo positions (aileron, elevator, rudder), normalized; exact discretization of the
+        # first-order lag at the FDM step, then the rate limit
+        self._servo = (0.0, 0.0, 0.0)
+        self._servo_k = 1.0 - math.exp(-self._dt / SERVO_LAG_S)
+        self._servo_step = SERVO_RATE_NORM_PER_S * self._dt
         self._bind_nodes()
 
     # ------------------------------------------------------------------ properties
@@ -422,6 +432,7 @@ class JSBSimFDM:
         self._set_elevator = node("fcs/elevator-cmd-norm").set_double_value
         self._set_rudder = node("fcs/rudder-cmd-norm").set_double_value
         self._set_throttle = node("fcs/throttle-cmd-norm").set_double_value
+        self._servo_writers = (self._set_aileron, self._set_elevator, self._set_rudder)
         self._set_motor = node("propulsion/p200/motor-enabled").set_double_value
         self._get_power = node("propulsion/p200/battery-power-w").get_double_value
         names = (
@@ -528,25 +539,31 @@ class JSBSimFDM:
     def step(self, command: SurfaceCommand) -> AircraftState:
         """Advance one step of :attr:`dt_s` with ``command`` held; return the new state.
 
-        Commands are clipped to their ranges (surfaces [-1, 1], throttle [0, 1]); once the
-        battery is empty the motor is off whatever the throttle says. The battery is drained
-        by the power drawn during the step. Raises :class:`SimulationDiverged` when JSBSim fails
-        or the state is not finite.
+        Commands are clipped to their ranges (surfaces [-1, 1], throttle [0, 1]); the surfaces
+        then follow through servos (first-order lag ``SERVO_LAG_S``, rate limit
+        ``SERVO_RATE_NORM_PER_S``, :mod:`sna.dynamics.interface`), and the state reports the
+        servos' positions; once the battery is empty the motor is off whatever the throttle
+        says. The battery is drained by the power drawn during the step. Raises
+        :class:`SimulationDiverged` when JSBSim fails or the state is not finite.
         """
-        if command != self._last_command:  # setting a property costs more than comparing
+        if command != self._last_command:
             a, e, r, t = command
             a = -1.0 if a < -1.0 else (1.0 if a > 1.0 else a)
             e = -1.0 if e < -1.0 else (1.0 if e > 1.0 else e)
             r = -1.0 if r < -1.0 else (1.0 if r > 1.0 else r)
             t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
-            self._set_aileron(a)
-            self._set_elevator(e)
-            self._set_rudder(r)
             self._set_throttle(t)
             self._last_command = command
             self._clipped = (a, e, r, t)
         else:
             a, e, r, t = self._clipped
+        # the servos: first-order lag and rate limit, then the surfaces' positions go to JSBSim
+        # (setting a property costs more than comparing: only moving servos are written)
+        servo = self._servo
+        if servo[0] != a or servo[1] != e or servo[2] != r:
+            a, e, r = self._move_servos(a, e, r)
+        else:
+            a, e, r = servo
         try:
             ok = self._run()
         except Exception as error:
@@ -618,6 +635,24 @@ class JSBSimFDM:
                 used,
             ),
         )
+
+    def _move_servos(self, a: float, e: float, r: float) -> tuple[float, float, float]:
+        """One step of the three servos toward (a, e, r); their new positions."""
+        k, step = self._servo_k, self._servo_step
+        moved = []
+        for target, position, write in zip(
+            (a, e, r), self._servo, self._servo_writers, strict=True
+        ):
+            delta = (target - position) * k
+            delta = -step if delta < -step else (step if delta > step else delta)
+            if abs(target - position) <= 1e-12:
+                delta = target - position
+            new = position + delta
+            if new != position:
+                write(new)
+            moved.append(new)
+        self._servo = (moved[0], moved[1], moved[2])
+        return self._servo
 
     def _cut_motor(self) -> float:
         """The battery is empty: motor off for good. Returns the (capped) energy used, Wh."""
@@ -704,6 +739,7 @@ class JSBSimFDM:
         self._set_elevator(elevator)
         self._set_aileron(aileron)
         self._set_rudder(rudder)
+        self._servo = (aileron, elevator, rudder)  # the servos rest at the trim
         self._last_command = ()  # the next step() writes its command whatever it is
         throttle = f["fcs/throttle-cmd-norm"]
         alpha, beta = f["aero/alpha-rad"], f["aero/beta-rad"]

@@ -14,7 +14,13 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from sna.dynamics.interface import AircraftState, Dynamics, SurfaceCommand
+from sna.dynamics.interface import (
+    SERVO_LAG_S,
+    SERVO_RATE_NORM_PER_S,
+    AircraftState,
+    Dynamics,
+    SurfaceCommand,
+)
 from sna.dynamics.jsbsim_fdm import (
     FdmConfig,
     JSBSimFDM,
@@ -135,7 +141,7 @@ def test_rudder_rolls_through_the_dihedral_effect(fdm: JSBSimFDM) -> None:
 
 def test_aileron_has_adverse_yaw(fdm: JSBSimFDM) -> None:
     tp = fdm.trim(alt_msl_m=200.0, heading_rad=0.0, airspeed_mps=20.0)
-    s = _fly(fdm, _hold(tp, aileron_norm=0.5), 0.1)
+    s = _fly(fdm, _hold(tp, aileron_norm=0.5), 0.15)  # (0.05 s of it the servo's lag)
     assert s.p_radps > 1.0 and s.r_radps < 0.0  # rolls right, nose swings left at first
 
 
@@ -161,11 +167,29 @@ def test_trim_point_command(fdm: JSBSimFDM) -> None:
 
 def test_commands_are_clipped_and_reported(fdm: JSBSimFDM) -> None:
     tp = fdm.trim(alt_msl_m=100.0, heading_rad=0.0, airspeed_mps=20.0)
-    s = fdm.step(SurfaceCommand(2.0, tp.elevator_norm, -3.0, 1.5))
+    s = _fly(fdm, SurfaceCommand(2.0, tp.elevator_norm, -3.0, 1.5), 1.5)  # servos arrive
     assert (s.aileron_norm, s.rudder_norm, s.throttle_norm) == (1.0, -1.0, 1.0)
     s = fdm.step(SurfaceCommand(0.0, tp.elevator_norm, 0.0, -0.5))
     assert s.throttle_norm == 0.0
     assert fdm.state().throttle_norm == 0.0
+
+
+def test_surfaces_follow_through_rate_limited_lagging_servos(fdm: JSBSimFDM) -> None:
+    """Issue 12 item 4: the servo in the flown loop. A full-throw step moves each surface by at
+    most the rate limit per step; a small step follows the first-order lag (63 % after
+    SERVO_LAG_S); the throttle is not a servo."""
+    tp = fdm.trim(alt_msl_m=100.0, heading_rad=0.0, airspeed_mps=20.0)
+    dt = fdm.dt_s
+    left = _fly(fdm, _hold(tp, aileron_norm=-1.0), 1.5)  # settled at the stop
+    s = fdm.step(SurfaceCommand(1.0, tp.elevator_norm, tp.rudder_norm, 1.0))
+    assert s.aileron_norm - left.aileron_norm == pytest.approx(SERVO_RATE_NORM_PER_S * dt)
+    assert s.throttle_norm == 1.0
+    tp = fdm.trim(alt_msl_m=100.0, heading_rad=0.0, airspeed_mps=20.0)
+    small = 0.01  # far inside the rate limit
+    steps = round(SERVO_LAG_S / dt)
+    s = _fly(fdm, _hold(tp, elevator_norm=tp.elevator_norm + small), steps * dt)
+    moved = (s.elevator_norm - tp.elevator_norm) / small
+    assert moved == pytest.approx(1.0 - math.exp(-steps * dt / SERVO_LAG_S), abs=1e-6)
 
 
 def test_state_agrees_with_step(fdm: JSBSimFDM) -> None:
@@ -321,9 +345,13 @@ def test_linear_model_predicts_the_elevator_response(fdm: JSBSimFDM) -> None:
     de = 0.02
     t = 0.5
     s = _fly(fdm, _hold(tp, elevator_norm=tp.elevator_norm + de), t)
-    # x(t) = A^-1 (e^{At} - I) B u for a step input
-    phi = expm(lon.A * t)
-    x = np.linalg.solve(lon.A, (phi - np.eye(4)) @ lon.B[:, 0] * de)
+    # the linear airframe behind the servo's first-order lag (what the adapter flies):
+    # [x; δ]' = [[A, B], [0, -1/τ]] [x; δ] + [0; 1/τ] u, step u from rest
+    aug = np.zeros((5, 5))
+    aug[:4, :4], aug[:4, 4], aug[4, 4] = lon.A, lon.B[:, 0], -1.0 / SERVO_LAG_S
+    forcing = np.zeros(5)
+    forcing[4] = de / SERVO_LAG_S
+    x = np.linalg.solve(aug, (expm(aug * t) - np.eye(5)) @ forcing)
     assert s.q_radps == pytest.approx(x[3], rel=0.1)
     assert s.alpha_rad - tp.alpha_rad == pytest.approx(x[1], rel=0.1)
     assert s.pitch_rad - tp.pitch_rad == pytest.approx(x[2], rel=0.1)
@@ -383,7 +411,7 @@ def test_unknown_property_is_an_error_not_a_crash(tmp_path: Path) -> None:
     model = _copy_model(tmp_path)
     xml = (model / "p200.xml").read_text()
     bad = xml.replace(
-        "<property>fcs/elevator-pos-rad</property>", "<property>fcs/no-such-thing</property>", 1
+        "<property>fcs/elevator-eff-rad</property>", "<property>fcs/no-such-thing</property>", 1
     )
     assert bad != xml
     (model / "p200.xml").write_text(bad)
