@@ -140,10 +140,7 @@ class Tecs:
         self._x = [throttle, 0.0, throttle, pitch_rad, 0.0, 0.0, v_u, 1.0, v_e, v_n, v_u]
 
     def step(
-        self,
-        a: AircraftState,
-        alt_cmd_msl_m: float,
-        airspeed_cmd_mps: float,
+        self, a: AircraftState, alt_cmd_msl_m: float, airspeed_cmd_mps: float
     ) -> tuple[float, float]:
         """One control period: (pitch command rad, throttle in [0, 1])."""
         # fields of AircraftState by index: 4-6 velocity east/north/up, 8 pitch, 9 heading,
@@ -166,9 +163,8 @@ class Tecs:
         hdot_c = target
         vdot_c = k_v * (airspeed_cmd_mps - airspeed_mps)
         vdot_c = -acc if vdot_c < -acc else (acc if vdot_c > acc else vdot_c)
-        # airspeed rate: the inertial acceleration (differenced ground velocity) along the nose,
-        # low-passed; in steady wind exactly the airspeed's rate (the wind adds no
-        # acceleration), in turbulence blind to the gusts (which change no energy)
+        # airspeed rate: inertial acceleration along the nose, low-passed (in steady wind the
+        # airspeed's rate; blind to gusts, which change no energy)
         cp = _cos(pitch_rad)
         along = (
             (v_east_mps - v_e) * _sin(heading_rad) * cp
