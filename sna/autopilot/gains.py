@@ -29,7 +29,7 @@ __all__ = [
     "save_gains",
 ]
 
-GAINS_FILE_VERSION = 1
+GAINS_FILE_VERSION = 2
 
 
 @dataclass(frozen=True, slots=True)
@@ -43,10 +43,14 @@ class LoopGains:
 
 @dataclass(frozen=True, slots=True)
 class YawDamperGains:
-    """``rudder = k_r · τs/(τs + 1) · r`` with the washout time constant ``washout_s``."""
+    """``rudder = k_r · τs/(τs + 1) · r + k_beta · β + k_ari · (aileron − aileron trim)``: the
+    washout yaw damper (time constant ``washout_s``), sideslip feedback (β measured; on the
+    aircraft the lateral accelerometer, a_y ∝ β) and the aileron-rudder interconnect."""
 
     k_r: float
     washout_s: float = 1.0
+    k_beta: float = 0.0
+    k_ari: float = 0.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -60,7 +64,19 @@ class AutopilotGains:
     course: LoopGains
     pitch: LoopGains
     altitude: LoopGains
+    """TECS outer loop: climb-rate command ``hdot_c = kp (h_c − h)``, m/s per m."""
     airspeed: LoopGains
+    """TECS outer loop: acceleration command ``vdot_c = kp (V_c − V)``, m/s² per m/s."""
+    energy: LoopGains
+    """TECS total energy rate loop: throttle from ``(γc − γ) + (V̇c − V̇)/g`` (rad)."""
+    balance: LoopGains
+    """TECS energy balance loop: pitch command (rad) from ``(γc − γ) − (V̇c − V̇)/g``."""
+    vdot_filter_s: float = 0.3
+    """Time constant of the low-pass on the TECS's airspeed rate, s."""
+    energy_ff: float = 0.0
+    """Throttle per rad of flight-path command (feed-forward of the TECS energy loop)."""
+    balance_ff: float = 0.0
+    """Pitch per rad of flight-path command (feed-forward of the TECS balance loop)."""
 
     @classmethod
     def zero(
@@ -69,7 +85,10 @@ class AutopilotGains:
         """All loops open (the starting point of a design)."""
         nil = LoopGains(0.0)
         return cls(
-            control_rate_hz, design_airspeeds_mps, YawDamperGains(0.0), nil, nil, nil, nil, nil
+            control_rate_hz,
+            design_airspeeds_mps,
+            YawDamperGains(0.0),
+            *(nil,) * 7,
         )
 
     def replace(self, **changes: Any) -> AutopilotGains:
@@ -119,6 +138,11 @@ def load_gains(path: Path | None = None) -> AutopilotGains:
             pitch=LoopGains(**data["pitch"]),
             altitude=LoopGains(**data["altitude"]),
             airspeed=LoopGains(**data["airspeed"]),
+            energy=LoopGains(**data["energy"]),
+            balance=LoopGains(**data["balance"]),
+            vdot_filter_s=float(data["vdot_filter_s"]),
+            energy_ff=float(data["energy_ff"]),
+            balance_ff=float(data["balance_ff"]),
         )
     except (KeyError, TypeError, ValueError, AttributeError) as error:
         raise AircraftFileError(f"{path}: not a valid gains file: {error!s}") from None
