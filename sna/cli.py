@@ -12,6 +12,7 @@ import logging
 import os
 import sys
 from pathlib import Path
+from typing import Any
 
 from sna import __version__
 from sna.errors import InputError
@@ -49,6 +50,20 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument(
         "--strategy", help="with --campaign-run: the strategy (default: the scenario's)"
+    )
+    run.add_argument(
+        "--live",
+        nargs="?",
+        const="127.0.0.1:8765",
+        metavar="[HOST:]PORT",
+        help="stream the run to Foxglove over WebSocket while it flies (default 127.0.0.1:8765)",
+    )
+    run.add_argument(
+        "--speed",
+        type=_speed,
+        default=1.0,
+        metavar="N|max",
+        help="with --live: N times real time (default 1), or max: as fast as it runs",
     )
     run.set_defaults(handler=_cmd_run)
 
@@ -124,6 +139,27 @@ def _positive_float(text: str) -> float:
     return value
 
 
+def _speed(text: str) -> float | None:
+    return None if text == "max" else _positive_float(text)
+
+
+def _open_live(args: argparse.Namespace) -> Any:
+    """The live stream of ``--live`` (or None); errors are one-line input errors."""
+    if args.live is None:
+        return None
+    if args.no_log:
+        raise InputError("--live streams what the log writes: drop --no-log")
+    from sna.telemetry.live import LiveStream, parse_address
+
+    try:
+        host, port = parse_address(args.live)
+    except ValueError as error:
+        raise InputError(f"--live: {error}") from None
+    stream = LiveStream(host, port, speed=args.speed)
+    print(f"sna: streaming live on {stream.url} (open it in Foxglove)", file=sys.stderr)
+    return stream
+
+
 def _write_atomic(path: Path, text: str) -> None:
     """Write ``text`` to ``path`` through a temporary file and a rename."""
     tmp = path.with_name(path.name + ".part")
@@ -152,14 +188,20 @@ def _cmd_run(args: argparse.Namespace) -> int:
     out_dir = args.out if args.out is not None else Path("logs") / loaded.stem
     if out_dir.exists() and not out_dir.is_dir():
         raise InputError(f"{out_dir}: --out must be a folder, and this is a file")
+    live = _open_live(args)
     out_dir.mkdir(parents=True, exist_ok=True)
-    result = run_scenario(
-        loaded,
-        seed=seed,
-        duration_s=args.duration,
-        dynamics=args.dynamics,
-        log_path=None if args.no_log else out_dir / "run.mcap",
-    )
+    try:
+        result = run_scenario(
+            loaded,
+            seed=seed,
+            duration_s=args.duration,
+            dynamics=args.dynamics,
+            log_path=None if args.no_log else out_dir / "run.mcap",
+            live=live,
+        )
+    finally:
+        if live is not None:
+            live.close()
     _write_atomic(out_dir / "result.json", result.to_json_text())
     print(format_run_summary(result, out_dir))
     return EXIT_OK

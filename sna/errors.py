@@ -12,6 +12,7 @@ __all__ = [
     "AircraftFileError",
     "CampaignError",
     "InputError",
+    "LiveStreamError",
     "LogFileError",
     "ScenarioError",
     "SimulationDiverged",
@@ -45,6 +46,10 @@ class AircraftFileError(InputError):
 
 class LogFileError(InputError):
     """A run log that is missing, empty, not MCAP, or truncated."""
+
+
+class LiveStreamError(InputError):
+    """A live-stream address that cannot be served (bad host, port in use)."""
 
 
 class CampaignError(InputError):

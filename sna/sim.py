@@ -324,7 +324,12 @@ def _control_divider(loaded: LoadedScenario, gains: AutopilotGains) -> int:
 
 
 def _open_log(
-    loaded: LoadedScenario, seed: int, log_path: Path, path: BezierPath, world: World
+    loaded: LoadedScenario,
+    seed: int,
+    log_path: Path,
+    path: BezierPath,
+    world: World,
+    live: Any = None,
 ) -> Any:
     origin = loaded.scenario.origin
     sensor = loaded.scenario.sensor
@@ -341,7 +346,10 @@ def _open_log(
             "laser_max_range_m": sensor.max_range_m,
         }
     logger = RunLogger(
-        log_path, origin=GeoOrigin(origin.lat_deg, origin.lon_deg, origin.alt_msl_m), **mount
+        log_path,
+        origin=GeoOrigin(origin.lat_deg, origin.lon_deg, origin.alt_msl_m),
+        live=live,
+        **mount,
     )
     logger.open(
         seed=seed,
@@ -521,12 +529,15 @@ def run_scenario(
     duration_s: float | None = None,
     dynamics: str | None = None,
     log_path: Path | None = None,
+    live: Any = None,
 ) -> RunResult:
     """Fly ``loaded`` headless and return its result.
 
     ``seed``, ``duration_s`` and ``dynamics`` override the scenario's values. With ``log_path``
     the run is logged to that MCAP file (written as ``.part`` and renamed when finished); the
-    log only observes, the flight is the same without it. A diverging model ends the run with
+    log only observes, the flight is the same without it; ``live`` (a
+    :class:`sna.telemetry.live.LiveStream`) streams the logged messages as they are written.
+    A diverging model ends the run with
     outcome ``diverged``; what happens in flight never raises.
 
     Per dynamics step (``sim.fdm_rate_hz`` for JSBSim, ``sim.kinematic_rate_hz`` for the twin):
@@ -591,7 +602,7 @@ def run_scenario(
     next_coverage_s = scenario.coverage.window_s if coverage is not None else math.inf
     scan_coverage = math.nan
 
-    logger = _open_log(loaded, seed, log_path, path, world) if log_path is not None else None
+    logger = _open_log(loaded, seed, log_path, path, world, live) if log_path is not None else None
     moving = any(o.motion is not STATIC for o in world.obstacles)
     danger_map = getattr(strategy, "danger_map", None)
     logged_map_version = -1
@@ -656,7 +667,8 @@ def run_scenario(
                 logged_map_version = strategy.map_updates  # type: ignore[attr-defined]
                 grid_now = danger_map()
                 if grid_now is not None:
-                    logger.log_danger_map(t_s, grid_now[0], grid_now[1], grid_now[2])
+                    # the strategy's map is Fig. 9's normalized one (1 free); the log shows danger
+                    logger.log_danger_map(t_s, 1.0 - grid_now[0], grid_now[1], grid_now[2])
             if logger is not None:
                 _log_step(
                     logger,

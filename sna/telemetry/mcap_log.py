@@ -30,7 +30,7 @@ import zlib
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, Any, Protocol
 
 import numpy as np
 from google.protobuf.message import Message
@@ -75,6 +75,9 @@ _TRAIL_MAX_POINTS = 150
 _PATH_MAX_POINTS = 500
 _GRID_MAX_CELLS = 200
 _NEVER = 2**63  # the next slot of a topic that is switched off
+_HIT_VOXEL_M = 1.0  # /laser/hits keeps one return per 1 m voxel
+_HIT_MAX_POINTS = 20_000  # ... and coarsens its voxels past this many
+_HISTORY_MAX = 200  # newest events kept in /events/history
 _VERSIONED = ("sna", "numpy", "jsbsim", "mcap", "protobuf", "foxglove-schemas-protobuf")
 
 
@@ -83,6 +86,51 @@ def _version(dist: str) -> str:
         return importlib.metadata.version(dist)
     except importlib.metadata.PackageNotFoundError:
         return "absent"
+
+
+class LiveSink(Protocol):
+    """A second sink of every message the logger writes (see :mod:`sna.telemetry.live`)."""
+
+    def add_channel(self, key: str, topic: str, schema_name: str, schema_data: bytes) -> None:
+        """Advertise a topic (called once per topic, before its first message)."""
+
+    def publish(self, key: str, data: bytes, t_ns: int) -> None:
+        """One serialized message of topic ``key`` at simulated time ``t_ns``."""
+
+
+class _VoxelPoints:
+    """Points kept one per voxel (the first seen), in a growing float32 buffer: every laser
+    return so far at a bounded size. Past :data:`_HIT_MAX_POINTS` the voxel doubles."""
+
+    def __init__(self, voxel_m: float) -> None:
+        self.voxel_m = voxel_m
+        self._seen: set[tuple[int, int, int]] = set()
+        self._buf = np.empty((256, 3), dtype=np.float32)
+        self._n = 0
+
+    def extend(self, points: Sequence[tuple[float, float, float]]) -> None:
+        for p in points:
+            key = (
+                math.floor(p[0] / self.voxel_m),
+                math.floor(p[1] / self.voxel_m),
+                math.floor(p[2] / self.voxel_m),
+            )
+            if key in self._seen:
+                continue
+            self._seen.add(key)
+            if self._n == len(self._buf):
+                self._buf = np.concatenate((self._buf, np.empty_like(self._buf)))
+            self._buf[self._n] = p
+            self._n += 1
+        if self._n > _HIT_MAX_POINTS:
+            kept = self._buf[: self._n].copy()
+            self.voxel_m *= 2.0
+            self._seen.clear()
+            self._n = 0
+            self.extend([tuple(map(float, p)) for p in kept])
+
+    def points(self) -> np.ndarray:
+        return self._buf[: self._n]
 
 
 class RunLogger:
@@ -109,6 +157,10 @@ class RunLogger:
     ``LaserConfig`` use ``frames.laser_mount_flu(config.mount_offset_body_m,
     config.boresight_azimuth_rad, config.boresight_elevation_rad)``.
     ``laser_max_range_m`` is the beam's drawn length when there is no return.
+
+    ``live``: one more sink (:class:`sna.telemetry.live.LiveStream`, the Foxglove WebSocket
+    server) that gets every message written, the same bytes on the same topics and schemas;
+    it only reads, so the log is byte-identical with or without it.
     """
 
     def __init__(
@@ -122,6 +174,7 @@ class RunLogger:
         laser_offset_flu_m: tuple[float, float, float] = (0.3, 0.0, 0.0),
         laser_quat_flu: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0),
         laser_max_range_m: float = 360.0,
+        live: LiveSink | None = None,
     ) -> None:
         self.path = Path(path)
         self.part_path = self.path.with_name(self.path.name + PART_SUFFIX)
@@ -175,6 +228,12 @@ class RunLogger:
         self._hits: list[tuple[float, float, float]] = []
         self._outcome: dict[str, str] | None = None
         self._reuse: dict[str, Any] = {}  # per-topic messages refilled in place
+        self._all_hits = _VoxelPoints(_HIT_VOXEL_M)  # every return so far, for /laser/hits
+        self._last_return: tuple[float, float, float] | None = None
+        self._last_state: AircraftState | None = None
+        self._detections: list[tp.DetectionMark] = []
+        self._history: list[tp.EventRecord] = []
+        self._live = live
         self.message_count = 0
 
     # --- life cycle ---------------------------------------------------------------------------
@@ -219,6 +278,7 @@ class RunLogger:
             media_type="application/toml",
             data=scenario_text.encode("utf-8"),
         )
+        self._write("aircraft", tp.aircraft_scene(self.epoch_ns), self.epoch_ns)
         self._writer.flush()
         return self
 
@@ -294,16 +354,26 @@ class RunLogger:
                 topic=topic.name, message_encoding=MessageEncoding.Protobuf, schema_id=schema_id
             )
             self._channel_ids[key] = channel_id
+            if self._live is not None:
+                self._live.add_channel(
+                    key,
+                    topic.name,
+                    type_name,
+                    build_file_descriptor_set(topic.message_type).SerializeToString(),
+                )
         sequence = self._sequence.get(key, 0)
         self._sequence[key] = sequence + 1
+        data = msg.SerializeToString()
         writer.add_message(
             channel_id=channel_id,
             log_time=t_ns,
             publish_time=t_ns,
-            data=msg.SerializeToString(),
+            data=data,
             sequence=sequence,
         )
         self.message_count += 1
+        if self._live is not None:
+            self._live.publish(key, data, t_ns)
 
     # --- the aircraft ---------------------------------------------------------------------------
 
@@ -312,6 +382,7 @@ class RunLogger:
         step). ``extras``: guidance values named in ``topics.STATE_EXTRA_FIELDS``
         (``cmd_roll_rad``, ``cmd_alt_msl_m``, ``cross_track_m``, ``alt_error_m``, ...)."""
         t_ns = self.epoch_ns + round(state.t_s * 1e9)
+        self._last_state = state  # where a detection is marked from
         if t_ns < self._state_gate_ns:
             return  # the common case when called every dynamics step: nothing due
         if self._take("tf", t_ns):
@@ -414,17 +485,20 @@ class RunLogger:
         if has_return and hit_enu_m is not None:
             x, y, z = (float(v) for v in hit_enu_m)
             self._hits.append((x, y, z))
+            self._last_return = (x, y, z)
         if t_ns < self._laser_gate_ns and (not self._hits or t_ns < self._next_ns["hits"]):
             return  # nothing due
         if self._take("range", t_ns):
-            self._write("range", tp.laser_range(t_s, range_m, has_return, t_ns), t_ns)
+            msg = tp.laser_range(t_s, range_m, has_return, t_ns, self.laser_max_range_m)
+            self._write("range", msg, t_ns)
         if self._take("beam", t_ns):
             length = range_m if has_return else self.laser_max_range_m
             msg = tp.beam_scene(length, has_return, t_ns, self._reuse.get("beam"))
             self._reuse["beam"] = msg
             self._write("beam", msg, t_ns)
         if self._hits and self._take("hits", t_ns):
-            self._write("hits", tp.hits_cloud(np.array(self._hits), t_ns), t_ns)
+            self._all_hits.extend(self._hits)
+            self._write("hits", tp.hits_cloud(self._all_hits.points(), t_ns), t_ns)
             self._hits.clear()
         self._laser_gate_ns = min(self._next_ns["range"], self._next_ns["beam"])
 
@@ -459,6 +533,9 @@ class RunLogger:
         t_ns = tp.time_ns(t_s, self.epoch_ns)
         if self._take("events", t_ns):
             self._write("events", tp.log_entry(level, text, source, t_ns), t_ns)
+            self._history.append(tp.EventRecord(float(t_s), source, level, text))
+            del self._history[:-_HISTORY_MAX]
+            self._write("history", tp.event_history(self._history, t_ns), t_ns)
 
     def log_detection(
         self,
@@ -485,6 +562,24 @@ class RunLogger:
         if heading_change_rad is not None:
             text += f" {math.degrees(heading_change_rad):.1f} deg"
         self.log_event(t_s, tp.EventLevel.WARNING, text, "detection")
+        self._mark_detection(t_s, category, range_m)
+
+    def _mark_detection(self, t_s: float, category: str, range_m: float) -> None:
+        """Add the detection to ``/scene/detections`` (all detections so far), drawn at the
+        latest return and from the latest aircraft position the logger has seen."""
+        state = self._last_state
+        if self._last_return is None or state is None:
+            return  # no return or no state seen yet: nothing to draw it at
+        n = len(self._detections) + 1
+        self._detections.append(
+            tp.DetectionMark(
+                (state.east_m, state.north_m, state.up_m),
+                self._last_return,
+                f"D{n} {category} {range_m:.0f} m t={t_s:.1f} s",
+            )
+        )
+        t_ns = tp.time_ns(t_s, self.epoch_ns)
+        self._write("detections", tp.detections_scene(self._detections, t_ns), t_ns)
 
     def log_advisory(self, t_s: float, text: str) -> None:
         """An advisory (traffic / resolution advisory text)."""

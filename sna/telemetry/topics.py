@@ -16,7 +16,9 @@ Conventions of every message (see :mod:`sna.telemetry.frames`):
 
 The Plot panel's messages (``sna.AircraftTelemetry``, ``sna.LaserRange``) are built at run time
 with ``descriptor_pb2``/``message_factory`` (no protoc): every field is SI with its unit in the
-name; angles are radians (Foxglove's ``.@degrees`` path modifier shows them in degrees).
+name; angles are radians, and the angles a person plots are repeated in degrees in ``*_deg``
+fields (:data:`DEGREE_FIELDS`), so no message-path modifier is needed (Foxglove versions
+disagree on its name: ``.@degrees`` or ``.@rad2deg``).
 """
 
 from __future__ import annotations
@@ -51,7 +53,10 @@ from sna.telemetry.frames import enu_to_geodetic, quat_enu_from_flu, quat_from_y
 from sna.world.shapes import Box, Obstacle, Sphere, Static, VerticalCylinder
 
 __all__ = [
+    "AIRCRAFT_MODEL_SCALE",
     "BODY_FRAME",
+    "DANGER_RGB",
+    "DEGREE_FIELDS",
     "LASER_FRAME",
     "SIM_EPOCH_NS",
     "STATE_EXTRA_FIELDS",
@@ -59,15 +64,21 @@ __all__ = [
     "TOPICS",
     "WORLD_FRAME",
     "AircraftTelemetry",
+    "DetectionMark",
+    "EventHistory",
     "EventLevel",
+    "EventRecord",
     "GeoOrigin",
     "LaserRange",
     "ObstacleKind",
     "PathKind",
     "SceneObstacle",
     "Topic",
+    "aircraft_scene",
     "beam_scene",
     "danger_grid",
+    "detections_scene",
+    "event_history",
     "frame_transforms",
     "hits_cloud",
     "laser_range",
@@ -125,18 +136,42 @@ STATE_EXTRA_FIELDS: tuple[str, ...] = (
 )
 """Guidance and autopilot values the loop may add to each state sample (NaN when not given)."""
 
+DEGREE_FIELDS: tuple[str, ...] = (
+    "bank_deg",
+    "pitch_deg",
+    "heading_deg",
+    "course_deg",
+    "alpha_deg",
+    "beta_deg",
+    "drift_deg",
+    "flight_path_deg",
+    "cmd_bank_deg",
+    "cmd_pitch_deg",
+    "cmd_course_deg",
+)
+"""The angles a person plots, in degrees (the same values as their ``_rad`` fields): bank =
+``roll_rad``, heading and course (and ``cmd_course``) in [0, 360) clockwise from north, drift =
+course − heading in (−180, 180] (the wind's crab angle seen over the ground)."""
+
 _DOUBLE = descriptor_pb2.FieldDescriptorProto.TYPE_DOUBLE
 _BOOL = descriptor_pb2.FieldDescriptorProto.TYPE_BOOL
+_STRING = descriptor_pb2.FieldDescriptorProto.TYPE_STRING
 _MESSAGE = descriptor_pb2.FieldDescriptorProto.TYPE_MESSAGE
 _OPTIONAL = descriptor_pb2.FieldDescriptorProto.LABEL_OPTIONAL
+_REPEATED = descriptor_pb2.FieldDescriptorProto.LABEL_REPEATED
 
 _POOL = descriptor_pool.DescriptorPool()
 _POOL.Add(descriptor_pb2.FileDescriptorProto.FromString(timestamp_pb2.DESCRIPTOR.serialized_pb))
 
 
-def _runtime_message(name: str, fields: Sequence[tuple[str, int]]) -> type[Message]:
+def _runtime_message(
+    name: str,
+    fields: Sequence[tuple[str, int]],
+    nested: tuple[str, Sequence[tuple[str, int]]] | None = None,
+) -> type[Message]:
     """A proto3 message ``sna.<name>`` with a ``timestamp`` field 1 and then ``fields`` (name,
-    scalar type), in its own file ``sna/<name>.proto``."""
+    scalar type), in its own file ``sna/<name>.proto``. ``nested``: (field name, its fields)
+    adds a last field, a repeated message ``sna.<name>.Entry`` of scalar fields."""
     file_proto = descriptor_pb2.FileDescriptorProto(
         name=f"sna/{name}.proto",
         package="sna",
@@ -153,19 +188,49 @@ def _runtime_message(name: str, fields: Sequence[tuple[str, int]]) -> type[Messa
     )
     for number, (field_name, field_type) in enumerate(fields, start=2):
         message.field.add(name=field_name, number=number, type=field_type, label=_OPTIONAL)
+    if nested is not None:
+        entry = message.nested_type.add(name="Entry")
+        for number, (field_name, field_type) in enumerate(nested[1], start=1):
+            entry.field.add(name=field_name, number=number, type=field_type, label=_OPTIONAL)
+        message.field.add(
+            name=nested[0],
+            number=len(fields) + 2,
+            type=_MESSAGE,
+            type_name=f".sna.{name}.Entry",
+            label=_REPEATED,
+        )
     _POOL.Add(file_proto)
     return message_factory.GetMessageClass(_POOL.FindMessageTypeByName(f"sna.{name}"))
 
 
 AircraftTelemetry = _runtime_message(
-    "AircraftTelemetry", [(f, _DOUBLE) for f in (*TELEMETRY_FIELDS, *STATE_EXTRA_FIELDS)]
+    "AircraftTelemetry",
+    [(f, _DOUBLE) for f in (*TELEMETRY_FIELDS, *STATE_EXTRA_FIELDS, *DEGREE_FIELDS)],
 )
-"""``sna.AircraftTelemetry``: the aircraft state plus guidance values, SI, for the Plot panel."""
+"""``sna.AircraftTelemetry``: the aircraft state plus guidance values, SI, for the Plot panel,
+and the plotted angles again in degrees (:data:`DEGREE_FIELDS`)."""
 
 LaserRange = _runtime_message(
-    "LaserRange", [("t_s", _DOUBLE), ("range_m", _DOUBLE), ("has_return", _BOOL)]
+    "LaserRange",
+    [
+        ("t_s", _DOUBLE),
+        ("range_m", _DOUBLE),
+        ("has_return", _BOOL),
+        ("range_or_max_m", _DOUBLE),
+    ],
 )
-"""``sna.LaserRange``: one laser sample, range in m (NaN without a return)."""
+"""``sna.LaserRange``: one laser sample. ``range_m``: the measured range in m, NaN without a
+return; ``range_or_max_m``: the same with a return and the maximum range without one (nothing
+within reach), finite always, so a plotted line neither bridges the misses (Foxglove skips NaN
+points and joins their neighbours) nor keeps showing a stale range."""
+
+EventHistory = _runtime_message(
+    "EventHistory",
+    [("count", _DOUBLE), ("text", _STRING)],
+    ("events", [("t_s", _DOUBLE), ("source", _STRING), ("level", _STRING), ("text", _STRING)]),
+)
+"""``sna.EventHistory``: every event of the run so far (newest first in ``events``; ``text`` the
+same as lines), so a seek shows the whole history, not only the last ``/events`` message."""
 
 
 # --- the registry ---------------------------------------------------------------------------
@@ -195,9 +260,18 @@ TOPICS: Mapping[str, Topic] = {
         Topic("paths", "/scene/paths", SceneUpdate, None, "planned/adapted paths, on change"),
         Topic("beam", "/scene/laser_beam", SceneUpdate, 10.0, "the laser beam (laser frame)"),
         Topic("range", "/laser/range", LaserRange, 25.0, "laser range samples (Plot)"),
-        Topic("hits", "/laser/hits", PointCloud, 2.0, "laser returns in the world frame"),
-        Topic("grid", "/map/danger", Grid, 0.5, "the danger map while a map is active"),
+        Topic("hits", "/laser/hits", PointCloud, 2.0, "every laser return so far (world)"),
+        Topic(
+            "grid",
+            "/map/danger",
+            Grid,
+            0.5,
+            "danger map: danger 0 (free, transparent) .. 255 (obstacle); RGBA colours it",
+        ),
         Topic("events", "/events", Log, None, "detections, advisories, manoeuvres, outcome"),
+        Topic("aircraft", "/scene/aircraft", SceneUpdate, None, "aircraft model (base_link)"),
+        Topic("detections", "/scene/detections", SceneUpdate, None, "every detection so far"),
+        Topic("history", "/events/history", EventHistory, None, "every event so far"),
     )
 }
 """All topics, by key, in a fixed order."""
@@ -312,9 +386,18 @@ _RGBA: Mapping[str, tuple[float, float, float, float]] = {
     "adapted": (0.2, 0.9, 0.3, 0.95),
     "replanned": (0.9, 0.3, 0.9, 0.95),
     "trail": (1.0, 0.95, 0.3, 0.9),
-    "beam_hit": (1.0, 0.1, 0.1, 0.95),
-    "beam_miss": (0.3, 1.0, 0.3, 0.35),
+    "beam_hit": (1.0, 0.25, 1.0, 1.0),
+    "beam_miss": (0.85, 0.85, 0.85, 0.45),
+    "aircraft": (0.95, 0.95, 0.98, 1.0),
+    "aircraft_tail": (1.0, 0.55, 0.0, 1.0),
+    "aircraft_nose": (0.2, 0.9, 1.0, 1.0),
+    "detection": (0.0, 1.0, 1.0, 0.9),
+    "detection_ray": (0.0, 1.0, 1.0, 0.6),
+    "detection_text": (1.0, 1.0, 1.0, 1.0),
 }
+"""Colours (r, g, b, a) of the 3D panel: obstacles red, laser returns and detections cyan (the
+layout draws ``/laser/hits`` in cyan too), the beam magenta with a return and faint grey without,
+the aircraft white with an orange tail."""
 
 
 def _color(target: Color, key: str) -> None:
@@ -375,8 +458,29 @@ def telemetry(
     msg.flight_path_rad = math.atan2(state.v_up_mps, groundspeed)
     for name in STATE_EXTRA_FIELDS:
         setattr(msg, name, float(extras.get(name, math.nan)))
+    _degrees(msg)
     _stamp(msg.timestamp, t_ns)
     return msg
+
+
+def _compass_deg(angle_rad: float) -> float:
+    return math.degrees(angle_rad) % 360.0
+
+
+def _degrees(msg: Any) -> None:
+    """Fill :data:`DEGREE_FIELDS` from the message's radian fields."""
+    msg.bank_deg = math.degrees(msg.roll_rad)
+    msg.pitch_deg = math.degrees(msg.pitch_rad)
+    msg.heading_deg = _compass_deg(msg.heading_rad)
+    msg.course_deg = _compass_deg(msg.course_rad)
+    msg.alpha_deg = math.degrees(msg.alpha_rad)
+    msg.beta_deg = math.degrees(msg.beta_rad)
+    drift = math.degrees(msg.course_rad - msg.heading_rad) % 360.0
+    msg.drift_deg = drift - 360.0 if drift > 180.0 else drift
+    msg.flight_path_deg = math.degrees(msg.flight_path_rad)
+    msg.cmd_bank_deg = math.degrees(msg.cmd_roll_rad)
+    msg.cmd_pitch_deg = math.degrees(msg.cmd_pitch_rad)
+    msg.cmd_course_deg = _compass_deg(msg.cmd_course_rad)
 
 
 def location_fix(
@@ -490,9 +594,16 @@ def beam_scene(
     return into
 
 
-def laser_range(t_s: float, range_m: float, has_return: bool, t_ns: int) -> Message:
-    """``sna.LaserRange`` for the Plot panel."""
-    msg = LaserRange(t_s=t_s, range_m=range_m if has_return else math.nan, has_return=has_return)
+def laser_range(
+    t_s: float, range_m: float, has_return: bool, t_ns: int, max_range_m: float = math.nan
+) -> Message:
+    """``sna.LaserRange`` for the Plot panel (a miss reads ``range_or_max_m = max_range_m``)."""
+    msg = LaserRange(
+        t_s=t_s,
+        range_m=range_m if has_return else math.nan,
+        has_return=has_return,
+        range_or_max_m=range_m if has_return else max_range_m,
+    )
     _stamp(msg.timestamp, t_ns)
     return msg
 
@@ -512,6 +623,18 @@ def hits_cloud(points_enu_m: np.ndarray, t_ns: int) -> PointCloud:
     return msg
 
 
+DANGER_RGB = (255, 64, 0)
+"""The danger map's colour; its opacity is the danger itself."""
+
+# One cell: danger (= alpha), red, green, blue. The alpha field shares the danger byte, so the
+# colour costs only three constant bytes per cell (nearly nothing after compression).
+_GRID_FIELDS = tuple(
+    PackedElementField(name=n, offset=i, type=PackedElementField.NumericType.UINT8)
+    for n, i in (("danger", 0), ("alpha", 0), ("red", 1), ("green", 2), ("blue", 3))
+)
+_GRID_CELL_BYTES = 4
+
+
 def danger_grid(
     danger: np.ndarray,
     origin_enu_m: tuple[float, float],
@@ -519,24 +642,28 @@ def danger_grid(
     up_m: float,
     t_ns: int,
 ) -> Grid:
-    """The danger map as a ``foxglove.Grid`` of uint8 cells (field ``danger``).
+    """The danger map as a ``foxglove.Grid`` of uint8 cells: ``danger`` and its colour
+    ``red``, ``green``, ``blue`` (:data:`DANGER_RGB`), ``alpha`` (the danger byte itself), so
+    Foxglove (which picks RGBA fields by itself) draws free cells fully transparent and the
+    more dangerous the more opaque.
 
-    ``danger[row, col]`` in [0, 1]: rows go north (y), columns east (x); cell (0, 0) has its
-    south-west corner at ``origin_enu_m``, drawn at height ``up_m``. Values are quantised to
-    0..255 (NaN → 0).
+    ``danger[row, col]`` in [0, 1] (0 free, 1 an obstacle): rows go north (y), columns east
+    (x); cell (0, 0) has its south-west corner at ``origin_enu_m``, drawn at height ``up_m``.
+    Values are quantised to 0..255 (NaN → 0).
     """
     values = np.nan_to_num(np.asarray(danger, dtype=float), nan=0.0)
     cells = np.rint(np.clip(values, 0.0, 1.0) * 255.0).astype(np.uint8)
     cols = cells.shape[1]
+    packed = np.empty((*cells.shape, _GRID_CELL_BYTES), dtype=np.uint8)
+    packed[..., 0] = cells
+    packed[..., 1:] = DANGER_RGB
     msg = Grid(
         frame_id=WORLD_FRAME,
         column_count=cols,
-        row_stride=cols,
-        cell_stride=1,
-        fields=[
-            PackedElementField(name="danger", offset=0, type=PackedElementField.NumericType.UINT8)
-        ],
-        data=np.ascontiguousarray(cells).tobytes(),
+        row_stride=cols * _GRID_CELL_BYTES,
+        cell_stride=_GRID_CELL_BYTES,
+        fields=_GRID_FIELDS,
+        data=np.ascontiguousarray(packed).tobytes(),
     )
     _stamp(msg.timestamp, t_ns)
     msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = (
@@ -554,5 +681,99 @@ def log_entry(level: EventLevel, text: str, name: str, t_ns: int) -> Log:
     """A ``foxglove.Log`` line for the Log panel; ``name`` is the source (``detection``,
     ``advisory``, ``manoeuvre``, ``outcome``, ...)."""
     msg = Log(level=level.value, message=text, name=name)
+    _stamp(msg.timestamp, t_ns)
+    return msg
+
+
+AIRCRAFT_MODEL_SCALE = 15.0
+"""The aircraft model is drawn this many times its size (2 m span → 30 m), so that it reads
+from a camera a few hundred metres away."""
+
+# (centre FLU, size, colour) of the model's boxes in metres at scale 1 (the P 200's 2 m span)
+_AIRCRAFT_BOXES: tuple[tuple[tuple[float, float, float], tuple[float, float, float], str], ...] = (
+    ((0.0, 0.0, 0.0), (1.3, 0.16, 0.16), "aircraft"),  # fuselage
+    ((0.1, 0.0, 0.04), (0.25, 2.0, 0.04), "aircraft"),  # wing
+    ((-0.58, 0.0, 0.03), (0.18, 0.6, 0.03), "aircraft_tail"),  # horizontal tail
+    ((-0.58, 0.0, 0.17), (0.2, 0.03, 0.3), "aircraft_tail"),  # fin
+)
+
+
+def aircraft_scene(t_ns: int, scale: float = AIRCRAFT_MODEL_SCALE) -> SceneUpdate:
+    """The aircraft model (id ``aircraft``): boxes for fuselage, wing and tail and an arrow out
+    of the nose, in the body frame (FLU, frame-locked, so it moves and turns with
+    ``base_link``), ``scale`` times the real size (metadata ``scale``)."""
+    update = SceneUpdate()
+    entity = _entity(update, "aircraft", BODY_FRAME, t_ns)
+    entity.frame_locked = True
+    entity.metadata.add(key="scale", value=f"{scale:g}")
+    for centre, size, color in _AIRCRAFT_BOXES:
+        cube = entity.cubes.add()
+        cube.pose.position.x, cube.pose.position.y, cube.pose.position.z = (
+            scale * c for c in centre
+        )
+        cube.pose.orientation.w = 1.0
+        cube.size.x, cube.size.y, cube.size.z = (scale * v for v in size)
+        _color(cube.color, color)
+    arrow = entity.arrows.add(
+        shaft_length=0.5 * scale,
+        shaft_diameter=0.06 * scale,
+        head_length=0.25 * scale,
+        head_diameter=0.16 * scale,
+    )
+    arrow.pose.position.x = 0.65 * scale
+    arrow.pose.orientation.w = 1.0
+    _color(arrow.color, "aircraft_nose")
+    return update
+
+
+@dataclass(frozen=True, slots=True)
+class DetectionMark:
+    """A detection as the 3D panel marks it: where the aircraft was and the return that
+    triggered it (world frame, m), and its label."""
+
+    aircraft_enu_m: tuple[float, float, float]
+    return_enu_m: tuple[float, float, float]
+    label: str
+
+
+def detections_scene(marks: Sequence[DetectionMark], t_ns: int) -> SceneUpdate:
+    """Every detection so far (ids ``detection/<n>`` from 1): a sphere at the return, the line
+    of sight from the aircraft to it and a label. Each message holds all of them, so a seek
+    shows the whole set."""
+    update = SceneUpdate()
+    for n, mark in enumerate(marks, start=1):
+        entity = _entity(update, f"detection/{n}", WORLD_FRAME, t_ns)
+        sphere = entity.spheres.add()
+        sphere.pose.position.x, sphere.pose.position.y, sphere.pose.position.z = mark.return_enu_m
+        sphere.pose.orientation.w = 1.0
+        sphere.size.x = sphere.size.y = sphere.size.z = 8.0
+        _color(sphere.color, "detection")
+        _line(entity, np.array((mark.aircraft_enu_m, mark.return_enu_m)), "detection_ray", 2.0)
+        text = entity.texts.add(
+            billboard=True, font_size=14.0, scale_invariant=True, text=mark.label
+        )
+        x, y, z = mark.return_enu_m
+        text.pose.position.x, text.pose.position.y, text.pose.position.z = x, y, z + 12.0
+        text.pose.orientation.w = 1.0
+        _color(text.color, "detection_text")
+    return update
+
+
+@dataclass(frozen=True, slots=True)
+class EventRecord:
+    """One line of the event history."""
+
+    t_s: float
+    source: str
+    level: EventLevel
+    text: str
+
+
+def event_history(records: Sequence[EventRecord], t_ns: int) -> Message:
+    """``sna.EventHistory`` of ``records`` (oldest first in, newest first out)."""
+    msg = EventHistory(count=float(len(records)))
+    for r in reversed(records):
+        msg.events.add(t_s=round(r.t_s, 3), source=r.source, level=r.level.name, text=r.text)
+    msg.text = "\n".join(f"{r.t_s:7.2f} s  {r.source:<9} {r.text}" for r in reversed(records))
     _stamp(msg.timestamp, t_ns)
     return msg

@@ -86,8 +86,62 @@ def test_telemetry_copies_the_state_and_derives_speeds():
     assert math.isnan(msg.alt_error_m)
     assert msg.timestamp.seconds * 10**9 + msg.timestamp.nanos == T_NS
     fields = {f.name for f in tp.AircraftTelemetry.DESCRIPTOR.fields}
-    assert fields == {"timestamp", *tp.TELEMETRY_FIELDS, *tp.STATE_EXTRA_FIELDS}
+    assert fields == {
+        "timestamp",
+        *tp.TELEMETRY_FIELDS,
+        *tp.STATE_EXTRA_FIELDS,
+        *tp.DEGREE_FIELDS,
+    }
     assert all(name == "timestamp" or "_" in name for name in fields)  # units in the names
+
+
+@pytest.mark.parametrize(
+    ("heading_deg", "v_east", "v_north", "roll_deg"),
+    [
+        (0.0, 0.0, 20.0, -30.0),
+        (350.0, -3.0, 19.0, 12.5),
+        (90.0, 18.0, -4.0, 45.0),
+        (185.0, 1.0, -20.0, 0.0),
+        (270.0, -20.0, 0.5, -5.0),
+    ],
+)
+def test_degree_fields_repeat_the_radian_angles(heading_deg, v_east, v_north, roll_deg):
+    """Compass angles in [0, 360), drift = course − heading in (−180, 180], the rest plain."""
+    state = _state()._replace(
+        heading_rad=math.radians(heading_deg) - (2 * math.pi if heading_deg > 180 else 0.0),
+        v_east_mps=v_east,
+        v_north_mps=v_north,
+        roll_rad=math.radians(roll_deg),
+        alpha_rad=0.07,
+        beta_rad=-0.02,
+    )
+    msg = tp.telemetry(state, {"cmd_roll_rad": -0.3, "cmd_course_rad": -0.5}, T_NS)
+    assert math.isclose(msg.bank_deg, roll_deg)
+    assert math.isclose(msg.heading_deg, heading_deg, abs_tol=1e-9)
+    course = math.degrees(math.atan2(v_east, v_north)) % 360.0
+    assert 0.0 <= msg.course_deg < 360.0 and math.isclose(msg.course_deg, course)
+    drift = (course - heading_deg + 180.0) % 360.0 - 180.0
+    assert -180.0 < msg.drift_deg <= 180.0 and math.isclose(msg.drift_deg, drift, abs_tol=1e-9)
+    assert math.isclose(msg.alpha_deg, math.degrees(0.07))
+    assert math.isclose(msg.beta_deg, math.degrees(-0.02))
+    assert math.isclose(msg.pitch_deg, math.degrees(state.pitch_rad))
+    assert math.isclose(msg.cmd_bank_deg, math.degrees(-0.3))
+    assert math.isclose(msg.cmd_course_deg, 360.0 - math.degrees(0.5))
+    assert math.isnan(tp.telemetry(state, {}, T_NS).cmd_course_deg)  # not given: NaN
+
+
+def test_aircraft_model_is_frame_locked_to_the_body_and_scaled():
+    for scale in (1.0, 15.0, 40.0):
+        (entity,) = tp.aircraft_scene(T_NS, scale).entities
+        assert entity.frame_id == tp.BODY_FRAME and entity.frame_locked
+        assert {m.key: m.value for m in entity.metadata}["scale"] == f"{scale:g}"
+        span = max(c.size.y for c in entity.cubes)
+        assert math.isclose(span, 2.0 * scale)  # the P 200's 2 m wing
+        length = max(c.size.x for c in entity.cubes)
+        assert math.isclose(length, 1.3 * scale)
+        assert all(c.color.a > 0 and c.pose.orientation.w == 1.0 for c in entity.cubes)
+        (arrow,) = entity.arrows
+        assert arrow.pose.position.x > 0  # out of the nose, along +x (forward in FLU)
 
 
 def test_location_fix_inverts_to_the_state_position():
@@ -137,10 +191,17 @@ def test_danger_grid_quantises_rows_north_columns_east():
     danger[0, 3] = 0.5
     danger[1, 0] = np.nan
     msg = tp.danger_grid(danger, (-10.0, -20.0), 5.0, 30.0, T_NS)
-    assert msg.column_count == 4 and msg.row_stride == 4 and msg.cell_stride == 1
-    cells = np.frombuffer(msg.data, dtype=np.uint8).reshape(3, 4)
+    assert msg.column_count == 4 and msg.row_stride == 16 and msg.cell_stride == 4
+    packed = np.frombuffer(msg.data, dtype=np.uint8).reshape(3, 4, 4)
+    field = {f.name: f.offset for f in msg.fields}
+    cells = packed[..., field["danger"]]
     assert cells[2, 1] == 255 and cells[0, 3] == 128 and cells[1, 0] == 0
     assert cells.sum() == 255 + 128
+    # colour: free cells fully transparent, danger more opaque the higher, constant hue
+    alpha = packed[..., field["alpha"]]
+    assert (alpha[cells == 0] == 0).all() and alpha[2, 1] == 255 and 0 < alpha[0, 3] < 255
+    rgb = packed[..., [field["red"], field["green"], field["blue"]]]
+    assert (rgb == tp.DANGER_RGB).all()
     assert (msg.pose.position.x, msg.pose.position.y, msg.pose.position.z) == (-10.0, -20.0, 30.0)
     assert msg.cell_size.x == msg.cell_size.y == 5.0
 
@@ -150,8 +211,11 @@ def test_beam_and_range_and_log():
     assert beam.frame_id == "laser"
     assert [(p.x, p.y, p.z) for p in beam.lines[0].points] == [(0, 0, 0), (120.0, 0, 0)]
     assert beam.lines[0].color.a > 0
-    sample = tp.laser_range(1.0, 55.0, False, T_NS)
+    sample = tp.laser_range(1.0, 55.0, False, T_NS, 360.0)
     assert math.isnan(sample.range_m) and not sample.has_return
+    assert sample.range_or_max_m == 360.0  # a miss: nothing within reach
+    sample = tp.laser_range(1.0, 55.0, True, T_NS, 360.0)
+    assert sample.range_m == sample.range_or_max_m == 55.0 and sample.has_return
     entry = tp.log_entry(tp.EventLevel.WARNING, "detection", "detection", T_NS)
     assert entry.level == 3 and entry.name == "detection"
 
@@ -183,25 +247,41 @@ def test_layout_refers_only_to_logged_topics_and_fields():
     layout = json.loads(LAYOUT.read_text())
     config = layout["configById"]
     kinds = {panel_id.split("!")[0] for panel_id in config}
-    assert {"3D", "Plot", "map", "RosOut"} <= kinds
+    assert {"3D", "Plot", "map", "RosOut", "Table", "StateTransitions"} <= kinds
     names = {t.name: t for t in tp.TOPICS.values()}
     three_d = config["3D!main"]["topics"]
     assert set(three_d) <= set(names)
     for key in ("obstacles", "moving", "paths", "trail", "beam", "hits", "grid"):
         assert tp.TOPICS[key].name in three_d, key
-    assert three_d["/map/danger"]["colorField"] == "danger"
+    assert three_d["/map/danger"]["colorMode"] == "rgba-fields"
+    assert three_d[tp.TOPICS["aircraft"].name]["visible"]
+    assert three_d[tp.TOPICS["detections"].name]["visible"]
+    assert config["Table!history"]["topicPath"] == tp.TOPICS["history"].name + ".events"
+    # the frame connector (world -> aircraft line) is drawn only when the parent is visible
+    assert config["3D!main"]["transforms"]["frame:world"]["visible"] is False
+    # the ground grid stays in the world frame, at the ground, while the camera follows
+    assert config["3D!main"]["layers"]["grid"]["frameId"] == tp.WORLD_FRAME
+    assert config["3D!main"]["followTf"] == tp.BODY_FRAME
     assert config["RosOut!events"]["topicToRender"] == tp.TOPICS["events"].name
     assert config["map!main"]["followTopic"] == tp.TOPICS["fix"].name
-    plot_paths = _layout_paths({k: v for k, v in config.items() if k.startswith("Plot!")})
+    plot_paths = _layout_paths(
+        {k: v for k, v in config.items() if k.startswith(("Plot!", "StateTransitions!"))}
+    )
     assert len(plot_paths) >= 8
     for value in plot_paths:
-        topic, _, rest = value.partition(".")
-        field = rest.removesuffix(".@degrees")
+        topic, _, field = value.partition(".")
+        assert "@" not in field, value  # no path modifiers: Foxglove versions disagree on them
         assert topic in names, value
         descriptor = names[topic].message_type.DESCRIPTOR
         assert field in descriptor.fields_by_name, value
-        if value.endswith(".@degrees"):
-            assert field.endswith("_rad"), value
+        assert not field.endswith("_rad"), value  # angles are plotted in degrees
+    plotted = {v.partition(".")[2] for v in plot_paths}
+    assert {"bank_deg", "pitch_deg", "course_deg", "alpha_deg", "drift_deg"} <= plotted
+    # altitude and airspeed on axes of their own
+    for panel in (v for k, v in config.items() if k.startswith("Plot!")):
+        fields = {p["value"].partition(".")[2] for p in panel["paths"]}
+        assert not ({"alt_msl_m", "airspeed_mps"} <= fields), panel["title"]
+        assert all(p["label"] for p in panel["paths"])
 
     def panels(node: object) -> set[str]:
         if isinstance(node, str):
