@@ -14,6 +14,11 @@ nothing else in the process logs to it). Foxglove connects to ``ws://HOST:PORT``
   detections, the event history, the danger map, the hits so far) are re-sent when a client
   subscribes to them, from the loop's thread at its next message.
 - The server binds to loopback (127.0.0.1) unless told otherwise.
+- Every topic of :data:`sna.telemetry.topics.TOPICS` is advertised from the start (a topic
+  that a run never writes, such as moving obstacles in a static world, stays silent).
+- Protocol: foxglove-sdk speaks the Foxglove WebSocket protocol under its current name,
+  subprotocol ``foxglove.sdk.v1`` (the current Foxglove app); clients that only offer the old
+  name ``foxglove.websocket.v1`` (the open-source Studio 1.48) are refused at the handshake.
 """
 
 from __future__ import annotations
@@ -25,8 +30,10 @@ from typing import Any
 
 import foxglove
 from foxglove.websocket import ServerListener
+from mcap_protobuf.schema import build_file_descriptor_set
 
 from sna.errors import LiveStreamError
+from sna.telemetry.topics import TOPICS
 
 __all__ = ["DEFAULT_HOST", "DEFAULT_PORT", "LATCHED_KEYS", "LiveStream", "parse_address"]
 
@@ -94,6 +101,15 @@ class LiveStream:
         self.speed = speed
         self._context = foxglove.Context()
         self._listener = _Subscriptions()
+        self._channels: dict[str, foxglove.Channel] = {}
+        self._by_id: dict[int, str] = {}
+        # Every topic is advertised before the server starts: with foxglove-sdk 0.30.3 a client
+        # that subscribes to a channel advertised while Python holds the GIL (the loop always
+        # does) is often told "Unknown channel ID"; channels that exist when it connects work.
+        for key, topic in TOPICS.items():
+            descriptor = topic.message_type.DESCRIPTOR
+            schema = build_file_descriptor_set(topic.message_type).SerializeToString()
+            self.add_channel(key, topic.name, descriptor.full_name, schema)
         try:
             self._server = foxglove.start_server(
                 name=name,
@@ -107,8 +123,6 @@ class LiveStream:
             raise LiveStreamError(f"--live {host}:{port}: cannot serve ({error})") from error
         self.host = host
         self.port = int(self._server.port)
-        self._channels: dict[str, foxglove.Channel] = {}
-        self._by_id: dict[int, str] = {}
         self._latest: dict[str, bytes] = {}
         self._t0_ns: int | None = None
         self._wall0_s = 0.0
@@ -120,7 +134,10 @@ class LiveStream:
         return f"ws://{self.host}:{self.port}"
 
     def add_channel(self, key: str, topic: str, schema_name: str, schema_data: bytes) -> None:
-        """Advertise ``topic`` with its protobuf schema (a FileDescriptorSet)."""
+        """Advertise ``topic`` with its protobuf schema (a FileDescriptorSet); a no-op for a
+        topic of :data:`TOPICS` (advertised from the start)."""
+        if key in self._channels:
+            return
         channel = foxglove.Channel(
             topic,
             schema=foxglove.Schema(name=schema_name, encoding="protobuf", data=schema_data),

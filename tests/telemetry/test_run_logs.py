@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import signal
 import subprocess
@@ -195,3 +196,43 @@ def test_another_seed_changes_the_noisy_laser_in_the_log(
         assert_foxglove_reads(node_check, log)
     assert len(ranges[11]) == len(ranges[12])
     assert ranges[11] != ranges[12]
+
+
+@pytest.mark.parametrize(("name", "seed"), [("forest", 50), ("forest", 3), ("paper_fig7", 7)])
+def test_what_a_seek_must_show_is_in_every_later_message(tmp_path, name, seed):
+    """Foxglove restores the last message of each topic on a seek: each /scene/detections,
+    /laser/hits and /events/history message holds everything so far; the aircraft model is in
+    the body frame; the danger map's free cells are transparent."""
+    loaded = load_scenario(REPO / "scenarios" / f"{name}.toml")
+    log = tmp_path / "run.mcap"
+    result = run_scenario(loaded, seed=seed, duration_s=50.0, dynamics="kinematic", log_path=log)
+    by_topic: dict[str, list[Any]] = {}
+    for m in read_messages(log):
+        by_topic.setdefault(m.topic, []).append(m.decoded)
+    (model,) = by_topic["/scene/aircraft"]
+    assert [e.frame_id for e in model.entities] == ["base_link"] and model.entities[0].cubes
+    detections = by_topic.get("/scene/detections", [])
+    detection_events = [e for e in by_topic["/events"] if e.name == "detection"]
+    assert len(detections) == len(detection_events) == len(result.detections)
+    if name == "paper_fig7":
+        assert len(detections) >= 1
+    for n, update in enumerate(detections, start=1):
+        assert [e.id for e in update.entities] == [f"detection/{i}" for i in range(1, n + 1)]
+    counts = [len(h.data) // h.point_stride for h in by_topic.get("/laser/hits", [])]
+    assert counts == sorted(counts)  # only ever grows
+    if name == "paper_fig7":
+        assert counts[-1] > 0
+    history = by_topic["/events/history"]
+    # (events at the same instant may be read back in either order)
+    assert sorted(len(h.events) for h in history) == list(range(1, len(history) + 1))
+    assert len(history) == len(by_topic["/events"])
+    state = by_topic["/aircraft/state"][-1]
+    assert math.isclose(state.bank_deg, math.degrees(state.roll_rad))
+    for grid in by_topic.get("/map/danger", []):
+        offsets = {f.name: f.offset for f in grid.fields}
+        cells = memoryview(grid.data)
+        danger = cells[offsets["danger"] :: grid.cell_stride]
+        alpha = cells[offsets["alpha"] :: grid.cell_stride]
+        assert all((d == 0) == (a == 0) for d, a in zip(danger, alpha, strict=True))
+    if name == "forest":
+        assert by_topic["/map/danger"], "the forest's map strategy logs its danger map"
