@@ -15,6 +15,10 @@ machines it is not met: the pure-python ``mcap`` writer alone costs about 8 µs 
 (~97 messages per simulated second at default rates), while the P 200's bare JSBSim step costs
 only about 5 µs (0.6 ms per simulated second).
 
+Also measured (not part of the goal): the same logging with the live stream as a second sink
+(``sna.telemetry.live.LiveStream``, a Foxglove WebSocket server on a free loopback port, no
+viewer, not paced), ``logging_with_live_ms_per_sim_s``.
+
 Last line: one JSON object. Run: ``.venv/bin/python benchmarks/logging_cost.py [--quick]``.
 """
 
@@ -32,6 +36,7 @@ import numpy as np
 
 from sna.dynamics.jsbsim_fdm import bare_step_seconds
 from sna.telemetry import EventLevel, PathKind, RunLogger
+from sna.telemetry.live import LiveStream
 
 GOAL_RATIO = 1.0
 FLIGHT = Path(__file__).resolve().parents[1] / "tests" / "telemetry" / "flight_log.py"
@@ -45,11 +50,11 @@ def _flight_module():
     return module
 
 
-def log_once(flight, path: Path, states, laser, danger, obstacles) -> float:
-    """Wall seconds to log the prepared flight into ``path``."""
+def log_once(flight, path: Path, states, laser, danger, obstacles, live=None) -> float:
+    """Wall seconds to log the prepared flight into ``path`` (and to ``live``, if given)."""
     radius = flight.AIRSPEED_MPS / flight.turn_rate_radps()
     t0 = time.perf_counter()
-    log = RunLogger(path, origin=flight.ORIGIN)
+    log = RunLogger(path, origin=flight.ORIGIN, live=live)
     log.open(seed=7, scenario_name="benchmark", scenario_text=flight.SCENARIO_TEXT)
     log.log_path(0.0, "planned", PathKind.PLANNED, flight.circle_points(radius, (radius, 0.0)))
     for i, state in enumerate(states):
@@ -92,13 +97,15 @@ def main() -> None:
     danger = np.clip(1.0 - np.hypot(xx - 120, yy - 80) / 30.0, 0.0, 1.0)
 
     # Interleaved rounds (the machines are shared): best logging time and best FDM step.
-    log_times, fdm_steps = [], []
+    log_times, fdm_steps, live_times = [], [], []
     n_fdm = 3000 if args.quick else 10000
-    with tempfile.TemporaryDirectory() as tmp:
+    with tempfile.TemporaryDirectory() as tmp, LiveStream("127.0.0.1", 0, speed=None) as live:
         for k in range(5):
             path = Path(tmp) / f"run{k}.mcap"
             log_times.append(log_once(flight, path, states, laser, danger, obstacles))
             fdm_steps.append(bare_step_seconds(n_steps=n_fdm, rate_hz=120.0))
+            live_path = Path(tmp) / f"live{k}.mcap"
+            live_times.append(log_once(flight, live_path, states, laser, danger, obstacles, live))
         size_bytes = path.stat().st_size
     log_s_per_sim_s = min(log_times) / duration_s
     fdm_s_per_sim_s = min(fdm_steps) * 120.0
@@ -113,6 +120,7 @@ def main() -> None:
                 "meets": ratio <= GOAL_RATIO,
                 "logging_ms_per_sim_s": round(log_s_per_sim_s * 1e3, 3),
                 "bare_fdm_ms_per_sim_s": round(fdm_s_per_sim_s * 1e3, 3),
+                "logging_with_live_ms_per_sim_s": round(min(live_times) / duration_s * 1e3, 3),
                 "log_mb_per_sim_min": round(size_bytes / 1e6 * 60.0 / duration_s, 3),
                 "simulated_s": duration_s,
             }

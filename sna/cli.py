@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import math
 import os
 import sys
 from pathlib import Path
@@ -51,20 +52,7 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--strategy", help="with --campaign-run: the strategy (default: the scenario's)"
     )
-    run.add_argument(
-        "--live",
-        nargs="?",
-        const="127.0.0.1:8765",
-        metavar="[HOST:]PORT",
-        help="stream the run to Foxglove over WebSocket while it flies (default 127.0.0.1:8765)",
-    )
-    run.add_argument(
-        "--speed",
-        type=_speed,
-        default=1.0,
-        metavar="N|max",
-        help="with --live: N times real time (default 1), or max: as fast as it runs",
-    )
+    _add_live_arguments(run)
     run.set_defaults(handler=_cmd_run)
 
     campaign = commands.add_parser("campaign", help="Monte Carlo campaign over a scenario")
@@ -139,13 +127,31 @@ def _positive_float(text: str) -> float:
     return value
 
 
-def _speed(text: str) -> float | None:
-    return None if text == "max" else _positive_float(text)
+def _add_live_arguments(run: argparse.ArgumentParser) -> None:
+    run.add_argument(
+        "--live",
+        nargs="?",
+        const="127.0.0.1:8765",
+        metavar="[HOST:]PORT",
+        help="stream the run to Foxglove over WebSocket while it flies (default 127.0.0.1:8765)",
+    )
+    run.add_argument(
+        "--speed",
+        type=_speed,
+        metavar="N|max",
+        help="with --live: N times real time (default 1), or max: as fast as it runs",
+    )
+
+
+def _speed(text: str) -> float:
+    return math.inf if text == "max" else _positive_float(text)
 
 
 def _open_live(args: argparse.Namespace) -> Any:
     """The live stream of ``--live`` (or None); errors are one-line input errors."""
     if args.live is None:
+        if args.speed is not None:
+            raise InputError("--speed goes with --live")
         return None
     if args.no_log:
         raise InputError("--live streams what the log writes: drop --no-log")
@@ -155,7 +161,8 @@ def _open_live(args: argparse.Namespace) -> Any:
         host, port = parse_address(args.live)
     except ValueError as error:
         raise InputError(f"--live: {error}") from None
-    stream = LiveStream(host, port, speed=args.speed)
+    speed = 1.0 if args.speed is None else args.speed
+    stream = LiveStream(host, port, speed=None if math.isinf(speed) else speed)
     print(f"sna: streaming live on {stream.url} (open it in Foxglove)", file=sys.stderr)
     return stream
 

@@ -537,8 +537,8 @@ def run_scenario(
     the run is logged to that MCAP file (written as ``.part`` and renamed when finished); the
     log only observes, the flight is the same without it; ``live`` (a
     :class:`sna.telemetry.live.LiveStream`) streams the logged messages as they are written.
-    A diverging model ends the run with
-    outcome ``diverged``; what happens in flight never raises.
+    A diverging model ends the run with outcome ``diverged``; what happens in flight never
+    raises.
 
     Per dynamics step (``sim.fdm_rate_hz`` for JSBSim, ``sim.kinematic_rate_hz`` for the twin):
     step the backend; every ``divider``-th step run guidance (with the scan weave's course

@@ -227,7 +227,7 @@ points and joins their neighbours) nor keeps showing a stale range."""
 EventHistory = _runtime_message(
     "EventHistory",
     [("count", _DOUBLE), ("text", _STRING)],
-    ("events", [("t_s", _DOUBLE), ("source", _STRING), ("level", _STRING), ("text", _STRING)]),
+    ("events", [("t_s", _DOUBLE), ("text", _STRING), ("source", _STRING), ("level", _STRING)]),
 )
 """``sna.EventHistory``: every event of the run so far (newest first in ``events``; ``text`` the
 same as lines), so a seek shows the whole history, not only the last ``/events`` message."""

@@ -180,3 +180,24 @@ def test_cli_port_in_use_is_one_line_error_and_writes_nothing(tmp_path):
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "--live" in lines[0], proc.stderr
     assert not out.exists()
+
+
+def test_cli_live_run_streams_and_still_writes_the_log(tmp_path):
+    out = tmp_path / "out"
+    proc = subprocess.run(
+        [sys.executable, "-m", "sna", "run", str(FOREST), "--out", str(out),
+         "--live", "127.0.0.1:0", "--speed", "max", "--duration", "2"],
+        capture_output=True, text=True, timeout=300, cwd=tmp_path,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert "ws://127.0.0.1:" in proc.stderr
+    assert scan_log(out / "run.mcap").complete and (out / "result.json").exists()
+
+
+def test_cli_speed_without_live_is_refused(tmp_path):
+    proc = subprocess.run(
+        [sys.executable, "-m", "sna", "run", str(FOREST), "--speed", "2"],
+        capture_output=True, text=True, timeout=300, cwd=tmp_path,
+    )  # fmt: skip
+    assert proc.returncode == 2 and "--speed goes with --live" in proc.stderr
+    assert not (tmp_path / "logs").exists()

@@ -247,7 +247,7 @@ def test_layout_refers_only_to_logged_topics_and_fields():
     layout = json.loads(LAYOUT.read_text())
     config = layout["configById"]
     kinds = {panel_id.split("!")[0] for panel_id in config}
-    assert {"3D", "Plot", "map", "RosOut", "Table", "StateTransitions"} <= kinds
+    assert {"3D", "Plot", "RosOut", "Table", "StateTransitions"} <= kinds
     names = {t.name: t for t in tp.TOPICS.values()}
     three_d = config["3D!main"]["topics"]
     assert set(three_d) <= set(names)
@@ -263,7 +263,9 @@ def test_layout_refers_only_to_logged_topics_and_fields():
     assert config["3D!main"]["layers"]["grid"]["frameId"] == tp.WORLD_FRAME
     assert config["3D!main"]["followTf"] == tp.BODY_FRAME
     assert config["RosOut!events"]["topicToRender"] == tp.TOPICS["events"].name
-    assert config["map!main"]["followTopic"] == tp.TOPICS["fix"].name
+    overview = config["3D!overview"]  # a north-up view from above, of the whole neighbourhood
+    assert overview["followMode"] == "follow-position" and overview["cameraState"]["phi"] < 5
+    assert overview["topics"] == three_d
     plot_paths = _layout_paths(
         {k: v for k, v in config.items() if k.startswith(("Plot!", "StateTransitions!"))}
     )
