@@ -23,6 +23,7 @@ from sna.scenario import load_scenario
 from sna.sim import run_scenario
 from sna.telemetry.live import LiveStream, parse_address
 from sna.telemetry.mcap_log import read_messages, scan_log
+from sna.telemetry.topics import SIM_EPOCH_NS
 
 REPO = Path(__file__).resolve().parents[2]
 FOREST = REPO / "scenarios" / "forest.toml"
@@ -138,6 +139,30 @@ def test_a_viewer_decodes_every_topic_of_the_log_while_it_flies(tmp_path):
     assert viewer.decoded["/map/danger"][-1].column_count > 0
     assert len(viewer.decoded["/scene/detections"][-1].entities) >= 1
     assert viewer.decoded["/aircraft/state"][-1].heading_deg >= 0.0
+
+
+def test_a_late_viewer_still_gets_what_was_written_once(tmp_path):
+    """Obstacles and the aircraft model are written at t = 0 only; a viewer joining later gets
+    them re-sent when it subscribes."""
+    stream = LiveStream("127.0.0.1", 0, speed=6.0)
+    late = Viewer(stream.url)
+
+    def join_when_flying() -> None:
+        while stream.published < 300:  # a few simulated seconds into the flight
+            time.sleep(0.01)
+        late.start()
+
+    threading.Thread(target=join_when_flying, daemon=True).start()
+    try:
+        _fly(tmp_path, "late", stream)
+    finally:
+        stream.close()
+    late.join(20)
+    assert late.ready.is_set()
+    assert min(late.log_times["/aircraft/state"]) > SIM_EPOCH_NS + 2_000_000_000  # joined late
+    for topic in ("/scene/obstacles", "/scene/aircraft", "/scene/paths"):
+        assert late.decoded.get(topic), topic
+    assert late.decoded["/scene/obstacles"][0].entities  # the whole forest
 
 
 def test_slow_and_leaving_viewers_never_change_the_log(tmp_path):
