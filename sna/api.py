@@ -66,9 +66,11 @@ def run(
     out: str | os.PathLike[str] | None = None,
     log: bool = True,
     observers: Sequence[Observer] = (),
+    live: Any = None,
 ) -> Run:
     """Check and fly a scenario (a path or a loaded one). With ``out`` the folder gets
-    ``result.json`` and, with ``log``, ``run.mcap``; without it nothing is written."""
+    ``result.json`` and, with ``log``, ``run.mcap``; without it nothing is written. ``live``:
+    a :class:`sna.telemetry.live.LiveStream` that serves the log's messages as it flies."""
     loaded = scenario if isinstance(scenario, LoadedScenario) else load(scenario, overrides)
     if overrides and isinstance(scenario, LoadedScenario):
         merged = {**dict(scenario.overrides), **dict(overrides)}
@@ -89,6 +91,7 @@ def run(
         dynamics=dynamics,
         log_path=out_dir / "run.mcap" if log else None,
         observers=observers,
+        live=live,
     )
     tmp = out_dir / "result.json.part"
     tmp.write_text(result.to_json_text(), encoding="utf-8")

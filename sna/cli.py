@@ -9,8 +9,10 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import math
 import sys
 from pathlib import Path
+from typing import Any
 
 from sna import __version__
 from sna.errors import InputError
@@ -48,6 +50,7 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--strategy", help="with --campaign-run: the strategy (default: the scenario's)"
     )
+    _add_live_arguments(run)
     run.set_defaults(handler=_cmd_run)
 
     campaign = commands.add_parser("campaign", help="Monte Carlo campaign over a scenario")
@@ -122,6 +125,46 @@ def _positive_float(text: str) -> float:
     return value
 
 
+def _add_live_arguments(run: argparse.ArgumentParser) -> None:
+    run.add_argument(
+        "--live",
+        nargs="?",
+        const="127.0.0.1:8765",
+        metavar="[HOST:]PORT",
+        help="stream the run to Foxglove over WebSocket while it flies (default 127.0.0.1:8765)",
+    )
+    run.add_argument(
+        "--speed",
+        type=_speed,
+        metavar="N|max",
+        help="with --live: N times real time (default 1), or max: as fast as it runs",
+    )
+
+
+def _speed(text: str) -> float:
+    return math.inf if text == "max" else _positive_float(text)
+
+
+def _open_live(args: argparse.Namespace) -> Any:
+    """The live stream of ``--live`` (or None); errors are one-line input errors."""
+    if args.live is None:
+        if args.speed is not None:
+            raise InputError("--speed goes with --live")
+        return None
+    if args.no_log:
+        raise InputError("--live streams what the log writes: drop --no-log")
+    from sna.telemetry.live import LiveStream, parse_address
+
+    try:
+        host, port = parse_address(args.live)
+    except ValueError as error:
+        raise InputError(f"--live: {error}") from None
+    speed = 1.0 if args.speed is None else args.speed
+    stream = LiveStream(host, port, speed=None if math.isinf(speed) else speed)
+    print(f"sna: streaming live on {stream.url} (open it in Foxglove)", file=sys.stderr)
+    return stream
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from sna.api import run
     from sna.scenario import load_scenario
@@ -140,10 +183,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
     elif args.strategy is not None:
         raise InputError("--strategy goes with --campaign-run")
     out_dir = args.out if args.out is not None else Path("logs") / loaded.stem
-    done = run(  # every check before anything is written, then the flight and its files
-        loaded, seed=seed, duration_s=args.duration, dynamics=args.dynamics, out=out_dir,
-        log=not args.no_log,
-    )  # fmt: skip
+    live = _open_live(args)
+    try:
+        done = run(  # every check before anything is written, then the flight and its files
+            loaded, seed=seed, duration_s=args.duration, dynamics=args.dynamics, out=out_dir,
+            log=not args.no_log, live=live,
+        )  # fmt: skip
+    finally:
+        if live is not None:
+            live.close()
     result = done.result
     print(format_run_summary(result, out_dir))
     return EXIT_OK

@@ -291,12 +291,15 @@ def run_scenario(
     dynamics: str | None = None,
     log_path: Path | None = None,
     observers: Sequence[Observer] = (),
+    live: Any = None,
 ) -> RunResult:
     """Fly ``loaded`` headless and return its result.
 
     ``seed``, ``duration_s`` and ``dynamics`` override the scenario's values. With ``log_path``
     the run is logged to that MCAP file (written as ``.part`` and renamed when finished);
-    ``observers`` are more observers after the metrics and the log. Observers only watch: the
+    ``observers`` are more observers after the metrics and the log; ``live`` (a
+    :class:`sna.telemetry.live.LiveStream`, with ``log_path``) streams what the log writes, as
+    it is written. Observers only watch: the
     flight is the same without them. A diverging model ends the run with outcome ``diverged``;
     what happens in flight never raises.
     """
@@ -309,7 +312,7 @@ def run_scenario(
         return _with(_bare_result(context, Outcome.DIVERGED, 0.0), message=str(error))
     chain: list[Observer] = [metrics]
     if log_path is not None:
-        chain.append(LogObserver(log_path))
+        chain.append(LogObserver(log_path, live))
     flight.start(build_sensors(context), (*chain, *observers))
     table = flight.rate_table()
     advance = flight.advance

@@ -11,7 +11,8 @@ The loop knows no observer by type: it hands every :class:`Observer` the same ca
 
 Each observer keeps its own rates (the log its topics' rates, the metrics the control rate).
 :class:`MetricsObserver` measures what ``result.json`` reports; :class:`LogObserver` writes the
-MCAP log. A live stream is one more observer.
+MCAP log; its writer also feeds a live stream (encoded once, two sinks). Any other sink is one
+more observer.
 """
 
 from __future__ import annotations
@@ -194,8 +195,11 @@ class LogObserver:
     rates, every sensor's samples, the paths, the danger map when it changed, the obstacles,
     the events and the outcome."""
 
-    def __init__(self, log_path: Path) -> None:
+    def __init__(self, log_path: Path, live: Any = None) -> None:
         self.log_path = log_path
+        self.live = live
+        """A :class:`sna.telemetry.live.LiveStream`: the log's writer hands it every message it
+        writes (encoded once, two sinks), so the stream is this observer's second sink."""
         self.logger: Any = None
         self._logged_map_version = -1
         self._primary: str | None = None
@@ -223,6 +227,7 @@ class LogObserver:
         logger = RunLogger(
             self.log_path,
             origin=GeoOrigin(origin.lat_deg, origin.lon_deg, origin.alt_msl_m),
+            live=self.live,
             **mount,
         )
         for sensor_id, extra in mounts[1:]:
@@ -280,7 +285,8 @@ class LogObserver:
             self._logged_map_version = version
             danger = strategy.danger_map()
             if danger is not None:
-                logger.log_danger_map(t_s, danger[0], danger[1], danger[2])
+                # the strategy's map is Fig. 9's normalized one (1 free); the log shows danger
+                logger.log_danger_map(t_s, 1.0 - danger[0], danger[1], danger[2])
         _log_state(logger, flight)
         if self._moving and logger.due("moving", t_s):
             from sna.telemetry import scene_obstacles
