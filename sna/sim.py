@@ -210,10 +210,15 @@ def build_backend(
     init = scenario.initial
     limits = AutopilotLimits(bank_limit_rad=math.radians(scenario.autopilot.bank_limit_deg))
     if dynamics == "kinematic":
-        from sna.dynamics.kinematic import KinematicAircraft, KinematicParams
+        from sna.dynamics.kinematic import (
+            P200_AIRFRAME_MASS_KG,
+            KinematicAircraft,
+            KinematicParams,
+        )
 
         params = KinematicParams(
             dt_s=1.0 / scenario.sim.kinematic_rate_hz,
+            mass_kg=P200_AIRFRAME_MASS_KG + scenario.aircraft.payload_kg,
             **(load_kinematic_twin() if twin is None else twin),
         )
         aircraft = KinematicAircraft(

@@ -9,9 +9,28 @@ relation::
     d(heading)/dt = g tan(bank) / V          (heading clockwise from north, bank > 0 = right)
     d(pos_enu)/dt = V cos(gamma) (sin heading, cos heading, 0) + (0, 0, climb) + wind_enu
 
-with ``sin(gamma) = climb / V``. Angle of attack and sideslip are zero, the pitch angle equals
-the flight-path angle, control surfaces are zero. Battery: a constant electrical power draw
-(``KinematicParams.power_w``) against a usable capacity.
+with ``sin(gamma) = climb / V``. Control surfaces are zero. Battery: a constant electrical power
+draw (``KinematicParams.power_w``) against a usable capacity.
+
+Attitude (issue 14, item 3): the twin flies the attitude the real aircraft would, so that a
+body-fixed sensor sees the same world on both backends. Its heading state is the azimuth of the
+air velocity ``chi_a``, its bank the bank of the lift vector ``mu`` about the velocity; the body
+axes are the wind axes turned by the sideslip ``beta`` (see ``KinematicParams.sideslip_lever_m``)
+and the trim angle of attack ``alpha``, with ``alpha`` from a linear lift curve at the load
+factor of the steady flight::
+
+    alpha = alpha_0 + 2 n m g / (rho(h) V^2 S CL_alpha),   n = cos(gamma) / cos(mu)
+
+(ISA density ``rho(h)``; ``alpha_0`` and ``S CL_alpha`` fitted to the P 200's JSBSim trims, see
+:class:`KinematicParams`). The Euler angles reported are then (``R = Rz(chi_a) Ry(gamma)
+Rx(mu) Ry(alpha)``, sideslip left out here)::
+
+    sin(theta) = sin(gamma) cos(alpha) + cos(gamma) sin(alpha) cos(mu)
+    psi = chi_a + atan2(sin(alpha) sin(mu), cos(gamma) cos(alpha) - sin(gamma) sin(alpha) cos(mu))
+    phi = atan2(cos(gamma) sin(mu), cos(gamma) cos(mu) cos(alpha) - sin(gamma) sin(alpha))
+
+so level at cruise the nose is ``alpha`` up, in a climb ``gamma + alpha`` up, and in a turn the
+nose leads the velocity by about ``alpha sin(mu)`` toward the inside of the turn.
 
 It has the shape of the :class:`~sna.dynamics.interface.Dynamics` protocol (``dt_s``,
 ``state()``, ``step(command)``) but its command is the guidance-level :class:`KinematicCommand`
@@ -28,9 +47,19 @@ from typing import NamedTuple
 from sna.dynamics.interface import AircraftState
 from sna.errors import InputError, SimulationDiverged
 
-__all__ = ["KinematicAircraft", "KinematicCommand", "KinematicParams"]
+__all__ = [
+    "P200_AIRFRAME_MASS_KG",
+    "KinematicAircraft",
+    "KinematicCommand",
+    "KinematicParams",
+    "isa_density_kgpm3",
+    "trim_alpha_rad",
+]
 
 GRAVITY_MPS2 = 9.80665
+P200_AIRFRAME_MASS_KG = 4.0
+"""The P 200 without payload (aircraft/p200/p200.xml, with its battery): JSBSim's mass is this
+plus ``aircraft.payload_kg``."""
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
 _asin = math.asin
@@ -38,6 +67,7 @@ _cos = math.cos
 _sin = math.sin
 _sqrt = math.sqrt
 _tan = math.tan
+_atan2 = math.atan2
 _new_tuple = tuple.__new__
 
 
@@ -96,6 +126,21 @@ class KinematicParams:
     """Power at full throttle (only for the ``throttle_norm`` estimate)."""
     battery_capacity_wh: float = 118.0
     """Usable battery energy (a 4S 10 Ah pack)."""
+    mass_kg: float = 5.0
+    """Aircraft mass (the P 200 with 1 kg of payload; it sets the trim angle of attack)."""
+    alpha_zero_lift_rad: float = math.radians(-3.70)
+    """Angle of attack of zero lift of the linear lift curve (module docstring). Fitted by least
+    squares to 216 JSBSim trims of the P 200 (15-26 m/s, 0-2000 m, level, climbs of -3 to +4
+    deg, turns up to 40 deg, 4-5 kg): residuals <= 0.1 deg except near the stall (0.45 deg at
+    15 m/s, 40 deg of bank, 2000 m); tests/dynamics/test_kinematic.py checks it against
+    fresh trims."""
+    lift_slope_area_m2: float = 2.431
+    """Wing area times lift-curve slope, ``S CL_alpha`` (m^2 per radian; same fit)."""
+    sideslip_lever_m: float = 1.13
+    """Sideslip in a steady turn, ``beta = l_beta psi' / V`` (> 0, velocity right of the nose,
+    in a right turn): the P 200 flown by its autopilot in the loop (no turn coordinator) lets
+    the fin align with the local flow, about ``l_beta`` = 1.04-1.22 m at 16-24 m/s and 12-23
+    deg of bank (measured in run_scenario with JSBSim). 0 for a coordinated twin."""
 
     def __post_init__(self) -> None:
         positive = (
@@ -112,6 +157,8 @@ class KinematicParams:
             "altitude_gain_1ps",
             "max_power_w",
             "battery_capacity_wh",
+            "mass_kg",
+            "lift_slope_area_m2",
         )
         for name in positive:
             value = getattr(self, name)
@@ -123,6 +170,63 @@ class KinematicParams:
             raise InputError("kinematic parameter airspeed_min_mps must be < airspeed_max_mps")
         if not (math.isfinite(self.power_w) and self.power_w >= 0.0):
             raise InputError(f"kinematic parameter power_w must be >= 0, got {self.power_w}")
+        if not abs(self.alpha_zero_lift_rad) < math.radians(20.0):
+            raise InputError("kinematic parameter alpha_zero_lift_rad must be within +-20 deg")
+        if not (math.isfinite(self.sideslip_lever_m) and 0.0 <= self.sideslip_lever_m < 10.0):
+            raise InputError("kinematic parameter sideslip_lever_m must be in [0, 10) m")
+
+
+_RHO0_KGPM3 = 1.225
+_ISA_LAPSE_1PM = 2.25577e-5
+_ISA_EXPONENT = 4.25588
+
+
+def isa_density_kgpm3(alt_msl_m: float) -> float:
+    """ISA air density (troposphere), kg/m^3: ``1.225 (1 - 2.25577e-5 h)^4.25588``."""
+    return _RHO0_KGPM3 * max(1.0 - _ISA_LAPSE_1PM * alt_msl_m, 0.1) ** _ISA_EXPONENT
+
+
+def trim_alpha_rad(
+    params: KinematicParams, airspeed_mps: float, load_factor: float, alt_msl_m: float
+) -> float:
+    """Trim angle of attack (rad) of the linear lift curve at true airspeed, load factor and
+    altitude: ``alpha_0 + 2 n m g / (rho V^2 S CL_alpha)`` (module docstring)."""
+    rho = isa_density_kgpm3(alt_msl_m)
+    k = 2.0 * params.mass_kg * GRAVITY_MPS2 / params.lift_slope_area_m2
+    return params.alpha_zero_lift_rad + k * load_factor / (rho * airspeed_mps * airspeed_mps)
+
+
+def _attitude(
+    consts: tuple[float, float, float], v: float, sin_g: float, bank: float, alt_msl_m: float
+) -> tuple[float, float, float, float, float]:
+    """(roll, pitch, heading offset from the air-velocity azimuth, alpha, beta) of the body
+    axes for airspeed ``v``, flight-path sine ``sin_g``, lift bank ``bank`` (module docstring);
+    ``consts``: 2 m g / (S CL_alpha), alpha_0, the sideslip lever times g."""
+    k_alpha, alpha0, k_beta = consts
+    cos_g = _sqrt(1.0 - sin_g * sin_g)
+    sm = _sin(bank)
+    cm = _cos(bank)
+    base = 1.0 - _ISA_LAPSE_1PM * alt_msl_m
+    rho = _RHO0_KGPM3 * (base if base > 0.1 else 0.1) ** _ISA_EXPONENT
+    v2 = v * v
+    alpha = alpha0 + k_alpha * cos_g / (cm * rho * v2)
+    beta = k_beta * sm / (cm * v2)
+    sa = _sin(alpha)
+    ca = _cos(alpha)
+    sb = _sin(beta)
+    cb = _cos(beta)
+    x = cb * ca
+    y = sm * sa - cm * sb * ca
+    z = -(cm * sa + sm * sb * ca)
+    sin_th = sin_g * x - cos_g * z
+    sin_th = -1.0 if sin_th < -1.0 else (1.0 if sin_th > 1.0 else sin_th)
+    return (
+        _atan2(cos_g * sm * cb - sin_g * sb, cos_g * (cm * ca - sm * sb * sa) - sin_g * cb * sa),
+        _asin(sin_th),
+        _atan2(y, cos_g * x + sin_g * z),
+        alpha,
+        beta,
+    )
 
 
 def _lag_factor(dt_s: float, tau_s: float) -> float:
@@ -204,6 +308,11 @@ class KinematicAircraft:
             float(battery_soc),
             1.0 / params.battery_capacity_wh,
             params.power_w,
+            (
+                2.0 * params.mass_kg * GRAVITY_MPS2 / params.lift_slope_area_m2,
+                params.alpha_zero_lift_rad,
+                params.sideslip_lever_m * GRAVITY_MPS2,
+            ),
         )
         self._state = self._make_state(0.0, 0.0)
 
@@ -239,6 +348,7 @@ class KinematicAircraft:
             soc0,
             inv_capacity,
             power_w,
+            attitude,
         ) = self._consts
         t, east0, north0, up0, bank0, v0, c0, psi0, sin0, cos0, energy = self._x
         bank_cmd, speed_cmd, alt_cmd, climb_cmd = command
@@ -308,13 +418,21 @@ class KinematicAircraft:
         self._x = [t, east, north, up, bank1, v1, c1, psi1, sin1, cos1, energy]
 
         # the state (inlined for speed; _make_state is the same for the initial state)
-        sin_th = c1 / v1  # pitch = flight-path angle gamma, sin(gamma) = climb / V
-        sin_th = -1.0 if sin_th < -1.0 else (1.0 if sin_th > 1.0 else sin_th)
-        cos_th = _sqrt(1.0 - sin_th * sin_th)
-        vh1 = v1 * cos_th
-        sin_phi = _sin(bank1)
-        cos_phi = _cos(bank1)
-        psi_dot = GRAVITY_MPS2 * sin_phi / (cos_phi * v1)
+        sin_g = c1 / v1  # flight-path angle gamma, sin(gamma) = climb / V
+        sin_g = -1.0 if sin_g < -1.0 else (1.0 if sin_g > 1.0 else sin_g)
+        cos_g = _sqrt(1.0 - sin_g * sin_g)
+        vh1 = v1 * cos_g
+        phi, theta, d_head, alpha, beta = _attitude(attitude, v1, sin_g, bank1, up + origin_alt)
+        head = psi1 + d_head
+        if head > _PI:
+            head -= _TWO_PI
+        elif head <= -_PI:
+            head += _TWO_PI
+        sin_th = _sin(theta)
+        cos_th = _cos(theta)
+        sin_phi = _sin(phi)
+        cos_phi = _cos(phi)
+        psi_dot = GRAVITY_MPS2 * _tan(bank1) / v1
         theta_dot = (c1 - c0) / (dt * vh1)
         bank_rate = d_bank / dt
         state = _new_tuple(
@@ -327,15 +445,15 @@ class KinematicAircraft:
                 vh1 * sin1 + we,
                 vh1 * cos1 + wn,
                 c1 + wu,
-                bank1,
-                _asin(sin_th),
-                psi1,
+                phi,
+                theta,
+                head,
                 bank_rate - psi_dot * sin_th,
                 theta_dot * cos_phi + psi_dot * sin_phi * cos_th,
                 -theta_dot * sin_phi + psi_dot * cos_phi * cos_th,
                 v1,
-                0.0,
-                0.0,
+                alpha,
+                beta,
                 up + origin_alt,
                 0.0,
                 0.0,
@@ -351,17 +469,18 @@ class KinematicAircraft:
 
     def _make_state(self, bank_rate: float, climb_accel: float) -> AircraftState:
         t, east, north, up, bank, v, climb, heading, sin_h, cos_h, energy = self._x
-        throttle, soc0, inv_capacity, power_w = self._consts[13:]
-        sin_th = climb / v  # pitch = flight-path angle gamma, sin(gamma) = climb / V
-        sin_th = -1.0 if sin_th < -1.0 else min(sin_th, 1.0)
-        cos_th = math.sqrt(1.0 - sin_th * sin_th)
-        vh = v * cos_th
+        throttle, soc0, inv_capacity, power_w, attitude = self._consts[13:]
+        sin_g = climb / v  # flight-path angle gamma, sin(gamma) = climb / V
+        sin_g = -1.0 if sin_g < -1.0 else min(sin_g, 1.0)
+        vh = v * math.sqrt(1.0 - sin_g * sin_g)
+        alt_msl = up + self.origin_alt_msl_m
+        phi, theta, d_head, alpha, beta = _attitude(attitude, v, sin_g, bank, alt_msl)
         we, wn, wu = self.wind_enu_mps
         # Euler rates -> body rates (FRD): p = phi' - psi' sin(theta), q = theta' cos(phi) +
         # psi' sin(phi) cos(theta), r = -theta' sin(phi) + psi' cos(phi) cos(theta)
-        sin_phi = math.sin(bank)
-        cos_phi = math.cos(bank)
-        psi_dot = GRAVITY_MPS2 * sin_phi / (cos_phi * v)
+        sin_th, cos_th = math.sin(theta), math.cos(theta)
+        sin_phi, cos_phi = math.sin(phi), math.cos(phi)
+        psi_dot = GRAVITY_MPS2 * math.tan(bank) / v
         theta_dot = climb_accel / vh
         # tuple.__new__ skips the keyword handling of the NamedTuple constructor (1.3 µs -> 0.1).
         return _new_tuple(
@@ -374,16 +493,16 @@ class KinematicAircraft:
                 vh * sin_h + we,
                 vh * cos_h + wn,
                 climb + wu,
-                bank,
-                math.asin(sin_th),
-                heading,
+                phi,
+                theta,
+                math.remainder(heading + d_head, 2.0 * math.pi),
                 bank_rate - psi_dot * sin_th,
                 theta_dot * cos_phi + psi_dot * sin_phi * cos_th,
                 -theta_dot * sin_phi + psi_dot * cos_phi * cos_th,
                 v,
-                0.0,
-                0.0,
-                up + self.origin_alt_msl_m,
+                alpha,
+                beta,
+                alt_msl,
                 0.0,
                 0.0,
                 0.0,

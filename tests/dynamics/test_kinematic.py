@@ -12,6 +12,9 @@ from sna.dynamics.kinematic import KinematicAircraft, KinematicCommand, Kinemati
 from sna.errors import InputError, SimulationDiverged
 
 G = 9.80665
+NO_ALPHA = {"alpha_zero_lift_rad": 0.0, "lift_slope_area_m2": 1e12, "sideslip_lever_m": 0.0}
+"""A twin whose trim angle of attack is zero (body axes = wind axes): for the tests of its
+responses, where the Euler roll is then the lift bank and the pitch the flight-path angle."""
 
 
 def make(**kwargs: float) -> KinematicAircraft:
@@ -27,7 +30,7 @@ def fly(ac: KinematicAircraft, cmd: KinematicCommand, seconds: float) -> list[Ai
 
 
 def test_coordinated_turn_radius_and_rate() -> None:
-    ac = make()
+    ac = make(params=KinematicParams(**NO_ALPHA))
     bank = math.radians(30.0)
     states = fly(ac, KinematicCommand(bank, 20.0, alt_cmd_msl_m=100.0), 40.0)
     late = states[len(states) // 2 :]
@@ -47,7 +50,7 @@ def test_coordinated_turn_radius_and_rate() -> None:
 
 
 def test_bank_is_a_rate_limited_first_order_lag() -> None:
-    params = KinematicParams()
+    params = KinematicParams(**NO_ALPHA)
     ac = make(params=params)
     small = math.radians(5.0)
     states = fly(ac, KinematicCommand(small, 20.0), params.bank_tau_s)
@@ -87,9 +90,11 @@ def test_altitude_hold_step_without_overshoot_and_climb_limit() -> None:
     assert alts.max() <= 150.0 + 0.05
     assert alts[-1] == pytest.approx(150.0, abs=0.1)
     assert states[-1].up_m == pytest.approx(states[-1].alt_msl_m)  # origin at 0 m MSL
-    # pitch equals the flight-path angle
+    # pitch is the flight-path angle plus the trim angle of attack (level: the trim alpha)
     k = int(np.argmax(climbs))
-    assert states[k].pitch_rad == pytest.approx(math.asin(climbs[k] / 20.0), rel=1e-9)
+    gamma = math.asin(climbs[k] / 20.0)
+    assert states[k].pitch_rad == pytest.approx(gamma + states[k].alpha_rad, rel=1e-9)
+    assert states[-1].pitch_rad == pytest.approx(states[-1].alpha_rad, abs=1e-6)
 
 
 def test_climb_rate_mode_when_no_altitude_target() -> None:
@@ -130,7 +135,7 @@ def test_state_is_complete_and_deterministic() -> None:
     assert runs[0] == runs[1]
     s = runs[0][-1]
     assert s.is_finite()
-    assert (s.alpha_rad, s.beta_rad, s.aileron_norm, s.elevator_norm, s.rudder_norm) == (0,) * 5
+    assert (s.aileron_norm, s.elevator_norm, s.rudder_norm) == (0,) * 3
     assert s.t_s == pytest.approx(500 * KinematicParams().dt_s)
     assert ac.state() is runs[1][-1]  # state() does not step
 
@@ -180,3 +185,52 @@ def test_track_is_nearly_independent_of_the_step_size() -> None:
     assert coarse.up_m == pytest.approx(fine.up_m, abs=0.05)
     assert coarse.heading_rad == pytest.approx(fine.heading_rad, abs=1e-3)
     assert math.hypot(fine.east_m, fine.north_m) > 500.0  # it went somewhere
+
+
+@pytest.mark.parametrize(
+    ("airspeed_mps", "alt_msl_m", "bank_deg", "gamma_deg", "payload_kg"),
+    [
+        (16.0, 100.0, 0.0, 0.0, 1.0),
+        (20.0, 100.0, 0.0, 0.0, 0.5),
+        (24.0, 800.0, 0.0, 0.0, 0.0),
+        (18.0, 300.0, 30.0, 0.0, 1.0),
+        (22.0, 1500.0, -35.0, 0.0, 0.5),
+        (20.0, 100.0, 0.0, 4.0, 1.0),
+        (17.0, 600.0, 0.0, -3.0, 0.0),
+    ],
+)
+def test_the_twin_attitude_is_the_jsbsim_trim_attitude(
+    airspeed_mps: float, alt_msl_m: float, bank_deg: float, gamma_deg: float, payload_kg: float
+) -> None:
+    """The body axes of the twin in steady flight are those of the P 200 trimmed by JSBSim at
+    the same airspeed, altitude, bank, flight path and mass: pitch within 0.1 deg, roll within
+    0.2 deg, the nose's lead over the air velocity within 0.3 deg (JSBSim's trim is a
+    coordinated turn, so the twin without its closed-loop sideslip: ``sideslip_lever_m`` = 0;
+    the sideslip in the loop is tests/test_backend_attitude.py's)."""
+    from sna.dynamics.jsbsim_fdm import FdmConfig, JSBSimFDM
+    from sna.dynamics.kinematic import P200_AIRFRAME_MASS_KG
+
+    bank, gamma = math.radians(bank_deg), math.radians(gamma_deg)
+    with JSBSimFDM(FdmConfig(payload_kg=payload_kg)) as fdm:
+        trim = fdm.trim(
+            alt_msl_m=alt_msl_m,
+            heading_rad=0.4,
+            airspeed_mps=airspeed_mps,
+            bank_rad=bank,
+            flight_path_rad=gamma,
+        )
+        six = fdm.state()
+    params = KinematicParams(mass_kg=P200_AIRFRAME_MASS_KG + payload_kg, sideslip_lever_m=0.0)
+    ac = make(params=params, airspeed_mps=airspeed_mps, alt_msl_m=alt_msl_m, bank_rad=bank)
+    ac._x[6] = airspeed_mps * math.sin(gamma)  # a steady climb (the twin's climb-rate state)
+    twin = ac._make_state(0.0, 0.0)
+    assert twin.alpha_rad == pytest.approx(trim.alpha_rad, abs=math.radians(0.1))
+    assert twin.pitch_rad == pytest.approx(six.pitch_rad, abs=math.radians(0.1))
+    assert twin.roll_rad == pytest.approx(six.roll_rad, abs=math.radians(0.2))
+    # the nose's azimuth against the air velocity's (no wind: the ground velocity)
+    lead_six = math.remainder(six.heading_rad - six.course_rad, 2 * math.pi)
+    lead_twin = math.remainder(twin.heading_rad - twin.course_rad, 2 * math.pi)
+    assert lead_twin == pytest.approx(lead_six, abs=math.radians(0.3))
+    if bank_deg:
+        assert abs(lead_twin) > math.radians(0.3)  # the lead is there (toward the turn)
+        assert math.copysign(1.0, lead_twin) == math.copysign(1.0, bank)
