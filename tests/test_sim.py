@@ -6,6 +6,7 @@ import hashlib
 import json
 import math
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -240,7 +241,8 @@ def test_avoidance_without_a_sensor_is_refused_before_flying() -> None:
     from sna.errors import ScenarioError
     from sna.sim import prepare
 
-    text = FIG7.read_text().replace("[sensor]\nrate_hz = 10.0\n", "")
+    text = re.sub(r"\[sensor\]\n(?:[^\[\n].*\n)*", "", FIG7.read_text())  # the whole table
+    assert "[sensor]" not in text
     with pytest.raises(
         ScenarioError, match=r"avoidance\.strategy: 'adapted_path' needs a \[sensor\]"
     ):

@@ -10,6 +10,24 @@ attitude as Euler angles relative to NED). The beam direction is the body vector
 ``(cos el cos az, cos el sin az, -sin el)`` (FRD; ``az`` > 0 to the right, ``el`` > 0 up)
 rotated body -> NED by ``Rz(heading) Ry(pitch) Rx(roll)`` and then NED -> ENU.
 
+Mounting (issue 14, item 3). The beam follows the body x-axis, and in level flight the nose
+is up by the trim angle of attack: for the P 200 at 100 m MSL (the twin's lift curve, fitted to
+the JSBSim trims, :func:`sna.dynamics.kinematic.trim_alpha_rad`)
+
+=========  =========  =======  =======  =======  =======
+mass       15.3 m/s   18 m/s   20 m/s   22 m/s   25 m/s
+=========  =========  =======  =======  =======  =======
+4.5 kg     3.6 deg    1.6 deg  0.6 deg  -0.2     -1.0
+5.0 kg     4.4 deg    2.2 deg  1.1 deg  0.2      -0.7
+=========  =========  =======  =======  =======  =======
+
+so a beam along the nose climbs 5.5 m per 300 m at the paper's Fig. 7 cruise (20 m/s, 5 kg
+take-off mass with its 1 kg payload) and passes over a small intruder at flight level. The
+RS 400 should be mounted depressed by the cruise angle of attack, ``boresight_elevation_deg =
+-1.1`` for Fig. 7 (-0.6 with 0.5 kg of payload); the shipped scenarios with a sensor do so.
+At the paper's average 55 km/h (15.3 m/s) it would be -4.4 deg. Off the design speed the beam
+tilts with alpha again (about 1 deg per 2 m/s near 20 m/s).
+
 Measurement model (stated, per sample, in this order):
 
 1. Exact geometry: the nearest return of the beam within ``max_range_m`` (see
