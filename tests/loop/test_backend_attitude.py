@@ -67,8 +67,7 @@ def circle(radius_m: float) -> list[list[float]]:
     """Waypoints on 0.9 of a clockwise circle of ``radius_m`` (a steady right turn)."""
     angles = np.linspace(0.0, 1.8 * math.pi, 16)
     return [
-        [round(radius_m * math.sin(a), 3), round(radius_m * (math.cos(a) - 1.0), 3)]
-        for a in angles
+        [round(radius_m * math.sin(a), 3), round(radius_m * (math.cos(a) - 1.0), 3)] for a in angles
     ]
 
 
