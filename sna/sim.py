@@ -37,7 +37,7 @@ from sna.avoidance.strategy import (
 from sna.dynamics.interface import AircraftState, SurfaceCommand
 from sna.errors import InputError, ScenarioError, SimulationDiverged
 from sna.guidance.path_follower import FollowerParams, PathFollower
-from sna.guidance.scan import ScanParams, ScanWeave
+from sna.guidance.scan import ScanParams, ScanWeave, WeaveFlight, weave_unflyable
 from sna.paths.bezier import BezierPath
 from sna.randomness import stream
 from sna.scenario import LoadedScenario, Scenario
@@ -493,6 +493,48 @@ def build_strategy(
     return CombinedStrategy(path, grid, adapted, map_config, prior_occupied=prior)
 
 
+def _weave(loaded: LoadedScenario) -> WeaveFlight:
+    """The scan weave as flown, its bank feed-forward led by the roll response of the twin's
+    fit to the JSBSim roll loop (``bank_tau_s``; both backends fly the same weave law)."""
+    scan = loaded.scenario.scan
+    params = ScanParams(math.radians(scan.amplitude_deg), scan.period_s, scan.enabled)
+    if not params.active:
+        return WeaveFlight(ScanWeave(params))
+    return WeaveFlight(ScanWeave(params, roll_tau_s=_twin(loaded).get("bank_tau_s", 0.0)))
+
+
+def _guide(
+    follower: PathFollower,
+    weave: WeaveFlight,
+    state: AircraftState,
+    dt_s: float,
+    previous: Any = None,
+) -> Any:
+    """One guidance step with the weave's three terms (:meth:`WeaveFlight.terms`, measured
+    against the path course of the ``previous`` guidance step)."""
+    course = state.heading_rad if previous is None else previous.path_course_rad
+    offset, bank, bias = weave.terms(
+        state.t_s, state.airspeed_mps, state.groundspeed_mps, state.heading_rad, course
+    )
+    return follower.step(
+        state, dt_s, course_offset_rad=offset, bank_offset_rad=bank, cross_track_bias_m=bias
+    )
+
+
+def _check_weave(loaded: LoadedScenario) -> None:
+    """A weave the bank limit cannot fly is refused (:func:`weave_unflyable`)."""
+    scenario = loaded.scenario
+    weave = _weave(loaded).weave
+    why = weave_unflyable(
+        weave.params,
+        scenario.path.airspeed_mps,
+        math.radians(scenario.autopilot.bank_limit_deg),
+        weave.roll_tau_s,
+    )
+    if why is not None:
+        raise ScenarioError(f"{loaded.path}: scan.amplitude_deg: {why}")
+
+
 def prepare(loaded: LoadedScenario, seed: int | None = None) -> World:
     """Every check a run makes before it flies (rates, the world's geometry and files), so the
     command line can refuse bad input before it writes anything. Returns the world."""
@@ -512,6 +554,7 @@ def prepare(loaded: LoadedScenario, seed: int | None = None) -> World:
             f"{loaded.path}: avoidance.strategy: {scenario.avoidance.strategy!r} needs a "
             "[sensor] (the laser is what avoidance sees)"
         )
+    _check_weave(loaded)
     world = build_world(loaded, scenario.seed if seed is None else seed)
     if scenario.avoidance.strategy in ("distance_transform", "combined"):
         path = BezierPath.from_points(scenario.path.waypoints_m, scenario.path.construction)
@@ -551,13 +594,7 @@ def run_scenario(
     else:
         divider, control_dt_s = _control_divider(loaded, gains), 1.0 / gains.control_rate_hz
     world = build_world(loaded, seed)
-    weave = ScanWeave(
-        ScanParams(
-            math.radians(scenario.scan.amplitude_deg),
-            scenario.scan.period_s,
-            scenario.scan.enabled,
-        )
-    )
+    weave = _weave(loaded)
     goal_e, goal_n = scenario.path.waypoints_m[-1]
     goal_radius_m = scenario.path.goal_radius_m
 
@@ -601,7 +638,7 @@ def run_scenario(
     danger_map = getattr(strategy, "danger_map", None)
     logged_map_version = -1
     state = backend.state()
-    guidance = follower.step(state, control_dt_s, course_offset_rad=weave.offset_rad(0.0))
+    guidance = _guide(follower, weave, state, control_dt_s)
     pilot.engage(state, guidance)
     command = pilot.command(state, guidance)
     n_steps = round(duration_s / backend.dt_s)
@@ -627,9 +664,7 @@ def run_scenario(
                 alt_offset_m = decision.altitude_offset_m
                 if decision.events:
                     _take_events(decision.events, events, metrics, path, state, logger)
-                guidance = follower.step(
-                    state, control_dt_s, course_offset_rad=weave.offset_rad(t_s)
-                )
+                guidance = _guide(follower, weave, state, control_dt_s, guidance)
                 command = pilot.command(state, guidance, alt_offset_m)
                 if t_s >= TRACKING_SETTLE_S - 1e-9:
                     metrics.track(guidance.cross_track_m, guidance.alt_cmd_msl_m - state.alt_msl_m)
@@ -668,7 +703,7 @@ def run_scenario(
                     state,
                     guidance,
                     pilot,
-                    weave.offset_rad(t_s),
+                    weave.offset_rad,
                     alt_offset_m,
                     scan_coverage,
                 )

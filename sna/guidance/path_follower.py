@@ -199,10 +199,16 @@ def follower_step(
     dt_s: float,
     *,
     course_offset_rad: float = 0.0,
+    bank_offset_rad: float = 0.0,
+    cross_track_bias_m: float = 0.0,
 ) -> tuple[FollowerState, GuidanceCommand]:
     """One guidance step: project the aircraft onto the path, compute the commands.
 
-    ``course_offset_rad`` is added to the course command (the scan weave's periodic offset).
+    ``course_offset_rad`` is added to the course command (the scan weave's periodic offset),
+    ``bank_offset_rad`` to the feed-forward bank (the weave's turn, so that it is flown and
+    not only commanded), and ``cross_track_bias_m`` is taken off the cross-track error the
+    vector field sees (the weave's own excursion; the reported ``cross_track_m`` is the true
+    one). See :meth:`sna.guidance.scan.ScanWeave.terms`.
     ``dt_s`` is the time since the previous step (it paces the swap blend). Plain floats
     throughout (it runs at the control rate); the bank command is :func:`bank_from_course`.
     """
@@ -212,7 +218,9 @@ def follower_step(
     else:
         constants = _constants(params)
         _last_constants[0] = (params, constants)
-    raw, command = _step(state, aircraft, constants, dt_s, course_offset_rad)
+    raw, command = _step(
+        state, aircraft, constants, dt_s, course_offset_rad, bank_offset_rad, cross_track_bias_m
+    )
     return _as_state(raw), command
 
 
@@ -222,6 +230,8 @@ def _step(
     constants: tuple[float, float, float, float, float, float],
     dt_s: float,
     course_offset_rad: float,
+    bank_offset_rad: float = 0.0,
+    cross_track_bias_m: float = 0.0,
 ) -> tuple[tuple[Any, ...], GuidanceCommand]:
     """:func:`follower_step` on a state tuple, with the tuning as :func:`_constants`.
 
@@ -267,7 +277,11 @@ def _step(
     # vector field (course) and curvature feed-forward (bank); wrap_angle inlined
     chi_path = _atan2(tx, ty)
     course_cmd = _fmod(
-        chi_path + course_gain * _atan(cross_gain * cross) + course_offset_rad + _PI, _TWO_PI
+        chi_path
+        + course_gain * _atan(cross_gain * (cross - cross_track_bias_m))
+        + course_offset_rad
+        + _PI,
+        _TWO_PI,
     )
     if course_cmd <= 0.0:
         course_cmd += _TWO_PI
@@ -283,6 +297,7 @@ def _step(
         bank_ff = -_atan(vg * vg * kappa / ((1.0 - ke) * GRAVITY_MPS2)) * alignment
     else:
         bank_ff = 0.0
+    bank_ff += bank_offset_rad
 
     # bank_from_course, inlined
     error = _fmod(course_cmd - course + _PI, _TWO_PI)
@@ -404,8 +419,22 @@ class PathFollower:
         self.state = swap_path(self.state, path)
 
     def step(
-        self, aircraft: AircraftState, dt_s: float, *, course_offset_rad: float = 0.0
+        self,
+        aircraft: AircraftState,
+        dt_s: float,
+        *,
+        course_offset_rad: float = 0.0,
+        bank_offset_rad: float = 0.0,
+        cross_track_bias_m: float = 0.0,
     ) -> GuidanceCommand:
         """One guidance step (see :func:`follower_step`)."""
-        self._raw, command = _step(self._raw, aircraft, self._constants, dt_s, course_offset_rad)
+        self._raw, command = _step(
+            self._raw,
+            aircraft,
+            self._constants,
+            dt_s,
+            course_offset_rad,
+            bank_offset_rad,
+            cross_track_bias_m,
+        )
         return command

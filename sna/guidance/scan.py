@@ -85,6 +85,7 @@ __all__ = [
     "ScanConfigError",
     "ScanParams",
     "ScanWeave",
+    "WeaveFlight",
     "crab_angle_rad",
     "crab_compensated",
     "extra_path_fraction",
@@ -93,7 +94,9 @@ __all__ = [
     "peak_course_rate_radps",
     "sample_spacing_rad",
     "scan_course_offset_rad",
+    "weave_bank_demand_rad",
     "weave_heading_gain",
+    "weave_unflyable",
 ]
 
 AMPLITUDE_MAX_RAD = math.radians(30.0)
@@ -165,8 +168,12 @@ class ScanWeave:
     params: ScanParams
     start_s: float = 0.0
     stop_s: float = math.inf
+    roll_tau_s: float = 0.0
+    """Time constant of the bank response the feed-forward of :meth:`terms` leads by."""
 
     def __post_init__(self) -> None:
+        if not (math.isfinite(self.roll_tau_s) and 0.0 <= self.roll_tau_s < 5.0):
+            raise ScanConfigError(f"roll_tau_s: must be in [0, 5) s, got {self.roll_tau_s!r}")
         if not math.isfinite(self.start_s):
             raise ScanConfigError(f"start_s: must be finite, got {self.start_s!r}")
         if math.isnan(self.stop_s) or self.stop_s < self.start_s:
@@ -180,6 +187,41 @@ class ScanWeave:
             return 0.0
         return scan_course_offset_rad(t_s, self.params, self.start_s)
 
+    def terms(
+        self, t_s: float, airspeed_mps: float, groundspeed_mps: float
+    ) -> tuple[float, float, float]:
+        """What the follower needs to FLY the weave (issue 14, item 4), not only command it:
+        ``(course_offset_rad, bank_ff_rad, cross_track_bias_m)``.
+
+        - the course offset ``A sin(w t')`` (``t' = t - start_s``), as :meth:`offset_rad`;
+        - a bank feed-forward that turns the nose at the offset's rate, ``atan(V_air A w
+          cos(w t') / g)``, led by the roll response (``phi + tau phi'``, which cancels a
+          first-order lag of ``roll_tau_s``): the course loop then only trims the residue,
+          instead of chasing a command faster than its bandwidth;
+        - the cross-track excursion the weave itself makes, ``V_g A cos(w t') / w`` (> 0 =
+          left, zero mean), which the follower takes off the cross-track error of its vector
+          field so that the field does not steer against the weave.
+
+        The feed-forward and the bias fade in over the first period (smoothstep) so that the
+        bank command starts continuous; zero outside ``[start_s, stop_s)``.
+        """
+        params = self.params
+        if not params.active or t_s < self.start_s or t_s >= self.stop_s:
+            return 0.0, 0.0, 0.0
+        w = params.angular_frequency_radps
+        a = params.amplitude_rad
+        phase = w * (t_s - self.start_s)
+        sin_p = math.sin(phase)
+        cos_p = math.cos(phase)
+        x = (t_s - self.start_s) / params.period_s
+        fade = 1.0 if x >= 1.0 else x * x * (3.0 - 2.0 * x)
+        turn = airspeed_mps * a * w / GRAVITY_MPS2  # tan(bank) at the peak course rate
+        tan_bank = turn * cos_p
+        d_tan_bank = -turn * w * sin_p
+        bank = math.atan(tan_bank) + self.roll_tau_s * d_tan_bank / (1.0 + tan_bank * tan_bank)
+        bias = groundspeed_mps * a * cos_p / w
+        return a * sin_p, fade * bank, fade * bias
+
     def is_weaving(self, t_s: float) -> bool:
         """True while the weave turns the aircraft at ``t_s``."""
         return self.params.active and self.start_s <= t_s < self.stop_s
@@ -190,7 +232,101 @@ class ScanWeave:
         half = 0.5 * self.params.period_s
         k = max(0, math.ceil((t_s - self.start_s) / half - 1e-9))
         stop = self.start_s + k * half
-        return ScanWeave(self.params, self.start_s, min(stop, self.stop_s))
+        return ScanWeave(self.params, self.start_s, min(stop, self.stop_s), self.roll_tau_s)
+
+
+class WeaveFlight:
+    """The weave as flown in the loop (issue 14, item 4): the three terms of
+    :meth:`ScanWeave.terms` scaled by an amplitude gain ``g`` that keeps the REALIZED heading
+    amplitude at the commanded one on whatever aircraft flies it.
+
+    The feed-forward alone makes the twin fly its command within 3 %, but the P 200's roll
+    loop peaks above 1 near the weave's frequency and its nose swings wider than its velocity,
+    so the same command gives 1.27 times the amplitude on JSBSim. Each full period the heading
+    deviation from the path course ``d(t)`` is demodulated against the weave (``a_s = 2 mean(d
+    sin wt')``, ``a_c = 2 mean(d cos wt')``: the crab and slow path-following terms drop out),
+    the loop's gain is ``G = hypot(a_s, a_c) / (mean(g) A)`` and ``g`` moves to ``1 / G``
+    (clipped to ``[gain_min, gain_max]``) linearly over the next period, so every command stays
+    continuous. The first period (the fade-in) is not measured. Mutable, one per run.
+    """
+
+    __slots__ = (
+        "_from",
+        "_k",
+        "_n",
+        "_sum_c",
+        "_sum_g",
+        "_sum_s",
+        "_to",
+        "gain_max",
+        "gain_min",
+        "offset_rad",
+        "weave",
+    )
+
+    def __init__(self, weave: ScanWeave, gain_min: float = 0.5, gain_max: float = 2.0) -> None:
+        if not 0.0 < gain_min <= 1.0 <= gain_max:
+            raise ScanConfigError(f"gain_min, gain_max: need 0 < min <= 1 <= max, got {gain_min}")
+        self.weave = weave
+        self.gain_min = gain_min
+        self.gain_max = gain_max
+        self._k = -1
+        self._from = self._to = 1.0
+        self._n = 0
+        self._sum_s = self._sum_c = self._sum_g = 0.0
+        self.offset_rad = 0.0
+        """The course offset of the last :meth:`terms` (for the log)."""
+
+    def terms(
+        self,
+        t_s: float,
+        airspeed_mps: float,
+        groundspeed_mps: float,
+        heading_rad: float,
+        path_course_rad: float,
+    ) -> tuple[float, float, float]:
+        """``(course_offset_rad, bank_ff_rad, cross_track_bias_m)`` at ``t_s``, given the
+        aircraft's heading and the path's course now (rad)."""
+        weave = self.weave
+        if not weave.is_weaving(t_s):
+            self.offset_rad = 0.0
+            return 0.0, 0.0, 0.0
+        params = weave.params
+        x = (t_s - weave.start_s) / params.period_s
+        k = math.floor(x)
+        if k != self._k:
+            self._end_period()
+            self._k = k
+        g = self._from + (self._to - self._from) * (x - k)
+        phase = params.angular_frequency_radps * (t_s - weave.start_s)
+        d = math.remainder(heading_rad - path_course_rad, 2.0 * math.pi)
+        self._n += 1
+        self._sum_s += d * math.sin(phase)
+        self._sum_c += d * math.cos(phase)
+        self._sum_g += g
+        offset, bank, bias = weave.terms(t_s, airspeed_mps, groundspeed_mps)
+        self.offset_rad = g * offset
+        return g * offset, g * bank, g * bias
+
+    @property
+    def gain(self) -> float:
+        """The gain the current period ramps to."""
+        return self._to
+
+    def _end_period(self) -> None:
+        n = self._n
+        if self._k >= 1 and n > 0:
+            realized = 2.0 * math.hypot(self._sum_s, self._sum_c) / n
+            loop = realized / (self._sum_g / n * self.weave.params.amplitude_rad)
+            # half a step toward 1 / G (a full step over-corrects: the heading answers a change
+            # of g with the loop's own lag, so a period measures partly the older gain)
+            target = self.gain_max if loop <= 0.0 else self._to * (1.0 / (loop * self._to)) ** 0.5
+            self._from = self._to
+            self._to = min(max(target, self.gain_min), self.gain_max)
+        else:
+            self._from = self._to
+        self._n = 0
+        self._sum_s = self._sum_c = self._sum_g = 0.0
 
 
 def crab_angle_rad(heading_rad: float, course_rad: float) -> float:
@@ -225,6 +361,46 @@ def peak_bank_rad(params: ScanParams, airspeed_mps: float) -> float:
     """Coordinated bank that turns at :func:`peak_course_rate_radps` at ``airspeed_mps``:
     ``atan(V A 2 pi / (T g))`` (the weave's steady bank demand, feed-forward free)."""
     return math.atan(airspeed_mps * peak_course_rate_radps(params) / GRAVITY_MPS2)
+
+
+def weave_bank_demand_rad(params: ScanParams, airspeed_mps: float, roll_tau_s: float) -> float:
+    """Peak bank command of the weave's feed-forward (:meth:`ScanWeave.terms`):
+    ``atan(V A w / g)`` led by the roll response, ``|phi (1 + j w tau)|`` (rad)."""
+    w = params.angular_frequency_radps
+    return peak_bank_rad(params, airspeed_mps) * math.hypot(1.0, w * roll_tau_s)
+
+
+def weave_unflyable(
+    params: ScanParams, airspeed_mps: float, bank_limit_rad: float, roll_tau_s: float
+) -> str | None:
+    """Why the bank limit cannot fly this weave (``None`` when it can): its bank demand
+    (:func:`weave_bank_demand_rad`) exceeds ``bank_limit_rad``. The message says what it would
+    need: the longest amplitude or the shortest period the limit flies."""
+    if not params.active:
+        return None
+    need = weave_bank_demand_rad(params, airspeed_mps, roll_tau_s)
+    if need <= bank_limit_rad:
+        return None
+    # the amplitude scales tan(bank) linearly (the lead factor is fixed at this period)
+    lead = math.hypot(1.0, params.angular_frequency_radps * roll_tau_s)
+    tan_peak = math.tan(peak_bank_rad(params, airspeed_mps))
+    max_amp_deg = math.degrees(params.amplitude_rad * math.tan(bank_limit_rad / lead) / tan_peak)
+    # the shortest period: bisection on the demand (monotonic in the period)
+    lo, hi = params.period_s, params.period_s * 1000.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        trial = ScanParams(params.amplitude_rad, mid, True)
+        if weave_bank_demand_rad(trial, airspeed_mps, roll_tau_s) > bank_limit_rad:
+            lo = mid
+        else:
+            hi = mid
+    return (
+        f"a +-{math.degrees(params.amplitude_rad):g} deg weave of period {params.period_s:g} s "
+        f"needs {math.degrees(need):.1f} deg of bank at {airspeed_mps:g} m/s, over the bank "
+        f"limit {math.degrees(bank_limit_rad):g} deg: lower amplitude_deg to "
+        f"<= {math.floor(max_amp_deg * 10.0) / 10.0:g} or lengthen period_s to "
+        f">= {math.ceil(hi * 10.0) / 10.0:g}"
+    )
 
 
 def sample_spacing_rad(params: ScanParams, rate_hz: float) -> float:
