@@ -134,11 +134,13 @@ class AircraftSection(_Section):
 
 
 class InitialSection(_Section):
-    """The aircraft's state at t = 0: trimmed in level flight at this point."""
+    """The aircraft's state at t = 0: trimmed in level flight at this point, for the wind."""
 
     position_m: Vec2 = Field(description="ENU (east, north) position")
     alt_msl_m: float = Field(ge=-400.0, le=6000.0, description="altitude above MSL")
-    heading_deg: float = Field(ge=-360.0, le=360.0, description="compass heading")
+    heading_deg: float = Field(
+        ge=-360.0, le=360.0, description="course over ground (the nose crabs into the wind)"
+    )
     airspeed_mps: float = Field(20.0, ge=13.0, le=28.0, description="true airspeed")
 
     @property

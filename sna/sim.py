@@ -36,7 +36,7 @@ from sna.avoidance.strategy import (
 )
 from sna.dynamics.interface import AircraftState, SurfaceCommand
 from sna.errors import InputError, ScenarioError, SimulationDiverged
-from sna.guidance.path_follower import FollowerParams, PathFollower
+from sna.guidance.path_follower import FollowerParams, PathFollower, crab_heading_rad
 from sna.guidance.scan import ScanParams, ScanWeave, WeaveFlight, weave_unflyable
 from sna.paths.bezier import BezierPath
 from sna.randomness import stream
@@ -81,7 +81,9 @@ log = logging.getLogger(__name__)
 
 
 class Outcome(StrEnum):
-    """How a run ended. ``error`` is reserved for a run that crashed inside a campaign."""
+    """How a run ended. ``error`` is reserved for a run that crashed inside a campaign;
+    ``invalid_start``: the start is below the ground or inside an obstacle (a campaign draw put
+    one there), the run is not flown."""
 
     REACHED_GOAL = "reached_goal"
     COLLISION = "collision"
@@ -89,6 +91,7 @@ class Outcome(StrEnum):
     TIMEOUT = "timeout"
     DIVERGED = "diverged"
     BATTERY_EMPTY = "battery_empty"
+    INVALID_START = "invalid_start"
     ERROR = "error"
 
 
@@ -209,6 +212,8 @@ def build_backend(
     pilot that flies it from guidance commands."""
     init = scenario.initial
     limits = AutopilotLimits(bank_limit_rad=math.radians(scenario.autopilot.bank_limit_deg))
+    # trimmed for the wind: initial.heading_deg is the course made good, the nose crabs
+    heading_rad = crab_heading_rad(init.heading_rad, init.airspeed_mps, _wind_enu_mps(scenario))
     if dynamics == "kinematic":
         from sna.dynamics.kinematic import (
             P200_AIRFRAME_MASS_KG,
@@ -226,7 +231,7 @@ def build_backend(
             east_m=init.position_m[0],
             north_m=init.position_m[1],
             alt_msl_m=init.alt_msl_m,
-            heading_rad=init.heading_rad,
+            heading_rad=heading_rad,
             airspeed_mps=init.airspeed_mps,
             origin_alt_msl_m=scenario.origin.alt_msl_m,
             wind_enu_mps=_wind_enu_mps(scenario),
@@ -255,7 +260,7 @@ def build_backend(
         east_m=init.position_m[0],
         north_m=init.position_m[1],
         alt_msl_m=init.alt_msl_m,
-        heading_rad=init.heading_rad,
+        heading_rad=heading_rad,
         airspeed_mps=init.airspeed_mps,
     )
     command = SurfaceCommand(
@@ -521,6 +526,20 @@ def _guide(
     )
 
 
+def _start_problem(scenario: Scenario, world: World) -> str | None:
+    """Why the start cannot be (below the ground, inside an obstacle), or None."""
+    from sna.world.start import start_problem
+
+    init = scenario.initial
+    up_m = init.alt_msl_m - scenario.origin.alt_msl_m
+    return start_problem(
+        world,
+        (init.position_m[0], init.position_m[1], up_m),
+        contact_height_m=GROUND_CONTACT_HEIGHT_M,
+        radius_m=AIRCRAFT_RADIUS_M,
+    )
+
+
 def _check_weave(loaded: LoadedScenario) -> None:
     """A weave the bank limit cannot fly is refused (:func:`weave_unflyable`)."""
     scenario = loaded.scenario
@@ -555,7 +574,16 @@ def prepare(loaded: LoadedScenario, seed: int | None = None) -> World:
             "[sensor] (the laser is what avoidance sees)"
         )
     _check_weave(loaded)
+    try:
+        crab_heading_rad(
+            scenario.initial.heading_rad, scenario.initial.airspeed_mps, _wind_enu_mps(scenario)
+        )
+    except InputError as error:
+        raise ScenarioError(f"{loaded.path}: environment.wind_speed_mps: {error}") from None
     world = build_world(loaded, scenario.seed if seed is None else seed)
+    problem = _start_problem(scenario, world)
+    if problem is not None:
+        raise ScenarioError(f"{loaded.path}: {problem}")
     if scenario.avoidance.strategy in ("distance_transform", "combined"):
         path = BezierPath.from_points(scenario.path.waypoints_m, scenario.path.construction)
         _map_grid(loaded, path, world)  # the obstacle matrix loads
@@ -594,6 +622,9 @@ def run_scenario(
     else:
         divider, control_dt_s = _control_divider(loaded, gains), 1.0 / gains.control_rate_hz
     world = build_world(loaded, seed)
+    problem = _start_problem(scenario, world)
+    if problem is not None:  # a campaign draw put an obstacle on the start: not flown
+        return _result(loaded, seed, dynamics, Outcome.INVALID_START, None, _Metrics(), problem)
     weave = _weave(loaded)
     goal_e, goal_n = scenario.path.waypoints_m[-1]
     goal_radius_m = scenario.path.goal_radius_m

@@ -66,15 +66,11 @@ import numpy as np
 
 from sna.campaign.stats import wilson_interval
 from sna.dynamics.interface import AircraftState
-from sna.dynamics.kinematic import KinematicAircraft, KinematicCommand, KinematicParams
-from sna.guidance.path_follower import FollowerParams, PathFollower, bank_from_course
 from sna.guidance.scan import (
     ScanParams,
     crab_compensated,
-    scan_course_offset_rad,
     weave_heading_gain,
 )
-from sna.paths.bezier import BezierPath
 from sna.randomness import stream
 from sna.sensing.coverage import CoverageTracker
 from sna.sensing.laser import LaserConfig, LaserRangeFinder
@@ -126,7 +122,8 @@ class StudyConfig:
     airspeed_mps: float = 20.0
     alt_msl_m: float = 100.0
     cylinder_height_m: float = 150.0
-    dt_s: float = 0.01
+    dt_s: float = 0.05
+    """The twin's step (``sim.kinematic_rate_hz`` = 20 Hz, the scenario default)."""
     coverage_every_s: float = 0.5
     crosswind_mps: float = 0.0
     """Wind blowing toward east, across the north-going path (m/s); the aircraft crabs into it
@@ -170,38 +167,67 @@ class Flight:
         self.roll_rad = np.array([s.roll_rad for s in self.states])
 
 
+def flight_scenario(config: StudyConfig, scan: ScanParams) -> str:
+    """The study's flight as a scenario file (TOML text): what a user would write to fly it."""
+    far_m = config.along_min_m + config.along_span_m + 1000.0
+    return f"""schema_version = 1
+name = "sensor-study"
+seed = {config.seed}
+dynamics = "kinematic"
+
+[sim]
+duration_s = {config.flight_duration_s!r}
+kinematic_rate_hz = {1.0 / config.dt_s!r}
+
+[initial]
+position_m = [0.0, 0.0]
+alt_msl_m = {config.alt_msl_m!r}
+heading_deg = 0.0
+airspeed_mps = {config.airspeed_mps!r}
+
+[path]
+waypoints_m = [[0.0, -100.0], [0.0, {far_m!r}]]
+alt_msl_m = {config.alt_msl_m!r}
+airspeed_mps = {config.airspeed_mps!r}
+
+[environment]
+wind_speed_mps = {config.crosswind_mps!r}
+wind_from_deg = 270.0
+
+[scan]
+enabled = {"true" if scan.enabled else "false"}
+amplitude_deg = {math.degrees(scan.amplitude_rad)!r}
+period_s = {scan.period_s!r}
+"""
+
+
 def fly(config: StudyConfig, scan: ScanParams) -> Flight:
-    """Fly the straight path with ``scan`` for :attr:`StudyConfig.flight_duration_s`; the weave
+    """Fly the straight path with ``scan`` for :attr:`StudyConfig.flight_duration_s` through
+    :func:`sna.sim.run_scenario` itself (the kinematic twin, its pilot, the weave as the loop
+    flies it, the start trimmed for the wind) and read every dynamics step's state back from
+    the run's log (the twin's 20 Hz is within the log's 25 Hz, so none is dropped); the weave
     starts at t = 0 (zero offset, turning right first)."""
-    path = BezierPath.from_points(
-        [(0.0, -100.0), (0.0, config.along_min_m + config.along_span_m + 1000.0)]
+    import tempfile
+
+    from sna.scenario import LoadedScenario, parse_scenario
+    from sna.sim import run_scenario
+    from sna.telemetry.mcap_log import read_messages
+
+    text = flight_scenario(config, scan)
+    loaded = LoadedScenario(
+        parse_scenario(text, source="sensor_study.toml"), Path("sensor_study.toml"), text
     )
-    aircraft = KinematicAircraft(
-        KinematicParams(dt_s=config.dt_s),
-        east_m=0.0,
-        north_m=0.0,
-        alt_msl_m=config.alt_msl_m,
-        heading_rad=-math.asin(config.crosswind_mps / config.airspeed_mps),
-        airspeed_mps=config.airspeed_mps,
-        wind_enu_mps=(config.crosswind_mps, 0.0, 0.0),
-    )
-    follower = PathFollower(
-        path, FollowerParams(), alt_cmd_msl_m=config.alt_msl_m, airspeed_cmd_mps=config.airspeed_mps
-    )
-    state = aircraft.state()
-    states = [state]
-    for _ in range(math.ceil(config.flight_duration_s / config.dt_s)):
-        offset = scan_course_offset_rad(state.t_s, scan)
-        g = follower.step(state, config.dt_s, course_offset_rad=offset)
-        bank = bank_from_course(
-            g.course_cmd_rad,
-            state.course_rad,
-            g.bank_ff_rad,
-            state.groundspeed_mps,
-            follower.params,
-        )
-        state = aircraft.step(KinematicCommand(bank, g.airspeed_cmd_mps, g.alt_cmd_msl_m))
-        states.append(state)
+    with tempfile.TemporaryDirectory() as tmp:
+        log = Path(tmp) / "run.mcap"
+        run_scenario(loaded, log_path=log)
+        fields = AircraftState._fields
+        states = [
+            AircraftState(*(float(getattr(m.decoded, name)) for name in fields))
+            for m in read_messages(log, ["/aircraft/state"])
+        ]
+    steps = round(config.flight_duration_s / config.dt_s)
+    if len(states) != steps:
+        raise RuntimeError(f"the log holds {len(states)} of the flight's {steps} states")
     return Flight(scan, states)
 
 

@@ -43,6 +43,7 @@ __all__ = [
     "GuidanceCommand",
     "PathFollower",
     "bank_from_course",
+    "crab_heading_rad",
     "follower_start",
     "follower_step",
     "swap_path",
@@ -140,6 +141,22 @@ class FollowerState(NamedTuple):
     blend_ff_rad: float
     blend_bank_rad: float
     blend_left_s: float
+
+
+def crab_heading_rad(
+    course_rad: float, airspeed_mps: float, wind_enu_mps: tuple[float, float, float]
+) -> float:
+    """The heading (rad, clockwise from north) whose air velocity plus the wind makes good
+    ``course_rad``: ``course - asin(w_right / V)`` with ``w_right`` the wind component to the
+    right of the course (the wind triangle; the nose points into the wind). Raises
+    :class:`InputError` when the crosswind is as fast as the airspeed (no course can be held)."""
+    we, wn = wind_enu_mps[0], wind_enu_mps[1]
+    w_right = we * math.cos(course_rad) - wn * math.sin(course_rad)
+    if not abs(w_right) < airspeed_mps:
+        raise InputError(
+            f"a crosswind of {abs(w_right):.2f} m/s cannot be crabbed at {airspeed_mps:g} m/s"
+        )
+    return wrap_angle(course_rad - math.asin(w_right / airspeed_mps))
 
 
 def follower_start(

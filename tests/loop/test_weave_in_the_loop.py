@@ -63,9 +63,7 @@ period_s = {period_s}
 
 def realized_amplitudes_deg(log: Path, period_s: float) -> list[float]:
     """The heading's weave amplitude (deg) in each full period of the logged flight."""
-    rows = [
-        (m.decoded.t_s, m.decoded.heading_rad) for m in read_messages(log, ["/aircraft/state"])
-    ]
+    rows = [(m.decoded.t_s, m.decoded.heading_rad) for m in read_messages(log, ["/aircraft/state"])]
     t, heading = np.array(rows).T
     heading = np.unwrap(heading)
     out = []
@@ -123,7 +121,11 @@ def test_the_realized_heading_amplitude_is_within_10_percent_of_the_command(
     [(22.0, 7.5, 20.0, 25.0), (15.0, 4.0, 24.0, 35.0), (30.0, 10.0, 18.0, 30.0)],
 )
 def test_sna_validate_refuses_a_weave_the_bank_limit_cannot_fly(
-    tmp_path: Path, amplitude_deg: float, period_s: float, airspeed_mps: float, bank_limit_deg: float
+    tmp_path: Path,
+    amplitude_deg: float,
+    period_s: float,
+    airspeed_mps: float,
+    bank_limit_deg: float,
 ) -> None:
     path = tmp_path / "weave.toml"
     path.write_text(
