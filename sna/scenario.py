@@ -395,6 +395,11 @@ class AvoidanceSection(_Section):
         15.0, gt=0.0, le=60.0, description="terrain ahead: PULL_UP below this time to impact"
     )
     climb_rate_mps: float = Field(3.0, gt=0.0, le=10.0, description="climb of a pull-up")
+    terrain_database: bool = Field(
+        False,
+        description="the terrain and ground are known on board (TAWS-like, "
+        "sna/avoidance/terrain.py): terrain returns never drift, the climb follows the terrain",
+    )
 
     @pydantic.model_validator(mode="after")
     def _ordered(self) -> AvoidanceSection:

@@ -498,6 +498,29 @@ def build_strategy(
     return CombinedStrategy(path, grid, adapted, map_config, prior_occupied=prior)
 
 
+def _terrain_guarded(
+    strategy: Strategy, scenario: Scenario, path: BezierPath, world: World
+) -> Strategy:
+    """The strategy under the terrain guard when the terrain database is on board."""
+    spec = scenario.avoidance
+    if not spec.terrain_database or spec.strategy == "none":
+        return strategy
+    from sna.avoidance.terrain import (
+        TerrainDatabase,
+        TerrainGuard,
+        TerrainGuardConfig,
+        TerrainGuardedStrategy,
+    )
+
+    config = TerrainGuardConfig(
+        clearance_m=spec.clearance_m + 10.0,  # 10 m for the altitude loop's tracking
+        plan_climb_rate_mps=min(spec.climb_rate_mps, 3.8),
+    )
+    mission_up_m = scenario.path.alt_msl_m - scenario.origin.alt_msl_m
+    guard = TerrainGuard(TerrainDatabase(world), mission_up_m, config)
+    return TerrainGuardedStrategy(strategy, guard, path)  # type: ignore[return-value]
+
+
 def _weave(loaded: LoadedScenario) -> WeaveFlight:
     """The scan weave as flown, its bank feed-forward led by the roll response of the twin's
     fit to the JSBSim roll loop (``bank_tau_s``; both backends fly the same weave law)."""
@@ -637,7 +660,9 @@ def run_scenario(
         airspeed_cmd_mps=scenario.path.airspeed_mps,
     )
     metrics = _Metrics()
-    strategy = build_strategy(scenario, path, loaded, world)
+    strategy = _terrain_guarded(
+        build_strategy(scenario, path, loaded, world), scenario, path, world
+    )
     initial_path = getattr(strategy, "initial_path", path)  # the offline plan, if any
     if initial_path is not path:
         follower.swap(initial_path)

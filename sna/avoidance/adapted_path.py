@@ -121,6 +121,8 @@ class ManoeuvreKind(StrEnum):
     REJOIN = "rejoin"
     CLIMB = "climb"
     REPLAN = "replan"
+    TURN_AWAY = "turn_away"
+    """The terrain guard gave up the climb and turned away (sna/avoidance/terrain.py)."""
     """A detour replanned on the danger map (the map strategies, :mod:`.map_strategy`)."""
 
 
