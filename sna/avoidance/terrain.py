@@ -122,15 +122,16 @@ def turn_away_path(
     side: Direction = Direction.RIGHT,
     back_m: float = 3000.0,
 ) -> BezierPath:
-    """A reversal to ``side``: ahead by ``radius_m``, round a semicircle of ``radius_m``, back
-    along the reciprocal course for ``back_m`` (ENU metres, course clockwise from north)."""
+    """A reversal to ``side`` starting at once: a semicircle of ``radius_m`` (it reaches
+    ``radius_m`` ahead), then back along the reciprocal course for ``back_m`` (ENU metres,
+    course clockwise from north)."""
     e0, n0 = position_en_m
     t = np.array((math.sin(course_rad), math.cos(course_rad)))
     right = np.array((t[1], -t[0])) * (1.0 if side is Direction.RIGHT else -1.0)
     start = np.array((e0, n0))
-    centre = start + radius_m * t + radius_m * right
-    points = [start, start + radius_m * t]
-    for a in np.linspace(0.0, math.pi, 7)[1:]:
+    centre = start + radius_m * right  # the turn starts at once: it reaches radius_m ahead
+    points = [start]
+    for a in np.linspace(0.0, math.pi, 9)[1:]:
         points.append(centre - radius_m * math.cos(a) * right + radius_m * math.sin(a) * t)
     end = points[-1]
     points.append(end - back_m * t)
