@@ -13,6 +13,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from sna.autopilot.pilots import AutopilotPilot, KinematicPilot, Pilot
     from sna.avoidance.map_strategy import CombinedStrategy, DistanceTransformStrategy
     from sna.avoidance.strategy import AdaptedPathStrategy, NoAvoidance, Strategy
+    from sna.avoidance.terrain import TerrainGuardedStrategy
     from sna.dynamics.interface import Dynamics, SurfaceCommand
     from sna.dynamics.jsbsim_fdm import JSBSimFDM
     from sna.dynamics.kinematic import KinematicAircraft, KinematicCommand
@@ -29,13 +30,14 @@ if TYPE_CHECKING:  # pragma: no cover
         adapted: AdaptedPathStrategy,
         mapped: DistanceTransformStrategy,
         combined: CombinedStrategy,
+        guarded: TerrainGuardedStrategy,
         laser: LaserSensor,
         metrics: MetricsObserver,
         log: LogObserver,
     ) -> None:
         dynamics: tuple[Dynamics[SurfaceCommand], Dynamics[KinematicCommand]] = (fdm, twin)
         pilots: tuple[Pilot, ...] = (autopilot, kinematic_pilot)
-        strategies: tuple[Strategy, ...] = (none, adapted, mapped, combined)
+        strategies: tuple[Strategy, ...] = (none, adapted, mapped, combined, guarded)
         sensors: tuple[Sensor, ...] = (laser,)
         observers: tuple[Observer, ...] = (metrics, log)
         del dynamics, pilots, strategies, sensors, observers

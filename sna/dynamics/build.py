@@ -11,11 +11,12 @@ from sna.autopilot.gains import load_kinematic_twin
 from sna.autopilot.laws import AutopilotLimits
 from sna.autopilot.pilots import AutopilotPilot, KinematicPilot, Pilot
 from sna.dynamics.interface import SurfaceCommand
+from sna.guidance.path_follower import crab_heading_rad
 
 if TYPE_CHECKING:
     from sna.sim.build import BuildContext
 
-__all__ = ["build_jsbsim", "build_kinematic", "wind_enu_mps"]
+__all__ = ["build_jsbsim", "build_kinematic", "jsbsim_config", "start_heading_rad", "wind_enu_mps"]
 
 
 def wind_enu_mps(wind_speed_mps: float, wind_from_rad: float) -> tuple[float, float, float]:
@@ -31,14 +32,24 @@ def _limits(context: BuildContext) -> AutopilotLimits:
     return AutopilotLimits(bank_limit_rad=context.scenario.autopilot.bank_limit_rad)
 
 
+def start_heading_rad(context: BuildContext) -> float:
+    """The start trimmed for the wind: ``initial.heading_deg`` is the course made good, the
+    nose crabs into the wind."""
+    scenario = context.scenario
+    init, env = scenario.initial, scenario.environment
+    wind = wind_enu_mps(env.wind_speed_mps, env.wind_from_rad)
+    return crab_heading_rad(init.heading_rad, init.airspeed_mps, wind)
+
+
 def build_kinematic(context: BuildContext) -> tuple[Any, Pilot]:
     """The kinematic twin at the initial state (parameters from the aircraft's gains file)."""
-    from sna.dynamics.kinematic import KinematicAircraft, KinematicParams
+    from sna.dynamics.kinematic import P200_AIRFRAME_MASS_KG, KinematicAircraft, KinematicParams
 
     scenario = context.scenario
     init = scenario.initial
     params = KinematicParams(
         dt_s=1.0 / scenario.sim.kinematic_rate_hz,
+        mass_kg=P200_AIRFRAME_MASS_KG + scenario.aircraft.payload_kg,
         **load_kinematic_twin(context.aircraft.gains_path),
     )
     env = scenario.environment
@@ -47,7 +58,7 @@ def build_kinematic(context: BuildContext) -> tuple[Any, Pilot]:
         east_m=init.position_m[0],
         north_m=init.position_m[1],
         alt_msl_m=init.alt_msl_m,
-        heading_rad=init.heading_rad,
+        heading_rad=start_heading_rad(context),
         airspeed_mps=init.airspeed_mps,
         origin_alt_msl_m=scenario.origin.alt_msl_m,
         wind_enu_mps=wind_enu_mps(env.wind_speed_mps, env.wind_from_rad),
@@ -90,7 +101,7 @@ def build_jsbsim(context: BuildContext) -> tuple[Any, Pilot]:
         east_m=init.position_m[0],
         north_m=init.position_m[1],
         alt_msl_m=init.alt_msl_m,
-        heading_rad=init.heading_rad,
+        heading_rad=start_heading_rad(context),
         airspeed_mps=init.airspeed_mps,
     )
     command = SurfaceCommand(

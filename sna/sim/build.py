@@ -11,13 +11,15 @@ refuse bad input before it writes anything.
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from sna.aircraft import Aircraft, load_aircraft
 from sna.autopilot.gains import AutopilotGains, load_gains, load_kinematic_twin
-from sna.errors import AircraftFileError, ScenarioError
+from sna.errors import AircraftFileError, InputError, ScenarioError
+from sna.guidance.scan import ScanParams, ScanWeave, WeaveFlight, weave_unflyable
 from sna.paths.bezier import BezierPath
 from sna.registry import DYNAMICS, SENSORS, STRATEGIES
 from sna.scenario import LoadedScenario, Scenario
@@ -36,9 +38,11 @@ __all__ = [
     "build_backend",
     "build_sensors",
     "build_strategy",
+    "build_weave",
     "control_divider",
     "new_context",
     "prepare",
+    "start_problem",
 ]
 
 
@@ -136,8 +140,78 @@ def build_sensors(context: BuildContext) -> tuple[Sensor, ...]:
 
 
 def build_strategy(context: BuildContext) -> Strategy:
-    """The scenario's avoidance strategy, by its registered factory."""
-    return STRATEGIES.get(context.scenario.avoidance.strategy).factory(context)
+    """The scenario's avoidance strategy, by its registered factory; under the terrain guard
+    when the terrain database is on board (``avoidance.terrain_database``)."""
+    strategy = STRATEGIES.get(context.scenario.avoidance.strategy).factory(context)
+    return _terrain_guarded(strategy, context)
+
+
+def _terrain_guarded(strategy: Strategy, context: BuildContext) -> Strategy:
+    scenario = context.scenario
+    spec = scenario.avoidance
+    if not spec.terrain_database or spec.strategy == "none":
+        return strategy
+    from sna.avoidance.terrain import (
+        TerrainDatabase,
+        TerrainGuard,
+        TerrainGuardConfig,
+        TerrainGuardedStrategy,
+    )
+
+    config = TerrainGuardConfig(
+        clearance_m=spec.clearance_m + 10.0,  # 10 m for the altitude loop's tracking
+        plan_climb_rate_mps=min(spec.climb_rate_mps, 3.8),
+    )
+    mission_up_m = scenario.path.alt_msl_m - scenario.origin.alt_msl_m
+    guard = TerrainGuard(TerrainDatabase(context.world), mission_up_m, config)
+    return TerrainGuardedStrategy(strategy, guard, context.path)
+
+
+def build_weave(context: BuildContext) -> WeaveFlight:
+    """The scan weave as flown, its bank feed-forward led by the roll response of the twin's
+    fit to the JSBSim roll loop (``bank_tau_s``; both backends fly the same weave law)."""
+    scan = context.scenario.scan
+    params = ScanParams(math.radians(scan.amplitude_deg), scan.period_s, scan.enabled)
+    if not params.active:
+        return WeaveFlight(ScanWeave(params))
+    twin = load_kinematic_twin(context.aircraft.gains_path)
+    return WeaveFlight(ScanWeave(params, roll_tau_s=twin.get("bank_tau_s", 0.0)))
+
+
+def start_problem(context: BuildContext) -> str | None:
+    """Why the start cannot be (below the ground, inside an obstacle), or None."""
+    from sna.sim.loop import AIRCRAFT_RADIUS_M, GROUND_CONTACT_HEIGHT_M
+    from sna.world.start import start_problem as problem_at
+
+    scenario = context.scenario
+    init = scenario.initial
+    up_m = init.alt_msl_m - scenario.origin.alt_msl_m
+    return problem_at(
+        context.world,
+        (init.position_m[0], init.position_m[1], up_m),
+        contact_height_m=GROUND_CONTACT_HEIGHT_M,
+        radius_m=AIRCRAFT_RADIUS_M,
+    )
+
+
+def _check_weave_and_crab(context: BuildContext) -> None:
+    """A weave the bank limit cannot fly, and a wind too strong to crab into, are refused."""
+    from sna.dynamics.build import start_heading_rad
+
+    loaded, scenario = context.loaded, context.scenario
+    weave = build_weave(context).weave
+    why = weave_unflyable(
+        weave.params,
+        scenario.path.airspeed_mps,
+        scenario.autopilot.bank_limit_rad,
+        weave.roll_tau_s,
+    )
+    if why is not None:
+        raise ScenarioError(f"{loaded.path}: scan.amplitude_deg: {why}")
+    try:
+        start_heading_rad(context)
+    except InputError as error:
+        raise ScenarioError(f"{loaded.path}: environment.wind_speed_mps: {error}") from None
 
 
 def build_backend(context: BuildContext) -> tuple[Any, Pilot]:
@@ -170,6 +244,10 @@ def prepare(loaded: LoadedScenario, seed: int | None = None) -> World:
             f"{loaded.path}: avoidance.strategy: {scenario.avoidance.strategy!r} needs a "
             "sensor (a [[sensors]] table, or [sensor] in schema 1: what avoidance sees)"
         )
+    _check_weave_and_crab(context)
+    problem = start_problem(context)
+    if problem is not None:
+        raise ScenarioError(f"{loaded.path}: {problem}")
     check = STRATEGIES.get(scenario.avoidance.strategy).check
     if check is not None:
         check(context)  # e.g. the map strategies' obstacle matrix loads

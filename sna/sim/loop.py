@@ -28,15 +28,16 @@ from typing import TYPE_CHECKING, Any
 
 from sna.errors import SimulationDiverged
 from sna.guidance.path_follower import FollowerParams, PathFollower
-from sna.guidance.scan import ScanParams, ScanWeave
 from sna.scenario import LoadedScenario
 from sna.sim.build import (
     BuildContext,
     build_backend,
     build_sensors,
     build_strategy,
+    build_weave,
     control_divider,
     new_context,
+    start_problem,
 )
 from sna.sim.observers import LogObserver, MetricsObserver, Observer
 from sna.sim.result import Outcome, RunResult, versions
@@ -111,10 +112,7 @@ class Flight:
             if context.dynamics == "kinematic"
             else 1.0 / context.gains.control_rate_hz
         )
-        scan = scenario.scan
-        self.weave = ScanWeave(
-            ScanParams(math.radians(scan.amplitude_deg), scan.period_s, scan.enabled)
-        )
+        self.weave = build_weave(context)
         self.follower = PathFollower(
             self.path,
             FollowerParams(bank_limit_rad=scenario.autopilot.bank_limit_rad),
@@ -148,9 +146,7 @@ class Flight:
             self.context.scenario.coverage.window_s if self._coverage is not None else math.inf
         )
         self.state = self.previous = self.backend.state()
-        self.guidance = self.follower.step(
-            self.state, self.control_dt_s, course_offset_rad=self.weave.offset_rad(0.0)
-        )
+        self.guidance = self._guide(None)
         self.pilot.engage(self.state, self.guidance)
         self.command = self.pilot.command(self.state, self.guidance)
         for observer in observers:
@@ -182,11 +178,25 @@ class Flight:
         self.alt_offset_m = decision.altitude_offset_m
         if decision.events:
             self._events(decision.events)
-        self.guidance = self.follower.step(
-            state, self.control_dt_s, course_offset_rad=self.weave.offset_rad(state.t_s)
-        )
+        self.guidance = self._guide(self.guidance)
         self.command = self.pilot.command(state, self.guidance, self.alt_offset_m)
         self.control_step = True
+
+    def _guide(self, previous: Any) -> Any:
+        """One guidance step with the weave's three terms (:meth:`WeaveFlight.terms`,
+        measured against the path course of the ``previous`` guidance step)."""
+        state = self.state
+        course = state.heading_rad if previous is None else previous.path_course_rad
+        offset, bank, bias = self.weave.terms(
+            state.t_s, state.airspeed_mps, state.groundspeed_mps, state.heading_rad, course
+        )
+        return self.follower.step(
+            state,
+            self.control_dt_s,
+            course_offset_rad=offset,
+            bank_offset_rad=bank,
+            cross_track_bias_m=bias,
+        )
 
     def _sensor_task(self, sensor: Sensor) -> Callable[[], None]:
         def sense() -> None:
@@ -305,6 +315,9 @@ def run_scenario(
     """
     context = new_context(loaded, seed, dynamics)
     duration_s = loaded.scenario.sim.duration_s if duration_s is None else duration_s
+    problem = start_problem(context)
+    if problem is not None:  # a campaign draw put an obstacle on the start: not flown
+        return _with(_bare_result(context, Outcome.INVALID_START, 0.0), message=problem)
     metrics = MetricsObserver()
     try:
         flight = Flight(context, *build_backend(context))

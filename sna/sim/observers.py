@@ -326,7 +326,7 @@ def _log_state(logger: Any, flight: Flight) -> None:
         alt_error_m=state.alt_msl_m - guidance.alt_cmd_msl_m,
         airspeed_error_mps=state.airspeed_mps - guidance.airspeed_cmd_mps,
         along_track_m=guidance.along_track_m,
-        course_offset_rad=flight.weave.offset_rad(state.t_s),
+        course_offset_rad=flight.weave.offset_rad,
         alt_offset_m=flight.alt_offset_m,
         scan_coverage=flight.scan_coverage,
     )

@@ -18,7 +18,9 @@ __all__ = ["Outcome", "RunResult", "finite_or_none", "versions"]
 
 
 class Outcome(StrEnum):
-    """How a run ended. ``error`` is reserved for a run that crashed inside a campaign."""
+    """How a run ended. ``error`` is reserved for a run that crashed inside a campaign;
+    ``invalid_start``: the start is below the ground or inside an obstacle (a campaign draw put
+    one there), the run is not flown."""
 
     REACHED_GOAL = "reached_goal"
     COLLISION = "collision"
@@ -26,6 +28,7 @@ class Outcome(StrEnum):
     TIMEOUT = "timeout"
     DIVERGED = "diverged"
     BATTERY_EMPTY = "battery_empty"
+    INVALID_START = "invalid_start"
     ERROR = "error"
 
 
