@@ -315,7 +315,9 @@ def _fig5_alone(keep_id: int) -> LoadedScenario:
 @pytest.mark.parametrize(
     ("tower", "category", "drift_deg", "band_m"),
     [
-        (1, "I", 15.0, (0.0, 150.0)),
+        # at 100 m no drift within the 30 deg bound keeps the 20 m clearance (15 deg passes
+        # ~11 m from the hit point): the drift of the largest clearance, the bound (issue 14)
+        (1, "I", 30.0, (0.0, 150.0)),
         (2, "II", 10.0, (150.0, 300.0)),
         (3, "III", 5.0, (300.0, 360.0)),
     ],

@@ -755,7 +755,8 @@ def _choose_drift(
     order: preferred at its first angle, other at its first angle, then both sides step by
     step (preferred first). None clear: ``clear`` False (the drift cannot clear: hand over to
     replanning) and the candidate of the largest clearance over every angle from the Table 2
-    one to the bound on both sides; during a drift the one being flown is kept unless another
+    one to the bound on both sides (the preferred side's unless the other clears at least
+    ``deviation_hold_m`` more); during a drift the one being flown is kept unless another
     clears at least ``deviation_hold_m`` more (no flip-flop)."""
     bound = config.max_drift_rad
     table_rad = min(config.table.drift_rad(category), bound)
@@ -779,6 +780,9 @@ def _choose_drift(
         if (side, dev) not in seen:
             seen[(side, dev)] = _drift_clearance_m(state, aircraft, cp, side, dev, ahead, config)
     (side, dev), clearance = max(seen.items(), key=lambda item: item[1])
+    mine = max((c, k) for k, c in seen.items() if k[0] is preferred)
+    if side is not preferred and mine[0] >= clearance - config.deviation_hold_m:
+        (side, dev), clearance = mine[1], mine[0]  # no better elsewhere: the preferred side
     if least_rad > 0.0 and state.side is not None:  # drifting: hold unless clearly better
         now = (state.side, state.drift_rad)
         held = _drift_clearance_m(state, aircraft, cp, now[0], now[1], ahead, config)
