@@ -9,12 +9,13 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import os
 import sys
 from pathlib import Path
+from typing import Any
 
-from sna import __version__
+from sna import __version__, outputs
 from sna.errors import InputError
+from sna.terminal import EscapingStream
 
 __all__ = ["main"]
 
@@ -41,6 +42,9 @@ def _build_parser() -> argparse.ArgumentParser:
         "--dynamics", choices=("jsbsim", "kinematic"), help="override the scenario's backend"
     )
     run.add_argument("--no-log", action="store_true", help="do not write DIR/run.mcap")
+    run.add_argument(
+        "--force", action="store_true", help="move another run's outputs in DIR to DIR/previous/"
+    )
     run.add_argument(
         "--campaign-run",
         type=_non_negative_int,
@@ -84,6 +88,7 @@ def _build_parser() -> argparse.ArgumentParser:
     inspect.add_argument(
         "--recover", nargs=2, type=Path, metavar=("BROKEN", "FIXED"), help="rebuild a cut log"
     )
+    inspect.add_argument("--force", action="store_true", help="--recover: replace FIXED")
     inspect.set_defaults(handler=_cmd_inspect)
 
     plot = commands.add_parser("plot", help="draw a scenario file or a flown run folder (PNG)")
@@ -124,13 +129,6 @@ def _positive_float(text: str) -> float:
     return value
 
 
-def _write_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file and a rename."""
-    tmp = path.with_name(path.name + ".part")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
-
-
 def _cmd_run(args: argparse.Namespace) -> int:
     from sna.scenario import load_scenario
     from sna.sim import prepare, run_scenario
@@ -148,21 +146,35 @@ def _cmd_run(args: argparse.Namespace) -> int:
         seed = task.seed
     elif args.strategy is not None:
         raise InputError("--strategy goes with --campaign-run")
-    prepare(loaded, seed)  # every check before anything is written
+    prepare(loaded, seed, args.dynamics, args.duration)  # every check before anything is written
     out_dir = args.out if args.out is not None else Path("logs") / loaded.stem
-    if out_dir.exists() and not out_dir.is_dir():
-        raise InputError(f"{out_dir}: --out must be a folder, and this is a file")
-    out_dir.mkdir(parents=True, exist_ok=True)
-    result = run_scenario(
-        loaded,
-        seed=seed,
-        duration_s=args.duration,
-        dynamics=args.dynamics,
-        log_path=None if args.no_log else out_dir / "run.mcap",
-    )
-    _write_atomic(out_dir / "result.json", result.to_json_text())
+    with outputs.RunFolder(out_dir, _run_id(loaded, seed, args), force=args.force) as folder:
+        if folder.moved:
+            print(f"moved {', '.join(folder.moved)} of another run to {out_dir / 'previous'}/")
+        result = run_scenario(
+            loaded,
+            seed=seed,
+            duration_s=args.duration,
+            dynamics=args.dynamics,
+            log_path=None if args.no_log else folder.file(outputs.LOG_NAME),
+        )
+        outputs.write_atomic(folder.file(outputs.RESULT_NAME), result.to_json_text())
     print(format_run_summary(result, out_dir))
     return EXIT_OK
+
+
+def _run_id(loaded: Any, seed: int | None, args: argparse.Namespace) -> str:
+    from sna.sim import versions
+
+    scenario = loaded.scenario
+    return outputs.run_identity(
+        loaded.text,
+        loaded.overrides,
+        scenario.seed if seed is None else seed,
+        args.dynamics or scenario.dynamics,
+        scenario.sim.duration_s if args.duration is None else args.duration,
+        versions(),
+    )
 
 
 def _cmd_campaign(args: argparse.Namespace) -> int:
@@ -220,6 +232,14 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
     print(format_summary(result.summary))
     print(f"results   {out_dir / 'results.jsonl'}")
     print(f"report    {out_dir / 'report.md'}")
+    if result.rows and result.errors == len(result.rows):
+        first = next((row.get("error") for row in result.rows if row.get("error")), "")
+        print(
+            f"sna: error: every run of the campaign failed ({result.errors} error rows); "
+            f"the first: {first}",
+            file=sys.stderr,
+        )
+        return EXIT_INTERNAL
     return EXIT_OK
 
 
@@ -261,7 +281,7 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
     target: Path = args.target
     if target.is_dir():
-        log = target / "run.mcap"
+        log = target / outputs.LOG_NAME
         if not log.exists():
             part = log.with_name("run.mcap.part")
             hint = (
@@ -271,6 +291,7 @@ def _cmd_plot(args: argparse.Namespace) -> int:
             )
             raise InputError(f"{log}: no such file; sna plot RUN_DIR needs the run's log{hint}")
         out = args.out if args.out is not None else target / "plot.png"
+        outputs.check_same_run(log)
         written = plots.plot_run(log, out)
     else:
         from sna.paths.bezier import BezierPath
@@ -311,6 +332,15 @@ def _cmd_aircraft(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    saved = sys.stdout, sys.stderr
+    sys.stdout, sys.stderr = EscapingStream(sys.stdout), EscapingStream(sys.stderr)  # type: ignore[assignment]
+    try:
+        return _main(argv)
+    finally:
+        sys.stdout, sys.stderr = saved
+
+
+def _main(argv: list[str] | None) -> int:
     parser = _build_parser()
     args = parser.parse_args(argv)
     logging.basicConfig(

@@ -13,6 +13,7 @@ __all__ = [
     "CampaignError",
     "InputError",
     "LogFileError",
+    "OutputError",
     "ScenarioError",
     "SimulationDiverged",
     "SnaError",
@@ -45,6 +46,12 @@ class AircraftFileError(InputError):
 
 class LogFileError(InputError):
     """A run log that is missing, empty, not MCAP, or truncated."""
+
+
+class OutputError(InputError):
+    """An output folder or file sna cannot write: a file in the way, a read-only file system,
+    a folder in use by another run, or earlier outputs of another run (see :mod:`sna.outputs`).
+    The user's environment, not a bug: exit code 2."""
 
 
 class CampaignError(InputError):

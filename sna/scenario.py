@@ -29,6 +29,14 @@ import pydantic
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field
 
 from sna.errors import ScenarioError
+from sna.limits import (
+    MAX_COORD_M,
+    MAX_DURATION_S,
+    MAX_SCENARIO_BYTES,
+    MAX_TRACK_POINTS,
+    MAX_WAYPOINTS,
+    check_toml_text,
+)
 
 __all__ = [
     "SCHEMA_VERSION",
@@ -64,8 +72,9 @@ def _as_tuple(value: Any) -> Any:
     return tuple(value) if isinstance(value, list) else value
 
 
-Vec2 = Annotated[tuple[float, float], BeforeValidator(_as_tuple)]
-Vec3 = Annotated[tuple[float, float, float], BeforeValidator(_as_tuple)]
+Coord = Annotated[float, Field(ge=-MAX_COORD_M, le=MAX_COORD_M)]  # a sane mission size
+Vec2 = Annotated[tuple[Coord, Coord], BeforeValidator(_as_tuple)]
+Vec3 = Annotated[tuple[Coord, Coord, Coord], BeforeValidator(_as_tuple)]
 
 
 class _Section(BaseModel):
@@ -98,7 +107,7 @@ class OriginSection(_Section):
 class SimSection(_Section):
     """Simulation timing."""
 
-    duration_s: float = Field(600.0, gt=0.0, le=36000.0, description="simulated time limit")
+    duration_s: float = Field(600.0, gt=0.0, le=MAX_DURATION_S, description="simulated time limit")
     fdm_rate_hz: float = Field(
         120.0, ge=60.0, le=1000.0, description="JSBSim integration rate (a multiple of 60 Hz)"
     )
@@ -150,7 +159,9 @@ class PathSection(_Section):
     """The planned flight path: the paper's predefined points d_0 ... d_m (section IV.A)."""
 
     waypoints_m: list[Vec2] = Field(
-        min_length=2, description="ENU (east, north) points d_0 (start) ... d_m (end)"
+        min_length=2,
+        max_length=MAX_WAYPOINTS,
+        description="ENU (east, north) points d_0 (start) ... d_m (end)",
     )
     construction: Literal["bspline", "interpolate"] = Field(
         "bspline",
@@ -196,10 +207,15 @@ class _Motion(_Section):
         None, description="constant velocity of the reference point (the position is at t = 0)"
     )
     track_times_s: list[float] | None = Field(
-        None, min_length=2, description="times of the track points, strictly increasing"
+        None,
+        min_length=2,
+        max_length=MAX_TRACK_POINTS,
+        description="times of the track points, strictly increasing",
     )
     track_positions_enu_m: list[Vec3] | None = Field(
-        None, description="reference point at each track time (held before and after)"
+        None,
+        max_length=MAX_TRACK_POINTS,
+        description="reference point at each track time (held before and after)",
     )
 
     @pydantic.model_validator(mode="after")
@@ -497,13 +513,10 @@ def load_scenario(path: str | Path, overrides: dict[str, Any] | None = None) -> 
     TOML data before validation (campaigns and command-line options use it), so an override is
     validated like a typed value. Raises :class:`ScenarioError` listing every problem.
     """
+    from sna.files import read_text
+
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ScenarioError(f"{path}: no such file") from None
-    except (OSError, UnicodeDecodeError) as error:
-        raise ScenarioError(f"{path}: cannot read: {error}") from None
+    text = read_text(path, max_bytes=MAX_SCENARIO_BYTES, error=ScenarioError, what="scenario")
     return LoadedScenario(parse_scenario(text, source=str(path), overrides=overrides), path, text)
 
 
@@ -511,10 +524,13 @@ def parse_scenario(
     text: str, source: str = "<scenario>", overrides: dict[str, Any] | None = None
 ) -> Scenario:
     """Validate scenario TOML ``text``; ``source`` names it in error messages."""
+    check_toml_text(text, source)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
         raise ScenarioError(f"{source}: invalid TOML: {error}") from None
+    except RecursionError:  # check_toml_text bounds the nesting; this stays a clean refusal
+        raise ScenarioError(f"{source}: invalid TOML: nested too deep") from None
     for dotted, value in sorted((overrides or {}).items()):
         _apply_override(data, dotted, value)
     try:

@@ -35,9 +35,11 @@ from sna.avoidance.strategy import (
     events_to_json,
 )
 from sna.dynamics.interface import AircraftState, SurfaceCommand
-from sna.errors import InputError, ScenarioError, SimulationDiverged
+from sna.errors import InputError, ScenarioError, SimulationDiverged, TrimError
 from sna.guidance.path_follower import FollowerParams, PathFollower
 from sna.guidance.scan import ScanParams, ScanWeave
+from sna.limits import check_run
+from sna.outputs import run_identity
 from sna.paths.bezier import BezierPath
 from sna.randomness import stream
 from sna.scenario import LoadedScenario, Scenario
@@ -128,6 +130,8 @@ class RunResult:
     versions: dict[str, str] = field(default_factory=versions)
     final_state: AircraftState | None = None
     message: str = ""
+    run_id: str = ""
+    """The run's identity (sna.outputs.run_identity), also in its log: they belong together."""
 
     def to_json(self) -> dict[str, Any]:
         """The result as a JSON-ready dict with stable, documented keys."""
@@ -152,6 +156,7 @@ class RunResult:
             "extra_path_m": _finite_or_none(self.extra_path_m),
             "rejoin_error_m": _finite_or_none(self.rejoin_error_m),
             "message": self.message,
+            "run_id": self.run_id,
             "versions": dict(self.versions),
         }
 
@@ -324,7 +329,7 @@ def _control_divider(loaded: LoadedScenario, gains: AutopilotGains) -> int:
 
 
 def _open_log(
-    loaded: LoadedScenario, seed: int, log_path: Path, path: BezierPath, world: World
+    loaded: LoadedScenario, seed: int, log_path: Path, path: BezierPath, world: World, run_id: str
 ) -> Any:
     origin = loaded.scenario.origin
     sensor = loaded.scenario.sensor
@@ -348,11 +353,14 @@ def _open_log(
         scenario_name=loaded.scenario.name,
         scenario_text=loaded.text,
         scenario_file_name=loaded.path.name,
-        metadata=(
-            {"scenario_overrides": json.dumps(dict(loaded.overrides), sort_keys=True)}
-            if loaded.overrides
-            else None
-        ),
+        metadata={
+            "run_id": run_id,
+            **(
+                {"scenario_overrides": json.dumps(dict(loaded.overrides), sort_keys=True)}
+                if loaded.overrides
+                else {}
+            ),
+        },
     )
     logger.log_path(0.0, "planned", PathKind.PLANNED, _path_points(path, loaded.scenario))
     if world.obstacles:
@@ -372,7 +380,7 @@ def _laser(scenario: Scenario, seed: int, world: World) -> tuple[Any, Any] | Non
     spec = scenario.sensor
     if spec is None:
         return None
-    from sna.sensing.coverage import CoverageTracker
+    from sna.sensing.coverage import DEFAULT_NEAR_M, CoverageTracker
     from sna.sensing.laser import LaserConfig, LaserRangeFinder
     from sna.world.raycast import Raycaster
 
@@ -388,6 +396,8 @@ def _laser(scenario: Scenario, seed: int, world: World) -> tuple[Any, Any] | Non
         boresight_elevation_rad=math.radians(spec.boresight_elevation_deg),
     )
     laser = LaserRangeFinder(config, Raycaster(world), stream(seed, "laser"))
+    if spec.max_range_m <= DEFAULT_NEAR_M:
+        return laser, None  # the corridor starts beyond the laser's reach: no coverage (null)
     coverage = CoverageTracker(
         window_s=scenario.coverage.window_s,
         width_m=scenario.coverage.width_m,
@@ -488,30 +498,60 @@ def build_strategy(
     return CombinedStrategy(path, grid, adapted, map_config, prior_occupied=prior)
 
 
-def prepare(loaded: LoadedScenario, seed: int | None = None) -> World:
-    """Every check a run makes before it flies (rates, the world's geometry and files), so the
-    command line can refuse bad input before it writes anything. Returns the world."""
+def prepare(
+    loaded: LoadedScenario,
+    seed: int | None = None,
+    dynamics: str | None = None,
+    duration_s: float | None = None,
+) -> World:
+    """Every check a run makes before it flies (bounds, rates, the world's geometry and files,
+    a start above the ground, the trim at the initial state), so the command line can refuse
+    bad input before it writes anything. Returns the world."""
+    check_run(loaded, duration_s)
     gains = _gains(loaded)
     _control_divider(loaded, gains)
     scenario = loaded.scenario
-    if scenario.dynamics == "jsbsim":  # the aircraft files load (one-line errors naming them)
-        from sna.dynamics.jsbsim_fdm import FdmConfig, JSBSimFDM
-
-        JSBSimFDM(
-            FdmConfig(model=scenario.aircraft.model, aircraft_root=aircraft_root(loaded))
-        ).close()
-    else:
+    seed = scenario.seed if seed is None else seed
+    dynamics = scenario.dynamics if dynamics is None else dynamics
+    if dynamics != "jsbsim":
         _twin(loaded)
     if scenario.avoidance.strategy != "none" and scenario.sensor is None:
         raise ScenarioError(
             f"{loaded.path}: avoidance.strategy: {scenario.avoidance.strategy!r} needs a "
             "[sensor] (the laser is what avoidance sees)"
         )
-    world = build_world(loaded, scenario.seed if seed is None else seed)
+    world = build_world(loaded, seed)
     if scenario.avoidance.strategy in ("distance_transform", "combined"):
         path = BezierPath.from_points(scenario.path.waypoints_m, scenario.path.construction)
         _map_grid(loaded, path, world)  # the obstacle matrix loads
+    _check_start(loaded, seed, dynamics, gains, world)
     return world
+
+
+def _check_start(
+    loaded: LoadedScenario, seed: int, dynamics: str, gains: AutopilotGains, world: World
+) -> None:
+    """The start is above the ground and terrain (else the run would end in ground_impact at
+    its first step: an input error), and JSBSim trims there (about 2 ms; a trim that does not
+    exist is an input error with JSBSim's reason, not a crash or a ``diverged`` run)."""
+    scenario = loaded.scenario
+    init = scenario.initial
+    up_m = init.alt_msl_m - scenario.origin.alt_msl_m
+    height_m = Separation(world).height_above_ground_m((*init.position_m, up_m))
+    if height_m <= GROUND_CONTACT_HEIGHT_M:
+        raise ScenarioError(
+            f"{loaded.path}: initial.alt_msl_m: the start is {height_m:.2f} m above the ground "
+            f"or terrain below it, it must be more than {GROUND_CONTACT_HEIGHT_M} m"
+        )
+    if dynamics != "jsbsim":
+        return
+    try:  # also loads the aircraft files (one-line errors naming them)
+        backend, _ = build_backend(scenario, seed, dynamics, gains, aircraft_root(loaded))
+    except TrimError as error:
+        raise ScenarioError(
+            f"{loaded.path}: initial: the P 200 does not trim here: {error}"
+        ) from None
+    backend.close()
 
 
 def run_scenario(
@@ -537,9 +577,11 @@ def run_scenario(
     ground or terrain within ``GROUND_CONTACT_HEIGHT_M``: ground impact) and the goal.
     """
     scenario = loaded.scenario
+    check_run(loaded, duration_s)
     seed = scenario.seed if seed is None else seed
     duration_s = scenario.sim.duration_s if duration_s is None else duration_s
     dynamics = scenario.dynamics if dynamics is None else dynamics
+    run_id = run_identity(loaded.text, loaded.overrides, seed, dynamics, duration_s, versions())
     gains = _gains(loaded)
     if dynamics == "kinematic":  # guidance and the twin's pilot at the twin's own step
         divider, control_dt_s = 1, 1.0 / scenario.sim.kinematic_rate_hz
@@ -582,6 +624,10 @@ def run_scenario(
         )
     except SimulationDiverged as error:
         return _result(loaded, seed, dynamics, Outcome.DIVERGED, None, metrics, str(error))
+    except TrimError as error:  # an input error (prepare() refuses it before a run)
+        raise ScenarioError(
+            f"{loaded.path}: initial: the P 200 does not trim here: {error}"
+        ) from None
 
     separation = Separation(world)
     min_separation = separation.min_separation if world.obstacles else None
@@ -591,7 +637,7 @@ def run_scenario(
     next_coverage_s = scenario.coverage.window_s if coverage is not None else math.inf
     scan_coverage = math.nan
 
-    logger = _open_log(loaded, seed, log_path, path, world) if log_path is not None else None
+    logger = _open_log(loaded, seed, log_path, path, world, run_id) if log_path else None
     moving = any(o.motion is not STATIC for o in world.obstacles)
     danger_map = getattr(strategy, "danger_map", None)
     logged_map_version = -1
@@ -630,7 +676,8 @@ def run_scenario(
                     metrics.track(guidance.cross_track_m, guidance.alt_cmd_msl_m - state.alt_msl_m)
             if laser is not None:
                 for sample, pose in laser.samples_with_poses_between(previous, state):
-                    coverage.add(sample)
+                    if coverage is not None:
+                        coverage.add(sample)
                     if sample.range_m is not None:
                         return_ids[sample.t_s] = sample.truth_obstacle_id
                     strategy.on_sample(sample.perceived, pose)
@@ -689,7 +736,7 @@ def run_scenario(
         message = str(error)
     _take_events(strategy.finish(state.t_s), events, metrics, path, state, logger)
     result = _result(loaded, seed, dynamics, outcome, state, metrics, message)
-    result = _with_avoidance(result, events, return_ids, path, state)
+    result = _with_avoidance(result, events, return_ids, path, state, run_id)
     if logger is not None:
         logger.log_outcome(
             result.sim_time_s,
@@ -750,6 +797,7 @@ def _with_avoidance(
     return_ids: dict[float, int | None],
     original: BezierPath,
     state: AircraftState,
+    run_id: str = "",
 ) -> RunResult:
     """The result with the avoidance events (detections carry the truth obstacle id of their
     sample, for evaluation) and the path figures against the original path."""
@@ -766,6 +814,7 @@ def _with_avoidance(
         advisories=tuple(grouped["advisories"]),
         manoeuvres=tuple(grouped["manoeuvres"]),
         extra_path_m=result.path_length_m - flown_on_original_m,
+        run_id=run_id,
     )
 
 

@@ -3,7 +3,8 @@
 Each scenario in ``scenarios/`` is flown for its whole duration with JSBSim and with the
 kinematic twin (the ``[campaign]`` section, where there is one, is just data for ``sna run``).
 ``tests/golden/digests.json`` holds, per flight, the SHA-256 of ``result.json`` without its
-``versions`` field and of ``run.mcap``, and ``tests/golden/results/`` the results themselves.
+``versions`` and ``run_id`` fields and of ``run.mcap``, and ``tests/golden/results/`` the
+results themselves.
 
 Under the pinned versions (``constraints.txt``, recorded in the digests file) the bytes must
 match exactly. Under other versions of the numeric libraries the floating-point work may round
@@ -44,6 +45,7 @@ def fly(stem: str, backend: str, out_dir: Path) -> tuple[dict[str, Any], str, st
     log_path = out_dir / "run.mcap"
     result = run_scenario(loaded, dynamics=backend, log_path=log_path).to_json()
     del result["versions"]
+    del result["run_id"]  # a digest of the versions too (the log's bytes are compared whole)
     text = json.dumps(result, indent=2, allow_nan=False) + "\n"
     return (
         result,

@@ -100,12 +100,8 @@ def load_gains(path: Path | None = None) -> AutopilotGains:
     """Read a gains file; a missing or malformed file is an :class:`AircraftFileError`."""
     path = default_gains_path() if path is None else Path(path)
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise AircraftFileError(
-            f"{path}: no such file (run aircraft/p200/design_autopilot.py)"
-        ) from None
-    except (OSError, ValueError) as error:
+        data = json.loads(_read(path))
+    except ValueError as error:
         raise AircraftFileError(f"{path}: not a valid gains file: {error}") from None
     try:
         if data.get("version") != GAINS_FILE_VERSION:
@@ -133,17 +129,23 @@ def load_kinematic_twin(path: Path | None = None) -> dict[str, float]:
     (``KinematicParams`` keyword arguments: time constants, climb and roll-rate limits, power)."""
     path = default_gains_path() if path is None else Path(path)
     try:
-        twin = json.loads(path.read_text(encoding="utf-8"))["kinematic_twin"]
+        twin = json.loads(_read(path))["kinematic_twin"]
         values = {str(k): float(v) for k, v in twin.items()}
-    except FileNotFoundError:
-        raise AircraftFileError(
-            f"{path}: no such file (run aircraft/p200/design_autopilot.py)"
-        ) from None
-    except (OSError, ValueError, KeyError, TypeError, AttributeError) as error:
+    except (ValueError, KeyError, TypeError, AttributeError) as error:
         raise AircraftFileError(f"{path}: no valid kinematic_twin section: {error!s}") from None
     if not all(math.isfinite(v) and v > 0.0 for v in values.values()):
         raise AircraftFileError(f"{path}: kinematic_twin values must be finite and > 0")
     return values
+
+
+def _read(path: Path) -> str:
+    """The gains file's text: a regular file of at most ``MAX_GAINS_BYTES`` (sna.files)."""
+    from sna.files import read_text
+    from sna.limits import MAX_GAINS_BYTES
+
+    if not path.exists() and not path.is_symlink():
+        raise AircraftFileError(f"{path}: no such file (run aircraft/p200/design_autopilot.py)")
+    return read_text(path, max_bytes=MAX_GAINS_BYTES, error=AircraftFileError, what="gains file")
 
 
 def _numbers(value: Any) -> list[float]:

@@ -125,6 +125,11 @@ def check_folder(folder: Path, identity: CampaignIdentity, *, resume: bool) -> b
     if folder.exists() and not folder.is_dir():
         raise CampaignError(f"{folder}: exists and is not a folder")
     present = [name for name in _OUTPUT_NAMES if (folder / name).exists()]
+    if resume and MANIFEST_NAME not in present:
+        raise CampaignError(
+            f"{folder}: --resume: not a campaign folder (no {MANIFEST_NAME}); nothing to "
+            "finish, run without --resume to start the campaign"
+        )
     if not present:
         return False
     if MANIFEST_NAME not in present:

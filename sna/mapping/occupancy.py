@@ -461,13 +461,13 @@ def load_obstacle_matrix(path: Path | str) -> np.ndarray:
 
     Raises :class:`ObstacleMatrixError` (an ``InputError``) naming the file on any problem.
     """
+    from sna.files import read_npy
+    from sna.limits import MAX_MAP_CELLS
+
     path = Path(path)
-    try:
-        raw = np.load(path, allow_pickle=False)
-    except FileNotFoundError:
-        raise ObstacleMatrixError(f"{path}: obstacle matrix file not found") from None
-    except (OSError, ValueError, EOFError) as exc:
-        raise ObstacleMatrixError(f"{path}: not a readable .npy array ({exc})") from None
+    if not path.exists():
+        raise ObstacleMatrixError(f"{path}: obstacle matrix file not found")
+    raw = read_npy(path, max_elements=MAX_MAP_CELLS, error=ObstacleMatrixError, what="matrix")
     if not isinstance(raw, np.ndarray):
         raise ObstacleMatrixError(f"{path}: expected one .npy array, got {type(raw).__name__}")
     if raw.ndim != 2 or raw.size == 0:

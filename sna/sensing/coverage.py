@@ -32,6 +32,7 @@ import numpy as np
 from sna.sensing.laser import LaserSample, PerceivedSample
 
 __all__ = [
+    "DEFAULT_NEAR_M",
     "DEFAULT_WIDTH_M",
     "DEFAULT_WINDOW_S",
     "CoverageTracker",
@@ -46,6 +47,10 @@ DEFAULT_WIDTH_M = 60.0
 """Default corridor width: +-30 m, about the lateral reach of Table 2's mildest drift (5 deg)
 at the laser's 360 m (360 tan 5 deg = 31 m), i.e. where an avoidance path could take the
 aircraft."""
+DEFAULT_NEAR_M = 150.0
+"""Where the corridor starts ahead (Table 2's closest category boundary): a laser that reaches
+no farther covers no corridor, and the coverage metric does not apply (null)."""
+
 DEFAULT_WINDOW_S = 10.0
 """Default look-back: the time to fly the 150-360 m band's depth (210 m) at 20 m/s."""
 
@@ -64,7 +69,7 @@ class CoverageTracker:
         *,
         window_s: float = DEFAULT_WINDOW_S,
         width_m: float = DEFAULT_WIDTH_M,
-        near_m: float = 150.0,
+        near_m: float = DEFAULT_NEAR_M,
         far_m: float = 360.0,
         max_range_m: float = 360.0,
         capacity: int | None = None,

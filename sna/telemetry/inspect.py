@@ -17,7 +17,8 @@ from typing import Any, TextIO
 from foxglove_schemas_protobuf.Log_pb2 import Log
 
 from sna.errors import LogFileError
-from sna.telemetry.mcap_log import LogScan, recover_log, scan_log
+from sna.outputs import check_same_run
+from sna.telemetry.mcap_log import _READ_ERRORS, LogScan, recover_log, scan_log
 from sna.telemetry.topics import SIM_EPOCH_NS, EventLevel
 
 __all__ = [
@@ -146,8 +147,12 @@ def summarize(path: str | os.PathLike[str]) -> LogSummary:
     for a truncated one the message says what is readable and how to recover it.
     """
     scan = scan_log(path, collect=("foxglove.Log",))
+    try:
+        whole = _summary_from_scan(scan)
+    except _READ_ERRORS as exc:  # a sound record whose payload does not decode
+        raise LogFileError(f"{path}: unreadable MCAP log ({type(exc).__name__}: {exc})") from None
     if not scan.complete:
-        partial = _summary_from_scan(scan)
+        partial = whole
         raise LogFileError(
             f"{path}: truncated MCAP log (no footer; {scan.stop_reason}): "
             f"{partial.message_count} messages on "
@@ -156,12 +161,15 @@ def summarize(path: str | os.PathLike[str]) -> LogSummary:
             f"{scan.readable_bytes} of {scan.file_bytes} bytes; "
             f"rebuild it with `sna inspect --recover {path} FIXED.mcap`"
         )
-    return _summary_from_scan(scan)
+    return whole
 
 
-def recover(broken: str | os.PathLike[str], fixed: str | os.PathLike[str]) -> LogSummary:
-    """Rebuild the truncated log ``broken`` as the whole log ``fixed``; its summary."""
-    recover_log(broken, fixed)
+def recover(
+    broken: str | os.PathLike[str], fixed: str | os.PathLike[str], *, force: bool = False
+) -> LogSummary:
+    """Rebuild the truncated log ``broken`` as the whole log ``fixed`` (an existing ``fixed``
+    only with ``force``); its summary."""
+    recover_log(broken, fixed, force=force)
     return summarize(fixed)
 
 
@@ -208,7 +216,7 @@ def main_inspect(args: Any, out: TextIO | None = None) -> int:
     pair: Sequence[str] | None = getattr(args, "recover", None)
     if pair:
         broken, fixed = pair
-        summary = recover(broken, fixed)
+        summary = recover(broken, fixed, force=bool(getattr(args, "force", False)))
         stream.write(
             f"recovered {summary.message_count} messages "
             f"({summary.start_t_s:.2f}–{summary.end_t_s:.2f} s) from {broken} into {fixed}\n\n"
@@ -217,6 +225,7 @@ def main_inspect(args: Any, out: TextIO | None = None) -> int:
         log = getattr(args, "log", None)
         if not log:
             raise LogFileError("sna inspect: no log file given")
+        check_same_run(Path(log))
         summary = summarize(Path(log))
     stream.write(format_summary(summary) + "\n")
     return 0

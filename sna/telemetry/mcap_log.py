@@ -20,6 +20,7 @@ works on truncated files and stops cleanly at the first unreadable record.
 
 from __future__ import annotations
 
+import contextlib
 import importlib.metadata
 import logging
 import math
@@ -33,7 +34,7 @@ from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
-from google.protobuf.message import Message
+from google.protobuf.message import DecodeError, Message
 from mcap.exceptions import EndOfFile, McapError
 from mcap.reader import make_reader
 from mcap.records import Attachment, Channel, Footer, Header, Metadata, Schema
@@ -43,9 +44,11 @@ from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import CompressionType, Writer
 from mcap_protobuf.decoder import DecoderFactory
 from mcap_protobuf.schema import build_file_descriptor_set
+from zstandard import ZstdError
 
 from sna.dynamics.interface import AircraftState
 from sna.errors import LogFileError
+from sna.outputs import create_exclusive
 from sna.telemetry import topics as tp
 
 __all__ = [
@@ -194,7 +197,8 @@ class RunLogger:
         if self._writer is not None or self._closed:
             raise RuntimeError("RunLogger.open() called twice")
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._stream = open(self.part_path, "wb")  # closed in close()
+        # exclusive, never through a link planted in the folder (sna.outputs)
+        self._stream = os.fdopen(create_exclusive(self.part_path), "wb")  # closed in close()
         self._writer = Writer(
             self._stream, chunk_size=_CHUNK_SIZE, compression=CompressionType.ZSTD
         )
@@ -576,7 +580,20 @@ class LogScan:
     stop_reason: str | None
 
 
-_READ_ERRORS = (McapError, struct.error, EOFError, ValueError, zlib.error, KeyError, IndexError)
+_READ_ERRORS = (
+    McapError,
+    struct.error,
+    EOFError,
+    ValueError,  # UnicodeDecodeError among them
+    zlib.error,
+    KeyError,
+    IndexError,
+    ZstdError,
+    RuntimeError,  # lz4.frame's decompression errors
+    OverflowError,
+    DecodeError,  # a protobuf message that does not decode
+)
+"""What reading a corrupt log can raise (the chunk decompressors included): a LogFileError."""
 
 
 def _describe(exc: BaseException, offset: int) -> str:
@@ -607,12 +624,15 @@ def _check_file(path: Path) -> int:
 class _Counter:
     """Counts how many bytes the stream reader consumed (to report how far a file is readable)."""
 
-    def __init__(self, f: IO[bytes]) -> None:
+    def __init__(self, f: IO[bytes], size: int) -> None:
         self._f = f
+        self._size = size
         self.offset = 0
 
     def read(self, n: int = -1) -> bytes:
-        data = self._f.read(n)
+        # a corrupt length field asks for up to 2**64 bytes: never more than the file has
+        left = max(self._size - self.offset, 0)
+        data = self._f.read(left if n < 0 else min(n, left))
         self.offset += len(data)
         return data
 
@@ -621,7 +641,7 @@ def _records(path: Path) -> Iterator[tuple[Any, int]]:
     """Stream the records of ``path`` with the byte offset after each top-level record; stops
     at the first unreadable record, raising the underlying error."""
     with open(path, "rb") as f:
-        counter = _Counter(f)
+        counter = _Counter(f, os.fstat(f.fileno()).st_size)
         reader = StreamReader(counter, validate_crcs=True)  # type: ignore[arg-type]
         yield from ((record, counter.offset) for record in reader.records)
 
@@ -738,25 +758,49 @@ def read_messages(
         raise LogFileError(f"{p}: unreadable MCAP log ({type(exc).__name__}: {exc})") from exc
 
 
-def recover_log(broken: str | os.PathLike[str], fixed: str | os.PathLike[str]) -> LogScan:
+def read_run_metadata(path: str | os.PathLike[str]) -> dict[str, str]:
+    """The ``sna.run`` metadata record of the log ``path`` (scenario, seed, versions, run_id),
+    read from the summary's index when there is one (no message is read). Raises
+    :class:`LogFileError` when the file is not a readable MCAP log; ``{}`` when it has none."""
+    p = Path(path)
+    _check_file(p)
+    try:
+        with open(p, "rb") as f:
+            for record in make_reader(f).iter_metadata():
+                if record.name == "sna.run":
+                    return dict(record.metadata)
+    except _READ_ERRORS as exc:
+        raise LogFileError(f"{p}: unreadable MCAP log ({type(exc).__name__}: {exc})") from None
+    return {}
+
+
+def recover_log(
+    broken: str | os.PathLike[str], fixed: str | os.PathLike[str], *, force: bool = False
+) -> LogScan:
     """Rebuild a whole, indexed log at ``fixed`` from everything readable in ``broken`` (a
     truncated log, e.g. the ``.part`` of a killed run): same header, schemas, channels,
     messages (times and sequence numbers kept), metadata and attachments. Returns the scan of
-    the rebuilt file. Raises :class:`LogFileError` if ``broken`` has no readable header."""
+    the rebuilt file. Raises :class:`LogFileError` if ``broken`` has no readable header, and
+    when ``fixed`` exists, unless ``force`` (it is then replaced by a rename, never written
+    through: a link there is replaced, not followed)."""
     src = Path(broken)
     dst = Path(fixed)
     _check_file(src)
     if src.resolve() == dst.resolve():
         raise LogFileError(f"{dst}: the recovered log must not overwrite the broken one")
+    if os.path.lexists(dst) and not force:
+        raise LogFileError(f"{dst}: exists; pass --force to replace it, or give another name")
+    if dst.is_dir():
+        raise LogFileError(f"{dst}: is a folder; give the recovered log a file name")
     tmp = dst.with_name(dst.name + PART_SUFFIX)
     schema_map: dict[int, int] = {}
     channel_map: dict[int, int] = {}
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
-    header: Header | None = None
-    writer: Writer | None = None
-    readable = len(_MAGIC)
-    dst.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        dst.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise LogFileError(f"{dst.parent}: cannot create the folder: {exc.strerror}") from None
 
     def emit(record: Any, w: Writer) -> None:
         if isinstance(record, Schema):
@@ -786,7 +830,24 @@ def recover_log(broken: str | os.PathLike[str], fixed: str | os.PathLike[str]) -
                 record.create_time, record.log_time, record.name, record.media_type, record.data
             )
 
-    with open(tmp, "wb") as out:
+    try:
+        _rebuild(src, tmp, emit)
+        os.replace(tmp, dst)
+    except BaseException as exc:
+        with contextlib.suppress(OSError):
+            tmp.unlink(missing_ok=True)
+        if isinstance(exc, OSError):
+            raise LogFileError(f"{dst}: cannot write: {exc.strerror or exc}") from None
+        raise
+    return scan_log(dst)
+
+
+def _rebuild(src: Path, tmp: Path, emit: Any) -> None:
+    """Stream ``src`` into a new indexed log at ``tmp`` (created exclusively)."""
+    header: Header | None = None
+    writer: Writer | None = None
+    readable = len(_MAGIC)
+    with os.fdopen(create_exclusive(tmp), "wb") as out:
         try:
             for record, offset in _records(src):
                 if isinstance(record, Header):
@@ -804,9 +865,5 @@ def recover_log(broken: str | os.PathLike[str], fixed: str | os.PathLike[str]) -
         except _READ_ERRORS as exc:
             logger.info("%s: stopped reading at byte %d (%s)", src, readable, exc)
         if writer is None or header is None:
-            out.close()
-            tmp.unlink(missing_ok=True)
             raise LogFileError(f"{src}: not a readable MCAP log (no header record)")
         writer.finish()
-    os.replace(tmp, dst)
-    return scan_log(dst)

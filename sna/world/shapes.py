@@ -538,13 +538,13 @@ class Terrain:
         Raises :class:`TerrainFileError` when the file is missing or unreadable, holds a
         non-floating dtype, is not 2-D of at least 2 x 2, or contains NaN / infinity.
         """
+        from sna.files import read_npy
+        from sna.limits import MAX_TERRAIN_NODES
+
         p = Path(path)
-        if not p.is_file():
+        if not p.exists():
             raise TerrainFileError(f"terrain file not found: {p}")
-        try:
-            arr = np.load(p, allow_pickle=False)
-        except (OSError, ValueError, EOFError) as exc:
-            raise TerrainFileError(f"terrain file {p}: not a readable .npy array ({exc})") from None
+        arr = read_npy(p, max_elements=MAX_TERRAIN_NODES, error=TerrainFileError, what="terrain")
         if not isinstance(arr, np.ndarray):
             raise TerrainFileError(f"terrain file {p}: holds an archive, not one .npy array")
         if arr.dtype.kind != "f":

@@ -21,7 +21,7 @@ def main(out_dir: str, trace_dir: str) -> int:
         strategies=JOB_STRATEGIES,
         scenario_text=JOB_SCENARIO_TEXT,
         workers=2,
-        resume=True,
+        resume=False,  # a fresh folder: --resume is refused where there is no campaign
     )
     return 0
 
