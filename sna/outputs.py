@@ -185,16 +185,18 @@ class RunFolder:
         self.path = Path(path)
         self.identity = identity
         self.force = force
-        self.created = False
+        self.created: tuple[Path, ...] = ()  # the folders this run made, deepest first
         self.moved: tuple[str, ...] = ()
         self._lock_fd: int | None = None
         self._existing: frozenset[str] = frozenset()
+        self._owns = False  # locked and cleared: what is written from now on is this run's
 
     def __enter__(self) -> RunFolder:
         self._create()
         try:
             self._lock()
             self.moved = self._clear_earlier()
+            self._owns = True
         except BaseException:
             self._release(failed=True)
             raise
@@ -213,12 +215,13 @@ class RunFolder:
     def _create(self) -> None:
         if os.path.lexists(self.path) and not self.path.is_dir():
             raise OutputError(f"{self.path}: --out must be a folder, and this is a file")
-        missing = not self.path.exists()
+        missing = [self.path, *self.path.parents]
+        missing = missing[: next(i for i, p in enumerate(missing) if os.path.lexists(p))]
         try:
             self.path.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise _os_error(self.path, "create the output folder", exc) from None
-        self.created = missing
+        self.created = tuple(missing)
 
     def _lock(self) -> None:
         lock = self.path / LOCK_NAME
@@ -300,7 +303,7 @@ class RunFolder:
         return tuple(present)
 
     def _release(self, *, failed: bool, interrupted: bool = False) -> None:
-        if failed and not interrupted:  # an interrupted run keeps its .part for --recover
+        if failed and self._owns and not interrupted:  # interrupted: keep .part for --recover
             for name in RUN_OUTPUTS:  # what this run wrote (not what it found and kept)
                 if name in self.moved or name not in self._existing:
                     with contextlib.suppress(FileNotFoundError):
@@ -312,9 +315,10 @@ class RunFolder:
                 os.unlink(self.path / LOCK_NAME)
             os.close(self._lock_fd)
             self._lock_fd = None
-        if failed and self.created:
+        if failed:
             with contextlib.suppress(OSError):
-                self.path.rmdir()  # only if empty: nothing of the user's is removed
+                for folder in self.created:
+                    folder.rmdir()  # only if empty: nothing of the user's is removed
 
     def _restore(self) -> None:
         previous = self.path / PREVIOUS_NAME

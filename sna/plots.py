@@ -8,6 +8,7 @@ same inputs give the same bytes.
 
 from __future__ import annotations
 
+import io
 import json
 import math
 from collections.abc import Iterable, Sequence
@@ -140,8 +141,7 @@ def plot_path(
     if title:
         ax.set_title(title)
     fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, format="png", metadata=_PNG_METADATA)
+    _save_png(fig, out)
     return out
 
 
@@ -260,6 +260,22 @@ def proposed_curves(scenario: Any, ahead_m: float = 360.0) -> list[tuple[str, np
     return curves
 
 
+def _save_png(fig: Figure, out: Path) -> None:
+    """Write the figure through sna.outputs.write_atomic: exclusive, no link in the folder
+    followed, one rename; an unwritable folder is one line (exit 2)."""
+    from sna.outputs import write_atomic
+
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", metadata=_PNG_METADATA)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        from sna.errors import OutputError
+
+        raise OutputError(f"{out.parent}: cannot create the folder: {exc.strerror}") from None
+    write_atomic(out, buffer.getvalue())
+
+
 def plot_run(log_path: str | Path, out_png: str | Path, *, dpi: int = 110) -> Path:
     """A flown run: top view (planned path dashed, flown track solid, obstacles, the paper's
     Fig. 7 style) beside time histories of altitude, airspeed, bank, cross-track error and
@@ -316,6 +332,5 @@ def plot_run(log_path: str | Path, out_png: str | Path, *, dpi: int = 110) -> Pa
     ax.grid(True, linewidth=0.3)
     fig.tight_layout()
     out = Path(out_png)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, format="png", metadata=_PNG_METADATA)
+    _save_png(fig, out)
     return out

@@ -734,6 +734,10 @@ def run_scenario(
     except SimulationDiverged as error:
         outcome = Outcome.DIVERGED
         message = str(error)
+    except BaseException:  # a bug or an interrupt: the .part stays as written (recoverable)
+        if logger is not None:
+            logger.abandon()
+        raise
     _take_events(strategy.finish(state.t_s), events, metrics, path, state, logger)
     result = _result(loaded, seed, dynamics, outcome, state, metrics, message)
     result = _with_avoidance(result, events, return_ids, path, state, run_id)

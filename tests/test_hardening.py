@@ -371,3 +371,97 @@ def test_listed_obstacles_and_forest_trees_are_bounded_together(tmp_path: Path) 
     assert "forest.count: 1 obstacles plus 100000 trees is 100001, the bound is 100000" in (
         refused(tmp_path, demo(tmp_path, extra=extra))
     )
+
+
+# --- 5. exit codes ---------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def flown(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A real run folder of the demo (kinematic, 5 s, with the laser)."""
+    folder = tmp_path_factory.mktemp("flown")
+    path = demo(folder, ('"jsbsim"', '"kinematic"'), extra="\n[sensor]\n")
+    code, _, err = cli("run", str(path), "--out", str(folder / "out"), "--duration", "5")
+    assert code == 0, err
+    return folder / "out"
+
+
+def _corrupt_chunks(log: Path, target: Path) -> Path:
+    """``log`` with bytes flipped inside its first chunks' compressed data."""
+    data = bytearray(log.read_bytes())
+    start = data.find(b"zstd")  # the first chunk's compression field; its data follows
+    assert start > 0
+    for k in range(start + 40, min(start + 4000, len(data) - 100), 97):
+        data[k] ^= 0x5A
+    target.write_bytes(bytes(data))
+    return target
+
+
+def test_corrupt_chunks_are_exit_2_one_line_in_inspect_plot_and_recover(
+    tmp_path: Path, flown: Path
+) -> None:
+    folder = tmp_path / "run"
+    folder.mkdir()
+    log = _corrupt_chunks(flown / "run.mcap", folder / "run.mcap")
+    for command in (
+        ("inspect", str(log)),
+        ("plot", str(folder)),
+        ("inspect", "--recover", str(log), str(tmp_path / "fixed.mcap")),
+    ):
+        code, _, err = cli(*command)
+        assert code in (0, 2) and "internal error" not in err, (command, err)
+        if code == 2:
+            assert err.startswith(f"sna: error: {log}") and len(err.strip().splitlines()) == 1
+    assert cli("inspect", str(log))[0] == 2
+    assert not (folder / "plot.png").exists()
+
+
+def test_recover_does_not_overwrite_without_force(tmp_path: Path, flown: Path) -> None:
+    broken = tmp_path / "broken.mcap"
+    data = (flown / "run.mcap").read_bytes()
+    broken.write_bytes(data[: len(data) * 2 // 3])
+    fixed = tmp_path / "fixed.mcap"
+    fixed.write_text("mine")
+    code, _, err = cli("inspect", "--recover", str(broken), str(fixed))
+    assert code == 2 and fixed.read_text() == "mine"
+    assert err == f"sna: error: {fixed}: exists; pass --force to replace it, or give another name\n"
+    code, out, err = cli("inspect", "--recover", str(broken), str(fixed), "--force")
+    assert code == 0 and out.startswith("recovered ") and fixed.read_bytes()[:5] == b"\x89MCAP"
+
+
+@pytest.mark.parametrize("folder", ["missing", "empty", "other files"])
+def test_resume_on_a_folder_that_is_not_a_campaign_is_refused(tmp_path: Path, folder: str) -> None:
+    out = tmp_path / "c"
+    if folder != "missing":
+        out.mkdir()
+    if folder == "other files":
+        (out / "notes.txt").write_text("mine")
+    path = demo(tmp_path, extra="\n[campaign]\nseed = 1\nruns = 1\n")
+    code, _, err = cli("campaign", str(path), "--out", str(out), "--resume", "--no-progress")
+    assert code == 2
+    assert f"{out}: --resume: not a campaign folder (no campaign.json)" in err
+    left = sorted(p.name for p in out.iterdir()) if out.exists() else None
+    assert left == {"missing": None, "empty": [], "other files": ["notes.txt"]}[folder]
+
+
+ESCAPES = "\x1b\x07\u202e"  # the unsafe characters of the name below
+
+
+def test_names_with_terminal_escape_codes_are_printed_escaped(tmp_path: Path) -> None:
+    path = demo(
+        tmp_path,
+        ('name = "demo"', 'name = "demo \\u001b[2J\\u001b]0;owned\\u0007\\u202e"'),
+        ('"jsbsim"', '"kinematic"'),
+    )
+    out = tmp_path / "out"
+    code, stdout, err = cli("run", str(path), "--out", str(out), "--duration", "2")
+    assert code == 0, err
+    assert "demo \\x1b[2J\\x1b]0;owned\\x07\\u202e" in stdout
+    code, inspected, _ = cli("inspect", str(out / "run.mcap"))
+    assert code == 0 and "demo \\x1b[2J" in inspected
+    key = '[aircraft]\n"\\u001b[31mred" = 1'
+    bad = scenario(tmp_path, DEMO.replace("[aircraft]", key), "k.toml")
+    code, _, err = cli("validate", str(bad))
+    assert code == 2 and "aircraft.\\x1b[31mred: unknown key" in err
+    for text in (stdout, inspected, err):
+        assert not any(c in text for c in ESCAPES), repr(text)

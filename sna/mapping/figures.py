@@ -8,6 +8,7 @@ Fig. 8 mask with D1 = D2 = 1) is darker along the diagonals than the exact Eucli
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +16,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from sna.mapping.distance import chessboard_transform, euclidean_transform, normalized_map
+from sna.outputs import write_atomic
 
 __all__ = ["fig9_maps", "fig9_obstacle_matrix", "plot_fig9"]
 
@@ -75,4 +77,6 @@ def plot_fig9(obstacles: np.ndarray, cell_m: float, saturation_m: float, out_png
     fig.suptitle("Occupancy maps for chessboard and Euclidean metric (Fig. 9)")
     out_png = Path(out_png)
     out_png.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out_png, format="png")
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png")
+    write_atomic(out_png, buffer.getvalue())  # exclusive, never through a link

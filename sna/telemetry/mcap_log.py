@@ -255,6 +255,16 @@ class RunLogger:
         logger.info("wrote %s (%d messages)", self.path, self.message_count)
         return self.path
 
+    def abandon(self) -> None:
+        """Close the file without finishing it: ``<path>.part`` stays as far as it was written
+        (``sna inspect --recover`` rebuilds it), nothing is renamed. Idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        if self._stream is not None:
+            with contextlib.suppress(OSError):
+                self._stream.close()
+
     # --- rate keeping -------------------------------------------------------------------------
 
     def due(self, key: str, t_s: float) -> bool:
