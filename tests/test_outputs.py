@@ -308,3 +308,25 @@ def test_an_output_folder_that_cannot_be_made_is_exit_2_one_line(
     assert code == 2
     assert err.startswith(f"sna: error: {out}: cannot create the output folder: ")
     assert len(err.strip().splitlines()) == 1
+
+
+def test_a_campaign_never_writes_through_links_planted_in_its_folder(
+    tmp_path: Path, victim: Path
+) -> None:
+    text = DEMO.replace("duration_s = 60.0", "duration_s = 3.0")
+    path = tmp_path / "c.toml"
+    path.write_text(text + "\n[campaign]\nseed = 1\nruns = 2\n")
+    out = tmp_path / "c"
+    out.mkdir()
+    (out / "report.md").symlink_to(victim)  # an output name: not a campaign folder, refused
+    args = ("campaign", str(path), "--out", str(out), "--workers", "1", "--no-progress")
+    code, _, err = cli(*args)
+    assert code == 2 and "no campaign.json" in err
+    (out / "report.md").unlink()
+    for name in ("report.md.part", "summary.json.part", "campaign.json.part"):
+        (out / name).symlink_to(victim)
+    code, _, err = cli(*args)
+    assert code == 0, err
+    assert victim.read_text() == "precious\n"
+    for name in ("report.md", "summary.json", "campaign.json"):
+        assert (out / name).is_file() and not (out / name).is_symlink()

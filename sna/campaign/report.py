@@ -7,12 +7,15 @@ one. Plots are drawn with matplotlib's Agg canvas on a private ``Figure`` (no py
 
 from __future__ import annotations
 
+import io
 import json
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 from sna.campaign.stats import field_summary, numeric_values, outcome_rates, paired_outcomes
+from sna.errors import CampaignError
+from sna.outputs import write_atomic
 
 __all__ = ["DEFAULT_FIELDS", "build_summary", "format_summary", "write_report"]
 
@@ -86,7 +89,14 @@ def _plot_rates(summary: Mapping[str, Any], path: Path) -> None:
     if strategies:
         axes.legend()
     figure.tight_layout()
-    figure.savefig(path, dpi=100)
+    _save(figure, path)
+
+
+def _save(figure: Any, path: Path) -> None:
+    """PNG bytes through write_atomic: exclusive, never through a link in the folder."""
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=100)
+    write_atomic(path, buffer.getvalue())
 
 
 def _plot_field(
@@ -118,7 +128,7 @@ def _plot_field(
     axes.set_title(f"Distribution of {name}")
     axes.legend()
     figure.tight_layout()
-    figure.savefig(path, dpi=100)
+    _save(figure, path)
     return True
 
 
@@ -139,10 +149,10 @@ def write_report(
     summary. Missing or ``None`` field values are counted as missing, never plotted."""
     folder = Path(folder)
     summary = build_summary(rows, strategies, identity, fields, confidence)
-    (folder / SUMMARY_NAME).write_text(
-        json.dumps(summary, indent=2, sort_keys=True) + "\n", encoding="utf-8"
-    )
+    write_atomic(folder / SUMMARY_NAME, json.dumps(summary, indent=2, sort_keys=True) + "\n")
     plots = folder / PLOTS_DIR
+    if plots.is_symlink():
+        raise CampaignError(f"{plots}: is a link; sna writes only into real folders it owns")
     plots.mkdir(exist_ok=True)
     _plot_rates(summary, plots / "outcome_rates.png")
 
@@ -217,7 +227,7 @@ def write_report(
         if len(errors) > _MAX_ERRORS_LISTED:
             lines.append(f"\n… and {len(errors) - _MAX_ERRORS_LISTED} more in results.jsonl")
         lines.append("")
-    (folder / REPORT_NAME).write_text("\n".join(lines), encoding="utf-8")
+    write_atomic(folder / REPORT_NAME, "\n".join(lines))
     return summary
 
 

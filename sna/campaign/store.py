@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from sna.errors import CampaignError
+from sna.outputs import write_atomic
 
 __all__ = [
     "FORMAT",
@@ -204,7 +205,7 @@ class ResultStore:
             if torn:
                 self._cut_torn_tail(torn)
             self.resumed = len(self.rows)
-            self._file = open(self.results_path, "a", encoding="utf-8")
+            self._file = os.fdopen(_open_append(self.results_path), "a", encoding="utf-8")
         except BaseException:
             self._release_lock()
             raise
@@ -214,7 +215,11 @@ class ResultStore:
         return self.folder / RESULTS_NAME
 
     def _acquire_lock(self) -> int:
-        fd = os.open(self.folder / LOCK_NAME, os.O_RDWR | os.O_CREAT, 0o644)
+        flags = os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0)
+        try:
+            fd = os.open(self.folder / LOCK_NAME, flags, 0o644)
+        except OSError as exc:
+            raise CampaignError(f"{self.folder / LOCK_NAME}: cannot lock: {exc.strerror}") from None
         try:
             import fcntl
         except ImportError:  # not POSIX: no lock
@@ -232,17 +237,12 @@ class ResultStore:
 
     def _write_manifest(self) -> None:
         manifest = {"format": FORMAT, **self.identity.to_json()}
-        tmp = self.folder / (MANIFEST_NAME + ".tmp")
-        with open(tmp, "w", encoding="utf-8") as handle:
-            json.dump(manifest, handle, indent=2, sort_keys=True)
-            handle.write("\n")
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, self.folder / MANIFEST_NAME)
+        text = json.dumps(manifest, indent=2, sort_keys=True) + "\n"
+        write_atomic(self.folder / MANIFEST_NAME, text)  # exclusive, synced, no link followed
 
     def _cut_torn_tail(self, torn: bytes) -> None:
         """Keep the torn fragment aside, then cut it so the next row starts on a fresh line."""
-        with open(self.folder / TORN_NAME, "ab") as handle:
+        with os.fdopen(_open_append(self.folder / TORN_NAME), "ab") as handle:
             handle.write(torn + b"\n")
             handle.flush()
             os.fsync(handle.fileno())
@@ -276,6 +276,15 @@ class ResultStore:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _open_append(path: Path) -> int:
+    """``path`` opened for appending (created if missing), never through a link."""
+    flags = os.O_WRONLY | os.O_APPEND | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0)
+    try:
+        return os.open(path, flags, 0o644)
+    except OSError as exc:
+        raise CampaignError(f"{path}: cannot open for appending: {exc.strerror}") from None
 
 
 def identity_for(
