@@ -11,7 +11,6 @@ import json
 import logging
 import sys
 from pathlib import Path
-from typing import Any
 
 from sna import __version__, outputs
 from sna.errors import InputError
@@ -131,7 +130,7 @@ def _positive_float(text: str) -> float:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from sna.scenario import load_scenario
-    from sna.sim import prepare, run_scenario
+    from sna.sim import prepare, run_id_of, run_scenario
     from sna.summary import format_run_summary
 
     loaded = load_scenario(args.scenario)
@@ -148,7 +147,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise InputError("--strategy goes with --campaign-run")
     prepare(loaded, seed, args.dynamics, args.duration)  # every check before anything is written
     out_dir = args.out if args.out is not None else Path("logs") / loaded.stem
-    with outputs.RunFolder(out_dir, _run_id(loaded, seed, args), force=args.force) as folder:
+    run_id = run_id_of(loaded, seed, args.dynamics, args.duration)
+    with outputs.RunFolder(out_dir, run_id, force=args.force) as folder:
         if folder.moved:
             print(f"moved {', '.join(folder.moved)} of another run to {out_dir / 'previous'}/")
         result = run_scenario(
@@ -161,20 +161,6 @@ def _cmd_run(args: argparse.Namespace) -> int:
         outputs.write_atomic(folder.file(outputs.RESULT_NAME), result.to_json_text())
     print(format_run_summary(result, out_dir))
     return EXIT_OK
-
-
-def _run_id(loaded: Any, seed: int | None, args: argparse.Namespace) -> str:
-    from sna.sim import versions
-
-    scenario = loaded.scenario
-    return outputs.run_identity(
-        loaded.text,
-        loaded.overrides,
-        scenario.seed if seed is None else seed,
-        args.dynamics or scenario.dynamics,
-        scenario.sim.duration_s if args.duration is None else args.duration,
-        versions(),
-    )
 
 
 def _cmd_campaign(args: argparse.Namespace) -> int:

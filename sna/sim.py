@@ -60,6 +60,7 @@ __all__ = [
     "build_backend",
     "build_strategy",
     "prepare",
+    "run_id_of",
     "run_scenario",
     "versions",
 ]
@@ -554,6 +555,25 @@ def _check_start(
     backend.close()
 
 
+def run_id_of(
+    loaded: LoadedScenario,
+    seed: int | None = None,
+    dynamics: str | None = None,
+    duration_s: float | None = None,
+) -> str:
+    """The identity (sna.outputs.run_identity) of the run ``run_scenario`` makes with these
+    arguments: what result.json's ``run_id`` and the log's metadata will say."""
+    scenario = loaded.scenario
+    return run_identity(
+        loaded.text,
+        loaded.overrides,
+        scenario.seed if seed is None else seed,
+        scenario.dynamics if dynamics is None else dynamics,
+        scenario.sim.duration_s if duration_s is None else duration_s,
+        versions(),
+    )
+
+
 def run_scenario(
     loaded: LoadedScenario,
     *,
@@ -581,7 +601,7 @@ def run_scenario(
     seed = scenario.seed if seed is None else seed
     duration_s = scenario.sim.duration_s if duration_s is None else duration_s
     dynamics = scenario.dynamics if dynamics is None else dynamics
-    run_id = run_identity(loaded.text, loaded.overrides, seed, dynamics, duration_s, versions())
+    run_id = run_id_of(loaded, seed, dynamics, duration_s)
     gains = _gains(loaded)
     if dynamics == "kinematic":  # guidance and the twin's pilot at the twin's own step
         divider, control_dt_s = 1, 1.0 / scenario.sim.kinematic_rate_hz
