@@ -7,10 +7,11 @@ ones, the length of the path) is checked here, from the scenario alone, before t
 builds anything. The same bounds hold for a value given on the command line (``--duration``)
 and for a value a campaign samples. Messages name the file, the field and the bound.
 
-Memory figures (measured on the P 200 runs): a map strategy holds about 60 bytes per grid cell
-(occupancy, distances, danger, planner), so ``MAX_MAP_CELLS`` is about 250 MB; a generated
-terrain about 60 bytes per node with its ray-casting tables, and the hills cost one Gaussian
-per hill per node.
+Memory figures (measured with ``sna run``, peak RSS): a map strategy holds about 45-55 bytes
+per grid cell (occupancy, distances, danger, planner): ``scenarios/forest.toml`` peaks at 336 MB
+with 0.9 M cells and at 477 MB with 4.17 M cells, just under ``MAX_MAP_CELLS``. A generated
+terrain of 4096 x 4096 hills peaked at 1 GB (60 bytes a node with its ray-casting tables), hence
+``MAX_TERRAIN_NODES`` = 2048 x 2048; the hills cost one Gaussian per hill per node.
 """
 
 from __future__ import annotations
