@@ -20,8 +20,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from sna import outputs
 from sna.scenario import LoadedScenario, load_scenario
 from sna.sim import Observer, RunResult, prepare, run_scenario
+from sna.sim.build import run_id_of
 
 __all__ = ["Run", "load", "run"]
 
@@ -32,6 +34,8 @@ class Run:
 
     result: RunResult
     out_dir: Path | None = None
+    moved: tuple[str, ...] = ()
+    """Another run's outputs that ``force`` moved to ``out_dir/previous/``."""
 
     @property
     def result_path(self) -> Path | None:
@@ -67,33 +71,25 @@ def run(
     log: bool = True,
     observers: Sequence[Observer] = (),
     live: Any = None,
+    force: bool = False,
 ) -> Run:
     """Check and fly a scenario (a path or a loaded one). With ``out`` the folder gets
-    ``result.json`` and, with ``log``, ``run.mcap``; without it nothing is written. ``live``:
+    ``result.json`` and, with ``log``, ``run.mcap``, locked while the run writes
+    (:class:`sna.outputs.RunFolder`: earlier outputs of another run are refused, or moved to
+    ``previous/`` with ``force``); without ``out`` nothing is written. ``live``:
     a :class:`sna.telemetry.live.LiveStream` that serves the log's messages as it flies."""
     loaded = scenario if isinstance(scenario, LoadedScenario) else load(scenario, overrides)
     if overrides and isinstance(scenario, LoadedScenario):
         merged = {**dict(scenario.overrides), **dict(overrides)}
         loaded = load(scenario.path, merged)
-    prepare(loaded, seed)
+    prepare(loaded, seed, dynamics, duration_s)
+    flight: dict[str, Any] = {"seed": seed, "duration_s": duration_s, "dynamics": dynamics}
     if out is None:
-        return Run(run_scenario(loaded, seed=seed, duration_s=duration_s, dynamics=dynamics))
+        return Run(run_scenario(loaded, **flight, observers=observers))
     out_dir = Path(out)
-    from sna.errors import InputError
-
-    if out_dir.exists() and not out_dir.is_dir():
-        raise InputError(f"{out_dir}: the output must be a folder, and this is a file")
-    out_dir.mkdir(parents=True, exist_ok=True)
-    result = run_scenario(
-        loaded,
-        seed=seed,
-        duration_s=duration_s,
-        dynamics=dynamics,
-        log_path=out_dir / "run.mcap" if log else None,
-        observers=observers,
-        live=live,
-    )
-    tmp = out_dir / "result.json.part"
-    tmp.write_text(result.to_json_text(), encoding="utf-8")
-    os.replace(tmp, out_dir / "result.json")
-    return Run(result, out_dir)
+    run_id = run_id_of(loaded, seed, dynamics, duration_s)
+    with outputs.RunFolder(out_dir, run_id, force=force) as folder:  # locked, one run's files
+        log_path = folder.file(outputs.LOG_NAME) if log else None
+        result = run_scenario(loaded, **flight, log_path=log_path, observers=observers, live=live)
+        outputs.write_atomic(folder.file(outputs.RESULT_NAME), result.to_json_text())
+    return Run(result, out_dir, folder.moved)

@@ -14,9 +14,10 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from sna import __version__
+from sna import __version__, outputs
 from sna.errors import InputError
 from sna.registry import DYNAMICS
+from sna.terminal import EscapingStream
 
 __all__ = ["main"]
 
@@ -41,6 +42,9 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument("--duration", type=_positive_float, metavar="S", help="simulated seconds")
     run.add_argument("--dynamics", choices=DYNAMICS.kinds(), help="override the scenario's backend")
     run.add_argument("--no-log", action="store_true", help="do not write DIR/run.mcap")
+    run.add_argument(
+        "--force", action="store_true", help="move another run's outputs in DIR to DIR/previous/"
+    )
     run.add_argument(
         "--campaign-run",
         type=_non_negative_int,
@@ -85,6 +89,7 @@ def _build_parser() -> argparse.ArgumentParser:
     inspect.add_argument(
         "--recover", nargs=2, type=Path, metavar=("BROKEN", "FIXED"), help="rebuild a cut log"
     )
+    inspect.add_argument("--force", action="store_true", help="--recover: replace FIXED")
     inspect.set_defaults(handler=_cmd_inspect)
 
     plot = commands.add_parser("plot", help="draw a scenario file or a flown run folder (PNG)")
@@ -187,11 +192,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
     try:
         done = run(  # every check before anything is written, then the flight and its files
             loaded, seed=seed, duration_s=args.duration, dynamics=args.dynamics, out=out_dir,
-            log=not args.no_log, live=live,
+            log=not args.no_log, live=live, force=args.force,
         )  # fmt: skip
     finally:
         if live is not None:
             live.close()
+    if done.moved:
+        print(f"moved {', '.join(done.moved)} of another run to {out_dir / 'previous'}/")
     result = done.result
     print(format_run_summary(result, out_dir))
     return EXIT_OK
@@ -252,6 +259,14 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
     print(format_summary(result.summary))
     print(f"results   {out_dir / 'results.jsonl'}")
     print(f"report    {out_dir / 'report.md'}")
+    if result.rows and result.errors == len(result.rows):
+        first = next((row.get("error") for row in result.rows if row.get("error")), "")
+        print(
+            f"sna: error: every run of the campaign failed ({result.errors} error rows); "
+            f"the first: {first}",
+            file=sys.stderr,
+        )
+        return EXIT_INTERNAL
     return EXIT_OK
 
 
@@ -297,7 +312,7 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
     target: Path = args.target
     if target.is_dir():
-        log = target / "run.mcap"
+        log = target / outputs.LOG_NAME
         if not log.exists():
             part = log.with_name("run.mcap.part")
             hint = (
@@ -307,6 +322,7 @@ def _cmd_plot(args: argparse.Namespace) -> int:
             )
             raise InputError(f"{log}: no such file; sna plot RUN_DIR needs the run's log{hint}")
         out = args.out if args.out is not None else target / "plot.png"
+        outputs.check_same_run(log)
         written = plots.plot_run(log, out)
     else:
         from sna.paths.bezier import BezierPath
@@ -347,6 +363,15 @@ def _cmd_aircraft(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    saved = sys.stdout, sys.stderr
+    sys.stdout, sys.stderr = EscapingStream(sys.stdout), EscapingStream(sys.stderr)
+    try:
+        return _main(argv)
+    finally:
+        sys.stdout, sys.stderr = saved
+
+
+def _main(argv: list[str] | None) -> int:
     parser = _build_parser()
     args = parser.parse_args(argv)
     logging.basicConfig(

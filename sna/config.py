@@ -11,9 +11,11 @@ from __future__ import annotations
 
 from typing import Annotated, Any
 
-from pydantic import BaseModel, BeforeValidator, ConfigDict
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field
 
-__all__ = ["ConfigModel", "Vec2", "Vec3", "as_tuple"]
+from sna.limits import MAX_COORD_M
+
+__all__ = ["ConfigModel", "Coord", "Vec2", "Vec3", "as_tuple"]
 
 
 def as_tuple(value: Any) -> Any:
@@ -21,8 +23,10 @@ def as_tuple(value: Any) -> Any:
     return tuple(value) if isinstance(value, list) else value
 
 
-Vec2 = Annotated[tuple[float, float], BeforeValidator(as_tuple)]
-Vec3 = Annotated[tuple[float, float, float], BeforeValidator(as_tuple)]
+Coord = Annotated[float, Field(ge=-MAX_COORD_M, le=MAX_COORD_M)]
+"""A coordinate or offset in metres, bounded to a sane mission size (:mod:`sna.limits`)."""
+Vec2 = Annotated[tuple[Coord, Coord], BeforeValidator(as_tuple)]
+Vec3 = Annotated[tuple[Coord, Coord, Coord], BeforeValidator(as_tuple)]
 
 
 class ConfigModel(BaseModel):

@@ -14,6 +14,7 @@ __all__ = [
     "InputError",
     "LiveStreamError",
     "LogFileError",
+    "OutputError",
     "ScenarioError",
     "SimulationDiverged",
     "SnaError",
@@ -50,6 +51,12 @@ class LogFileError(InputError):
 
 class LiveStreamError(InputError):
     """A live-stream address that cannot be served (bad host, port in use)."""
+
+
+class OutputError(InputError):
+    """An output folder or file sna cannot write: a file in the way, a read-only file system,
+    a folder in use by another run, or earlier outputs of another run (see :mod:`sna.outputs`).
+    The user's environment, not a bug: exit code 2."""
 
 
 class CampaignError(InputError):

@@ -18,8 +18,9 @@ from typing import TYPE_CHECKING, Any
 
 from sna.aircraft import Aircraft, load_aircraft
 from sna.autopilot.gains import AutopilotGains, load_gains, load_kinematic_twin
-from sna.errors import AircraftFileError, InputError, ScenarioError
+from sna.errors import AircraftFileError, InputError, ScenarioError, TrimError
 from sna.guidance.scan import ScanParams, ScanWeave, WeaveFlight, weave_unflyable
+from sna.limits import check_run
 from sna.paths.bezier import BezierPath
 from sna.registry import DYNAMICS, SENSORS, STRATEGIES
 from sna.scenario import LoadedScenario, Scenario
@@ -42,6 +43,7 @@ __all__ = [
     "control_divider",
     "new_context",
     "prepare",
+    "run_id_of",
     "start_problem",
 ]
 
@@ -215,8 +217,38 @@ def _check_weave_and_crab(context: BuildContext) -> None:
 
 
 def build_backend(context: BuildContext) -> tuple[Any, Pilot]:
-    """The dynamics backend at the initial state and its pilot, by the registered factory."""
-    return DYNAMICS.get(context.dynamics).factory(context)
+    """The dynamics backend at the initial state and its pilot, by the registered factory. A
+    start where the aircraft does not trim is an input error (:class:`ScenarioError` with the
+    model's reason), not a crash or a ``diverged`` run."""
+    try:
+        return DYNAMICS.get(context.dynamics).factory(context)
+    except TrimError as error:
+        raise ScenarioError(
+            f"{context.loaded.path}: initial: the {context.aircraft.name} does not trim here: "
+            f"{error}"
+        ) from None
+
+
+def run_id_of(
+    loaded: LoadedScenario,
+    seed: int | None = None,
+    dynamics: str | None = None,
+    duration_s: float | None = None,
+) -> str:
+    """The identity (:func:`sna.outputs.run_identity`) of the run that ``run_scenario`` makes
+    with these arguments: what result.json's ``run_id`` and the log's metadata say."""
+    from sna.outputs import run_identity
+    from sna.sim.result import versions
+
+    scenario = loaded.scenario
+    return run_identity(
+        loaded.text,
+        loaded.overrides,
+        scenario.seed if seed is None else seed,
+        scenario.dynamics if dynamics is None else dynamics,
+        scenario.sim.duration_s if duration_s is None else duration_s,
+        versions(),
+    )
 
 
 @functools.cache
@@ -225,19 +257,21 @@ def _kinematic_checked(path: Path) -> bool:
     return True
 
 
-def prepare(loaded: LoadedScenario, seed: int | None = None) -> World:
-    """Every check a run makes before it flies (the aircraft and its files, rates, the world's
-    geometry and files, the strategy's map), so the command line can refuse bad input before it
+def prepare(
+    loaded: LoadedScenario,
+    seed: int | None = None,
+    dynamics: str | None = None,
+    duration_s: float | None = None,
+) -> World:
+    """Every check a run makes before it flies (bounds, the aircraft and its files, rates, the
+    world's geometry and files, the strategy's map, the weave, a start above the ground and
+    clear of obstacles, the trim there), so the command line can refuse bad input before it
     writes anything. Returns the world."""
-    context = new_context(loaded, seed)
+    check_run(loaded, duration_s)
+    context = new_context(loaded, seed, dynamics)
     control_divider(context)
     scenario = loaded.scenario
-    if context.dynamics == "jsbsim":  # the aircraft files load (one-line errors naming them)
-        from sna.dynamics.build import jsbsim_config
-        from sna.dynamics.jsbsim_fdm import JSBSimFDM
-
-        JSBSimFDM(jsbsim_config(context)).close()
-    else:
+    if context.dynamics != "jsbsim":
         _kinematic_checked(context.aircraft.gains_path)
     if scenario.avoidance.strategy != "none" and not scenario.sensors:
         raise ScenarioError(
@@ -248,6 +282,9 @@ def prepare(loaded: LoadedScenario, seed: int | None = None) -> World:
     problem = start_problem(context)
     if problem is not None:
         raise ScenarioError(f"{loaded.path}: {problem}")
+    if context.dynamics == "jsbsim":  # the aircraft files load and the start trims (~2 ms)
+        backend, _ = build_backend(context)
+        backend.close()
     check = STRATEGIES.get(scenario.avoidance.strategy).check
     if check is not None:
         check(context)  # e.g. the map strategies' obstacle matrix loads

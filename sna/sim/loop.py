@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING, Any
 
 from sna.errors import SimulationDiverged
 from sna.guidance.path_follower import FollowerParams, PathFollower
+from sna.limits import check_run
 from sna.scenario import LoadedScenario
 from sna.sim.build import (
     BuildContext,
@@ -37,6 +38,7 @@ from sna.sim.build import (
     build_weave,
     control_divider,
     new_context,
+    run_id_of,
     start_problem,
 )
 from sna.sim.observers import LogObserver, MetricsObserver, Observer
@@ -266,10 +268,12 @@ def _coverage_tracker(context: BuildContext, sensors: tuple[Sensor, ...]) -> Any
     mounts = [s.mount for s in sensors if s.mount is not None]
     if not mounts:
         return None
-    from sna.sensing.coverage import CoverageTracker
+    from sna.sensing.coverage import DEFAULT_NEAR_M, CoverageTracker
 
     spec = context.scenario.coverage
     far = mounts[0].max_range_m
+    if far <= DEFAULT_NEAR_M:
+        return None  # the corridor starts beyond the beam's reach: no coverage (null)
     return CoverageTracker(window_s=spec.window_s, width_m=spec.width_m, far_m=far, max_range_m=far)
 
 
@@ -313,19 +317,23 @@ def run_scenario(
     flight is the same without them. A diverging model ends the run with outcome ``diverged``;
     what happens in flight never raises.
     """
+    check_run(loaded, duration_s)
     context = new_context(loaded, seed, dynamics)
     duration_s = loaded.scenario.sim.duration_s if duration_s is None else duration_s
+    run_id = run_id_of(loaded, context.seed, context.dynamics, duration_s)
     problem = start_problem(context)
     if problem is not None:  # a campaign draw put an obstacle on the start: not flown
-        return _with(_bare_result(context, Outcome.INVALID_START, 0.0), message=problem)
+        bare = _bare_result(context, Outcome.INVALID_START, 0.0)
+        return _with(bare, message=problem, run_id=run_id)
     metrics = MetricsObserver()
     try:
         flight = Flight(context, *build_backend(context))
     except SimulationDiverged as error:
-        return _with(_bare_result(context, Outcome.DIVERGED, 0.0), message=str(error))
+        bare = _bare_result(context, Outcome.DIVERGED, 0.0)
+        return _with(bare, message=str(error), run_id=run_id)
     chain: list[Observer] = [metrics]
     if log_path is not None:
-        chain.append(LogObserver(log_path, live))
+        chain.append(LogObserver(log_path, live, run_id))
     flight.start(build_sensors(context), (*chain, *observers))
     table = flight.rate_table()
     advance = flight.advance
@@ -338,4 +346,8 @@ def run_scenario(
                 break
     except SimulationDiverged as error:
         flight.outcome, flight.message = Outcome.DIVERGED, str(error)
-    return flight.finish()
+    except BaseException:  # a bug or an interrupt: the log's .part stays as written
+        for observer in flight.observers:
+            observer.on_abort(flight)
+        raise
+    return _with(flight.finish(), run_id=run_id)

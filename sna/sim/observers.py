@@ -7,7 +7,8 @@ The loop knows no observer by type: it hands every :class:`Observer` the same ca
 - ``on_events(flight, events)`` with the strategy's detections, advisories and manoeuvres;
 - ``on_samples(flight, batch)`` with each sensor's samples of a step;
 - ``on_step(flight)`` after each dynamics step, once the loop's own checks have run;
-- ``on_finish(flight, result)`` with the result; it may return the result amended.
+- ``on_finish(flight, result)`` with the result; it may return the result amended;
+- ``on_abort(flight)`` instead, when the run stops on a bug or an interrupt.
 
 Each observer keeps its own rates (the log its topics' rates, the metrics the control rate).
 :class:`MetricsObserver` measures what ``result.json`` reports; :class:`LogObserver` writes the
@@ -58,6 +59,8 @@ class Observer(Protocol):
     def on_step(self, flight: Flight) -> None: ...
 
     def on_finish(self, flight: Flight, result: RunResult) -> RunResult: ...
+
+    def on_abort(self, flight: Flight) -> None: ...
 
 
 class MetricsObserver:
@@ -127,6 +130,9 @@ class MetricsObserver:
             self.coverage_n += 1
             self.coverage_sum += flight.scan_coverage
 
+    def on_abort(self, flight: Flight) -> None:
+        """Nothing to keep."""
+
     def tracking(self) -> tuple[float | None, float | None, float | None]:
         if self.n == 0:
             return None, None, None
@@ -195,8 +201,9 @@ class LogObserver:
     rates, every sensor's samples, the paths, the danger map when it changed, the obstacles,
     the events and the outcome."""
 
-    def __init__(self, log_path: Path, live: Any = None) -> None:
+    def __init__(self, log_path: Path, live: Any = None, run_id: str = "") -> None:
         self.log_path = log_path
+        self.run_id = run_id
         self.live = live
         """A :class:`sna.telemetry.live.LiveStream`: the log's writer hands it every message it
         writes (encoded once, two sinks), so the stream is this observer's second sink."""
@@ -233,15 +240,16 @@ class LogObserver:
         for sensor_id, extra in mounts[1:]:
             logger.add_range_sensor(sensor_id, extra.max_range_m)
             self._extra.add(sensor_id)
-        overrides = dict(loaded.overrides)
+        overrides = json.dumps(dict(loaded.overrides), sort_keys=True) if loaded.overrides else None
         logger.open(
             seed=flight.context.seed,
             scenario_name=loaded.scenario.name,
             scenario_text=loaded.text,
             scenario_file_name=loaded.path.name,
-            metadata=(
-                {"scenario_overrides": json.dumps(overrides, sort_keys=True)} if overrides else None
-            ),
+            metadata={
+                "run_id": self.run_id,
+                **({"scenario_overrides": overrides} if overrides else {}),
+            },
         )
         logger.log_path(
             0.0, "planned", PathKind.PLANNED, path_points(flight.path, flight.flight_up_m)
@@ -310,6 +318,11 @@ class LogObserver:
         )
         self.logger.close()
         return result
+
+    def on_abort(self, flight: Flight) -> None:
+        """Leave the log's ``.part`` as far as it was written (``sna inspect --recover``)."""
+        if self.logger is not None:
+            self.logger.abandon()
 
 
 def _log_state(logger: Any, flight: Flight) -> None:

@@ -68,6 +68,9 @@ class RunResult:
     versions: dict[str, str] = field(default_factory=versions)
     final_state: AircraftState | None = None
     message: str = ""
+    run_id: str = ""
+    """The run's identity (:func:`sna.outputs.run_identity`), also in its log: they belong
+    together."""
 
     def to_json(self) -> dict[str, Any]:
         """The result as a JSON-ready dict with stable, documented keys."""
@@ -92,6 +95,7 @@ class RunResult:
             "extra_path_m": finite_or_none(self.extra_path_m),
             "rejoin_error_m": finite_or_none(self.rejoin_error_m),
             "message": self.message,
+            "run_id": self.run_id,
             "versions": dict(self.versions),
         }
 
