@@ -20,6 +20,7 @@ from pathlib import Path
 
 from sna.autopilot.design import design_autopilot, kinematic_twin_response, plant
 from sna.autopilot.gains import save_gains
+from sna.autopilot.tecs import TecsLimits
 from sna.dynamics.jsbsim_fdm import FdmConfig, JSBSimFDM
 from sna.errors import TrimError
 
@@ -89,6 +90,9 @@ def design_text() -> str:
     gains, margins = design_autopilot(models, CONTROL_RATE_HZ, ff)
     twin = kinematic_twin_response(plant(models[TWIN_AIRSPEED_MPS], 1.0 / CONTROL_RATE_HZ), gains)
     twin.update(performance)
+    # the twin climbs as the autopilot lets the aircraft climb: the TECS's climb-rate limit
+    # caps the steady climb performance
+    twin["climb_max_mps"] = min(twin["climb_max_mps"], TecsLimits().climb_max_mps)
     record = [
         {
             "loop": m.loop,

@@ -509,8 +509,10 @@ SHAPES: dict[str, list[tuple[float, float]]] = {
 # below a third of the 60 Hz control rate's Nyquist-limited bandwidth and well inside the servo
 # bandwidth; the TECS pair a few times below the pitch loop (and the throttle below the motor
 # and propeller's spin-up, 0.15 s, so throttle does not chatter); the guidance loops about a
-# decade below the attitude loops. The height and speed loops are capped lower still: what they
-# command is a climb rate and an acceleration, and a slow outer loop is what keeps a large step
+# decade below the attitude loops (the course loop at 0.4 rad/s: the path following and the
+# avoidance's timing were tuned with that response, 0.39 rad/s before issue 12's turn
+# coordination let the margins allow twice as much). The height and speed loops are capped:
+# what they command is a climb rate and an acceleration, and a slow outer loop keeps a large step
 # from asking for more energy than the motor has (the limits in :mod:`sna.autopilot.tecs` do
 # the rest).
 CROSSOVER_CAP_RADPS = {
@@ -518,7 +520,7 @@ CROSSOVER_CAP_RADPS = {
     "pitch": 10.0,
     "energy": 1.5,
     "balance": 2.0,
-    "course": 0.8,
+    "course": 0.4,
     "altitude": 0.4,
     "airspeed": 0.4,
 }
