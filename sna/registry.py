@@ -139,6 +139,18 @@ SENSORS.register(
     config="sna.sensing.laser:LaserSpec",
     summary="the RS 400 laser range finder of Table 1: one beam along a boresight",
 )
+SENSORS.register(
+    "multibeam",
+    "sna.sensing.multibeam:MultibeamSensor.from_spec",
+    config="sna.sensing.multibeam:MultibeamSpec",
+    summary="a fan of fixed range beams (several RS 400-like range finders, round-robin)",
+)
+SENSORS.register(
+    "lidar",
+    "sna.sensing.lidar:LidarSensor.from_spec",
+    config="sna.sensing.lidar:LidarSpec",
+    summary="a scanning lidar: a horizontal fan swept at a rate, returns as a point cloud",
+)
 STRATEGIES.register(
     "none", "sna.avoidance.strategy:build_none", summary="never deviates (campaign baseline)"
 )

@@ -67,11 +67,14 @@ __all__ = [
     "LaserSample",
     "LaserSensor",
     "LaserSpec",
+    "NoiseDraws",
     "PerceivedSample",
     "SensorConfigError",
     "beam_direction_enu",
     "beam_origin_enu_m",
     "interpolate_pose",
+    "measure_ranges",
+    "noise_stream_name",
 ]
 
 RATE_MIN_HZ = 10.0
@@ -315,6 +318,66 @@ def _rim_directions(d: Vec3, half_angle: float, n: int) -> list[Vec3]:
             )
         )
     return out
+
+
+# ------------------------------------------------------------------- the model as arrays
+
+
+class NoiseDraws:
+    """The laser's random draws for sensors that take many samples at once: uniforms and
+    normals in blocks of 256 (first the block's uniforms, then its normals), exactly as
+    :class:`LaserRangeFinder` draws them one at a time, so a sample's numbers do not depend on
+    how many are taken per call."""
+
+    __slots__ = ("_pos", "_rng", "_u", "_z")
+
+    def __init__(self, rng: np.random.Generator) -> None:
+        self._rng = rng
+        self._pos = _BLOCK
+        self._u = np.empty(0)
+        self._z = np.empty(0)
+
+    def take(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """The next ``n`` (uniform, normal) pairs, as two arrays."""
+        us, zs = [], []
+        while n > 0:
+            if self._pos >= _BLOCK:
+                self._u = self._rng.random(_BLOCK)
+                self._z = self._rng.standard_normal(_BLOCK)
+                self._pos = 0
+            p = self._pos
+            m = min(n, _BLOCK - p)
+            us.append(self._u[p : p + m])
+            zs.append(self._z[p : p + m])
+            self._pos += m
+            n -= m
+        if not us:
+            return np.empty(0), np.empty(0)
+        return np.concatenate(us), np.concatenate(zs)
+
+
+def measure_ranges(
+    true_range_m: np.ndarray,
+    u: np.ndarray,
+    z: np.ndarray,
+    *,
+    max_range_m: float,
+    noise_sigma_m: float,
+    noise_clip_m: float,
+    dropout_probability: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Steps 2-4 of the measurement model (module docstring) for many exact ranges at once
+    (``inf`` = no return), with one uniform ``u`` and one normal ``z`` each: ``(measured_m,
+    dropped)``, NaN where there is no return or a dropout. The same arithmetic as
+    :meth:`LaserRangeFinder.sample` (the tests hold them equal)."""
+    r = np.asarray(true_range_m, dtype=float)
+    hit = np.isfinite(r)
+    dropped = hit & (u < dropout_probability)
+    noise = np.minimum(np.maximum(noise_sigma_m * z, -noise_clip_m), noise_clip_m)
+    with np.errstate(invalid="ignore"):
+        measured = np.minimum(np.maximum(r + noise, 0.0), max_range_m)
+    measured[~hit | dropped] = np.nan
+    return measured, dropped
 
 
 # -------------------------------------------------------------------------------------- sensor

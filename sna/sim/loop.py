@@ -259,8 +259,18 @@ def _coverage_tracker(context: BuildContext, sensors: tuple[Sensor, ...]) -> Any
     from sna.sensing.coverage import CoverageTracker
 
     spec = context.scenario.coverage
-    far = mounts[0].max_range_m
-    return CoverageTracker(window_s=spec.window_s, width_m=spec.width_m, far_m=far, max_range_m=far)
+    far = max(m.max_range_m for m in mounts)
+    if far <= 150.0:  # CoverageTracker's near_m
+        return None  # the 150 m-and-beyond corridor is out of reach: the metric does not apply
+    # room for every segment of the window (the laser's 200 Hz at least; fans and scanners more)
+    rate_hz = max(200.0, sum(getattr(s, "samples_per_s", 0.0) for s in sensors))
+    return CoverageTracker(
+        window_s=spec.window_s,
+        width_m=spec.width_m,
+        far_m=far,
+        max_range_m=far,
+        capacity=math.ceil(spec.window_s * rate_hz) + 1,
+    )
 
 
 def _bare_result(context: BuildContext, outcome: Outcome, t_s: float) -> RunResult:

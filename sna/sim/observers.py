@@ -184,9 +184,14 @@ class LogObserver:
         loaded = flight.context.loaded
         origin = loaded.scenario.origin
         mounts = [(s.id, s.mount) for s in flight.sensors if s.mount is not None]
+        # the first laser logs to /laser/...; every other range sensor to /<id>/...
+        lasers = [
+            (s.id, s.mount) for s in flight.sensors if s.mount is not None and s.kind == "laser"
+        ]
         mount: dict[str, Any] = {}
-        if mounts:
-            self._primary, first = mounts[0]
+        if lasers:
+            mounts.remove(lasers[0])
+            self._primary, first = lasers[0]
             offset, quat = laser_mount_flu(
                 first.offset_body_m, first.azimuth_rad, first.elevation_rad
             )
@@ -200,7 +205,7 @@ class LogObserver:
             origin=GeoOrigin(origin.lat_deg, origin.lon_deg, origin.alt_msl_m),
             **mount,
         )
-        for sensor_id, extra in mounts[1:]:
+        for sensor_id, extra in mounts:
             logger.add_range_sensor(sensor_id, extra.max_range_m)
             self._extra.add(sensor_id)
         overrides = dict(loaded.overrides)

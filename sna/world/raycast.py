@@ -708,6 +708,16 @@ def _cast_many_kernel(fa, ia, org, dirs, t, smax, out_r, out_id):
         out_id[n] = q
 
 
+@_jit
+def _cast_timed_kernel(fa, ia, org, dirs, ts, smax, out_r, out_id):
+    for n in range(org.shape[0]):
+        r, q = _cast_kernel(
+            fa, ia, org[n, 0], org[n, 1], org[n, 2], dirs[n, 0], dirs[n, 1], dirs[n, 2], ts[n], smax
+        )
+        out_r[n] = r
+        out_id[n] = q
+
+
 def compile_kernels() -> None:
     """Compile the beam kernels now (about 4 s on the 2-core machines) instead of at the first
     beam. Kernels are not cached on disk (``cache=False``: numba's file cache is not safe for
@@ -801,6 +811,26 @@ class Raycaster:
         out_r = np.empty(org.shape[0])
         out_id = np.empty(org.shape[0], dtype=np.int64)
         _cast_many_kernel(self._F, self._I, org, d, float(t_s), float(max_range_m), out_r, out_id)
+        return out_r, out_id
+
+    def cast_many_at(
+        self,
+        origins_enu_m: np.ndarray,
+        directions_enu: np.ndarray,
+        times_s: np.ndarray,
+        max_range_m: float = 360.0,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """As :meth:`cast_many`, each beam at its own sim time ``times_s[n]`` (moving obstacles
+        where they are at that time): a scanner's rays of one dynamics step in one call. The
+        directions must already be UNIT vectors (they are not normalized here)."""
+        org = np.ascontiguousarray(origins_enu_m, dtype=np.float64).reshape(-1, 3)
+        d = np.ascontiguousarray(directions_enu, dtype=np.float64).reshape(-1, 3)
+        ts = np.ascontiguousarray(times_s, dtype=np.float64).reshape(-1)
+        if org.shape != d.shape or ts.shape[0] != org.shape[0]:
+            raise ValueError("cast_many_at: origins, directions (n, 3) and times (n,) must agree")
+        out_r = np.empty(org.shape[0])
+        out_id = np.empty(org.shape[0], dtype=np.int64)
+        _cast_timed_kernel(self._F, self._I, org, d, ts, float(max_range_m), out_r, out_id)
         return out_r, out_id
 
 
