@@ -175,6 +175,7 @@ class LogObserver:
         self._logged_map_version = -1
         self._primary: str | None = None
         self._extra: set[str] = set()
+        self._batched: dict[str, int] = {}
 
     def on_start(self, flight: Flight) -> None:
         """Open the log: the run's metadata, the planned path and the obstacles."""
@@ -208,6 +209,12 @@ class LogObserver:
         for sensor_id, extra in mounts:
             logger.add_range_sensor(sensor_id, extra.max_range_m)
             self._extra.add(sensor_id)
+        # fans and scanners: all their returns as clouds, their beams together
+        self._batched = {
+            s.id: len(getattr(s, "mounts", (s.mount,)))
+            for s in flight.sensors
+            if s.id in self._extra and s.kind != "laser"
+        }
         overrides = dict(loaded.overrides)
         logger.open(
             seed=flight.context.seed,
@@ -246,6 +253,8 @@ class LogObserver:
                 logger.log_laser(
                     sample.t_s, sample.range_m if hit else math.nan, hit, sample.point_enu_m
                 )
+        elif batch.sensor_id in self._batched:
+            logger.log_range_batch(batch.sensor_id, batch.samples, self._batched[batch.sensor_id])
         elif batch.sensor_id in self._extra:
             for sample in batch.samples:
                 logger.log_range_sensor(batch.sensor_id, sample)

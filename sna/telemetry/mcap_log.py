@@ -20,6 +20,7 @@ works on truncated files and stops cleanly at the first unreadable record.
 
 from __future__ import annotations
 
+import collections
 import importlib.metadata
 import logging
 import math
@@ -178,6 +179,7 @@ class RunLogger:
         self._hits: list[tuple[float, float, float]] = []
         self._extra_hits: dict[str, list[tuple[float, ...]]] = {}
         self._extra_range_m: dict[str, float] = {}
+        self._extra_last: dict[str, collections.deque[Any]] = {}
         self._outcome: dict[str, str] | None = None
         self._reuse: dict[str, Any] = {}  # per-topic messages refilled in place
         self.message_count = 0
@@ -468,6 +470,44 @@ class RunLogger:
             o, d = sample.origin_enu_m, sample.direction_enu
             end = (o[0] + length * d[0], o[1] + length * d[1], o[2] + length * d[2])
             self._write(key, tp.world_beam_scene(sensor_id, o, end, hit, t_ns), t_ns)
+        key = f"{sensor_id}.hits"
+        if hits and self._take(key, t_ns):
+            self._write(key, tp.hits_cloud(np.array(hits), t_ns), t_ns)
+            hits.clear()
+
+    def log_range_batch(self, sensor_id: str, samples: Sequence[Any], beams: int = 1) -> None:
+        """One step's samples of a fan or a scanner added with :meth:`add_range_sensor`: every
+        return into the ``/<id>/hits`` point cloud, the nearest return of the step on
+        ``/<id>/range``, and the latest ``beams`` samples' beams as lines (a fan's N beams, a
+        scanner's current ray) on ``/scene/<id>_beam``, each topic at its rate."""
+        if not samples:
+            return
+        hits = self._extra_hits[sensor_id]
+        hits.extend(
+            tuple(float(v) for v in s.point_enu_m) for s in samples if s.range_m is not None
+        )
+        shown = self._extra_last.get(sensor_id)
+        if shown is None or shown.maxlen != beams:
+            shown = self._extra_last[sensor_id] = collections.deque(maxlen=beams)
+        shown.extend(samples)
+        last = samples[-1]
+        t_ns = self.epoch_ns + round(last.t_s * 1e9)
+        key = f"{sensor_id}.range"
+        if self._take(key, t_ns):
+            ranges = [s.range_m for s in samples if s.range_m is not None]
+            near = min(ranges) if ranges else math.nan
+            self._write(key, tp.laser_range(last.t_s, near, bool(ranges), t_ns), t_ns)
+        key = f"{sensor_id}.beam"
+        if self._take(key, t_ns):
+            far = self._extra_range_m[sensor_id]
+            origins = [s.origin_enu_m for s in shown]
+            ends = [
+                tuple(o + (far if s.range_m is None else s.range_m) * d
+                      for o, d in zip(s.origin_enu_m, s.direction_enu, strict=True))
+                for s in shown
+            ]  # fmt: skip
+            hit = [s.range_m is not None for s in shown]
+            self._write(key, tp.world_beams_scene(sensor_id, origins, ends, hit, t_ns), t_ns)
         key = f"{sensor_id}.hits"
         if hits and self._take(key, t_ns):
             self._write(key, tp.hits_cloud(np.array(hits), t_ns), t_ns)

@@ -534,6 +534,18 @@ def world_beam_scene(
     return update
 
 
+def world_beams_scene(
+    entity_id: str, origins_enu_m: Any, ends_enu_m: Any, has_return: Any, t_ns: int
+) -> SceneUpdate:
+    """Several beams of one sensor (a fan, a scanner's latest rays) as lines from each origin
+    to each end in the world frame, one entity; a beam with a return in the hit colour."""
+    update = SceneUpdate()
+    entity = _entity(update, entity_id, WORLD_FRAME, t_ns)
+    for origin, end, hit in zip(origins_enu_m, ends_enu_m, has_return, strict=True):
+        _line(entity, np.array((origin, end), dtype=float), "beam_hit" if hit else "beam_miss", 2.0)
+    return update
+
+
 def hits_cloud(points_enu_m: np.ndarray, t_ns: int) -> PointCloud:
     """Laser returns, shape (N, 3) in the world frame, as a float32 x, y, z point cloud."""
     msg = PointCloud(frame_id=WORLD_FRAME, point_stride=12, fields=_XYZ_FIELDS)
