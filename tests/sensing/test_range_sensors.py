@@ -297,7 +297,10 @@ BAD = {
     "lidar": [
         ("fov_deg = 400.0", "sensors[1].fov_deg: must be <= 360, got 400"),
         ("resolution_deg = 0.0", "sensors[1].resolution_deg: must be between 0.05 and 45, got 0"),
-        ("points_per_s = 1e6", "sensors[1].points_per_s: must be between 10 and 50000, got 1000000"),
+        (
+            "points_per_s = 1e6",
+            "sensors[1].points_per_s: must be between 10 and 50000, got 1000000",
+        ),
         ("max_range_m = -5.0", "sensors[1].max_range_m: must be > 0, got -5"),
         ('fov_deg = "wide"', "sensors[1].fov_deg: must be a number"),
     ],

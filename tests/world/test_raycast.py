@@ -395,3 +395,24 @@ def test_compile_kernels_leaves_compiled_signatures() -> None:
     separation.compile_kernels()
     assert raycast._cast_kernel.signatures and raycast._cast_many_kernel.signatures
     assert separation._min_sep_kernel.signatures
+
+
+def test_cast_many_at_casts_each_beam_at_its_own_time(world_factory, beam_factory) -> None:
+    """Against cast_range beam by beam, with moving obstacles (a ball crossing the beams)."""
+    w = world_factory(32, 30, terrain=False)
+    ball = Sphere(77, (-40.0, 120.0, 60.0), 4.0, motion=ConstantVelocity((20.0, 0.0, 0.0)))
+    w = World((*w.obstacles, ball), ground=w.ground)
+    rc = Raycaster(w)
+    rng = np.random.default_rng(32)
+    beams = [beam_factory(rng) for _ in range(40)]
+    beams += [(np.array([0.0, 0.0, 60.0]), np.array([0.0, 1.0, 0.0]))] * 40
+    org = np.array([b[0] for b in beams])
+    dirs = np.array([unit_vector(b[1]) for b in beams])
+    times = np.linspace(0.0, 4.0, len(beams))
+    r, ids = rc.cast_many_at(org, dirs, times, 300.0)
+    for k, (o, d) in enumerate(zip(org, dirs, strict=True)):
+        r1, id1 = rc.cast_range(*o.tolist(), *d.tolist(), float(times[k]), 300.0)
+        assert ids[k] == id1
+        assert r[k] == r1
+    assert 77 in ids.tolist()  # the ball is on the beam only for a while
+    assert not np.all(ids[40:] == 77)
