@@ -18,6 +18,8 @@ if TYPE_CHECKING:  # pragma: no cover
     from sna.dynamics.kinematic import KinematicAircraft, KinematicCommand
     from sna.sensing.base import Sensor
     from sna.sensing.laser import LaserSensor
+    from sna.sensing.lidar import LidarSensor
+    from sna.sensing.multibeam import MultibeamSensor
     from sna.sim.observers import LogObserver, MetricsObserver, Observer
 
     def _conforms(
@@ -30,12 +32,14 @@ if TYPE_CHECKING:  # pragma: no cover
         mapped: DistanceTransformStrategy,
         combined: CombinedStrategy,
         laser: LaserSensor,
+        fan: MultibeamSensor,
+        lidar: LidarSensor,
         metrics: MetricsObserver,
         log: LogObserver,
     ) -> None:
         dynamics: tuple[Dynamics[SurfaceCommand], Dynamics[KinematicCommand]] = (fdm, twin)
         pilots: tuple[Pilot, ...] = (autopilot, kinematic_pilot)
         strategies: tuple[Strategy, ...] = (none, adapted, mapped, combined)
-        sensors: tuple[Sensor, ...] = (laser,)
+        sensors: tuple[Sensor, ...] = (laser, fan, lidar)
         observers: tuple[Observer, ...] = (metrics, log)
         del dynamics, pilots, strategies, sensors, observers
