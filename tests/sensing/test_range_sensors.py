@@ -329,3 +329,15 @@ def test_bad_config_is_one_line_naming_the_field(
     out = tmp_path / "out"
     assert main(["run", str(path), "--out", str(out)]) == 2
     assert not out.exists()
+
+
+@pytest.mark.parametrize(("max_range_m", "applies"), [(100.0, False), (250.0, True)])
+def test_scan_coverage_is_null_when_no_sensor_reaches_the_corridor(
+    max_range_m: float, applies: bool
+) -> None:
+    text = scenario("lidar", laser=False, duration=15.0, strategy="none")
+    text = text.replace("max_range_m = 250.0", f"max_range_m = {max_range_m}")
+    result = run_scenario(loaded_from(text))
+    assert (result.mean_scan_coverage is not None) is applies
+    if applies:
+        assert 0.5 < result.mean_scan_coverage <= 1.0
