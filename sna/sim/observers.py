@@ -211,6 +211,7 @@ class LogObserver:
         self._logged_map_version = -1
         self._primary: str | None = None
         self._extra: set[str] = set()
+        self._batched: dict[str, int] = {}
 
     def on_start(self, flight: Flight) -> None:
         """Open the log: the run's metadata, the planned path and the obstacles."""
@@ -220,9 +221,14 @@ class LogObserver:
         loaded = flight.context.loaded
         origin = loaded.scenario.origin
         mounts = [(s.id, s.mount) for s in flight.sensors if s.mount is not None]
+        # the first laser logs to /laser/...; every other range sensor to /<id>/...
+        lasers = [
+            (s.id, s.mount) for s in flight.sensors if s.mount is not None and s.kind == "laser"
+        ]
         mount: dict[str, Any] = {}
-        if mounts:
-            self._primary, first = mounts[0]
+        if lasers:
+            mounts.remove(lasers[0])
+            self._primary, first = lasers[0]
             offset, quat = laser_mount_flu(
                 first.offset_body_m, first.azimuth_rad, first.elevation_rad
             )
@@ -237,9 +243,15 @@ class LogObserver:
             live=self.live,
             **mount,
         )
-        for sensor_id, extra in mounts[1:]:
+        for sensor_id, extra in mounts:
             logger.add_range_sensor(sensor_id, extra.max_range_m)
             self._extra.add(sensor_id)
+        # fans and scanners: all their returns as clouds, their beams together
+        self._batched = {
+            s.id: len(getattr(s, "mounts", (s.mount,)))
+            for s in flight.sensors
+            if s.id in self._extra and s.kind != "laser"
+        }
         overrides = json.dumps(dict(loaded.overrides), sort_keys=True) if loaded.overrides else None
         logger.open(
             seed=flight.context.seed,
@@ -279,6 +291,8 @@ class LogObserver:
                 logger.log_laser(
                     sample.t_s, sample.range_m if hit else math.nan, hit, sample.point_enu_m
                 )
+        elif batch.sensor_id in self._batched:
+            logger.log_range_batch(batch.sensor_id, batch.samples, self._batched[batch.sensor_id])
         elif batch.sensor_id in self._extra:
             for sample in batch.samples:
                 logger.log_range_sensor(batch.sensor_id, sample)
