@@ -314,7 +314,7 @@ class DistanceTransformStrategy(BaseStrategy):
         self._s_a = 0.0
         self._poly: NDArray[np.float64] = np.empty((0, 2))
         self._poly_s: NDArray[np.float64] = np.empty(0)
-        self._set_path(original_path)
+        self.set_path(original_path)
         self._trigger: _Trigger | None = None
         self._due = False
         self._next_replan_s = -math.inf
@@ -359,7 +359,7 @@ class DistanceTransformStrategy(BaseStrategy):
         return norm, self.spec.origin_enu_m, self.spec.cell_m
 
     # ------------------------------------------------------------------------- internals
-    def _set_path(self, path: BezierPath) -> None:
+    def set_path(self, path: BezierPath) -> None:
         self.path = path
         self._hint = None
         self._s_a = 0.0
@@ -367,7 +367,7 @@ class DistanceTransformStrategy(BaseStrategy):
         self._poly_s = np.linspace(0.0, path.length_m, count + 1)
         self._poly = path.position(self._poly_s)
 
-    def _near_path_ahead(
+    def near_path_ahead(
         self, points_en_m: NDArray[np.float64], within_m: float | None = None
     ) -> bool:
         """True when a point lies within ``within_m`` (default ``conflict_m``) of the current
@@ -407,7 +407,7 @@ class DistanceTransformStrategy(BaseStrategy):
             return None
         return float(s[inside][bad[0]])
 
-    def _map_sample(self, sample: PerceivedSample) -> NDArray[np.int64]:
+    def map_sample(self, sample: PerceivedSample) -> NDArray[np.int64]:
         """Occupancy + EDT update; returns the newly occupied cells."""
         t0 = time.perf_counter()
         changes = self.grid.integrate(sample)
@@ -438,7 +438,7 @@ class DistanceTransformStrategy(BaseStrategy):
         keep = aircraft.t_s - self.config.track_memory_s
         self._tracks = tuple(tr for tr in self._tracks if tr.last_t_s >= keep)
 
-    def _note_trigger(self, ret: ObstacleReturn, track_id: int, aircraft: AircraftState) -> None:
+    def note_trigger(self, ret: ObstacleReturn, track_id: int, aircraft: AircraftState) -> None:
         if self._trigger is None:
             cp = self.reference.closest_point((aircraft.east_m, aircraft.north_m), self._ref_hint)
             self._ref_hint = cp
@@ -455,7 +455,7 @@ class DistanceTransformStrategy(BaseStrategy):
             self._ta_tracks.add(track_id)
         self._due = True
 
-    def _close_record(self, t_s: float) -> None:
+    def close_record(self, t_s: float) -> None:
         if self._record is None:
             return
         t0, category, side, drift_deg = self._record
@@ -477,7 +477,7 @@ class DistanceTransformStrategy(BaseStrategy):
             return cfg.default_side.value
         return Direction.RIGHT.value if kappa > 0.0 else Direction.LEFT.value
 
-    def _replan_now(self, aircraft: AircraftState, side: str | None) -> ReplanResult:
+    def replan_now(self, aircraft: AircraftState, side: str | None) -> ReplanResult:
         t0 = time.perf_counter()
         result = replan(
             self.edt.distance_cells(),
@@ -491,7 +491,7 @@ class DistanceTransformStrategy(BaseStrategy):
         self.last_replan = result
         return result
 
-    def _accept(
+    def accept_replan(
         self,
         result: ReplanResult,
         aircraft: AircraftState,
@@ -507,7 +507,7 @@ class DistanceTransformStrategy(BaseStrategy):
         trig = self._trigger
         if trig is not None:
             category = self.config.table.classify(trig.distance_m)
-        self._close_record(t)
+        self.close_record(t)
         if detection and trig is not None and category is not None:
             self._pending_events.append(
                 Detection(
@@ -529,7 +529,7 @@ class DistanceTransformStrategy(BaseStrategy):
         drift_deg = math.degrees(math.atan2(abs(result.max_offset_m), result.junction_s_m / 2.0))
         self._record = (t, category, side, drift_deg)
         self._junction_s_m = result.junction_s_m
-        self._set_path(result.path)
+        self.set_path(result.path)
         self._trigger = None
         self._due = False
         self.replans += 1
@@ -603,30 +603,82 @@ class DistanceTransformStrategy(BaseStrategy):
         self._ref_hint = None
         if path is not self.original:
             self._pending_path = path
-        self._set_path(path)
+        self.set_path(path)
         return path
 
     # ------------------------------------------------------------------------- Strategy
+    # ------------------------------------------------- what the combined strategy uses
+    def take_pending_path(self) -> BezierPath | None:
+        """The path queued for the follower (the offline plan at start), handed over once."""
+        path, self._pending_path = self._pending_path, None
+        return path
+
+    def take_events(self) -> tuple[Event, ...]:
+        """The events queued since the last call, handed over once."""
+        events = tuple(self._pending_events)
+        self._pending_events.clear()
+        return events
+
+    @property
+    def detour_active(self) -> bool:
+        """True while a replanned detour is being flown (its record is open)."""
+        return self._record is not None
+
+    def cancel_detour(self, t_s: float) -> None:
+        """Close the detour record at ``t_s`` and drop a pending replan trigger (another part
+        takes the lateral control)."""
+        self.close_record(t_s)
+        self._due = False
+        self._trigger = None
+
+    def note_track_noticed(
+        self, ret: ObstacleReturn, track_id: int, aircraft: AircraftState
+    ) -> None:
+        """A return of ``track_id`` whose TA was given elsewhere: remember it and trigger a
+        replan on it."""
+        self._ta_tracks.add(track_id)
+        self.note_trigger(ret, track_id, aircraft)
+
+    def replan_allowed(self, t_s: float) -> bool:
+        """True when the rate limit of replans allows one at ``t_s``."""
+        return t_s >= self._next_replan_s
+
+    def replan_for_handover(
+        self, aircraft: AircraftState, side: str | None
+    ) -> tuple[ReplanResult, float]:
+        """Replan now from ``aircraft`` (on ``side`` when the config picks the side by the
+        path's curvature): the result and the distance to the first conflict on the reference
+        path (NaN without one). Starts the replan rate limit; counts a failure."""
+        cp = self.reference.closest_point((aircraft.east_m, aircraft.north_m), self._ref_hint)
+        self._ref_hint = cp
+        s_conf = self.path_conflict(self.reference, cp.s_m, self.config.conflict_horizon_m)
+        distance = math.nan if s_conf is None else s_conf - cp.s_m
+        self._next_replan_s = aircraft.t_s + self.config.min_replan_interval_s
+        result = self.replan_now(aircraft, side if self.config.side_by_curvature else None)
+        if not result.found:
+            self.replan_failures += 1
+        return result, distance
+
     def on_sample(self, sample: PerceivedSample, aircraft: AircraftState) -> None:
         """Map the perceived sample; a newly occupied cell near the path ahead makes a replan
         due (and raises a TA)."""
-        new = self._map_sample(sample)
+        new = self.map_sample(sample)
         tracked = self._track_return(sample)
         if (
             tracked is not None
             and new.shape[0]
-            and self._near_path_ahead(self.spec.centers_enu_m(new))
+            and self.near_path_ahead(self.spec.centers_enu_m(new))
         ):
-            self._note_trigger(tracked[0], tracked[1], aircraft)
+            self.note_trigger(tracked[0], tracked[1], aircraft)
 
-    def _track(self, aircraft: AircraftState) -> None:
+    def track(self, aircraft: AircraftState) -> None:
         cp = self.path.closest_point((aircraft.east_m, aircraft.north_m), self._hint)
         self._hint = cp
         self._s_a = cp.s_m
         if self._record is not None and cp.s_m >= self._junction_s_m:
-            self._close_record(aircraft.t_s)
+            self.close_record(aircraft.t_s)
 
-    def _due_replan(self, aircraft: AircraftState) -> BezierPath | None:
+    def due_replan(self, aircraft: AircraftState) -> BezierPath | None:
         """Rate-limited replan when one is due and the path ahead still conflicts."""
         if not self._due or aircraft.t_s < self._next_replan_s:
             return None
@@ -636,21 +688,21 @@ class DistanceTransformStrategy(BaseStrategy):
             self._trigger = None
             return None
         self._next_replan_s = aircraft.t_s + self.config.min_replan_interval_s
-        result = self._replan_now(aircraft, self._side(aircraft))
+        result = self.replan_now(aircraft, self._side(aircraft))
         if not result.found:
             self.replan_failures += 1
             _log.debug("replan at t = %.2f s failed: %s", aircraft.t_s, result.status.value)
             return None
-        return self._accept(result, aircraft, detection=True)
+        return self.accept_replan(result, aircraft, detection=True)
 
     def update(self, aircraft: AircraftState) -> Decision:
         """Track the aircraft on the current path, close a passed replan record, replan when
         due (at most once per ``min_replan_interval_s``)."""
-        self._track(aircraft)
+        self.track(aircraft)
         self._forget_tracks(aircraft)
         path = self._pending_path
         self._pending_path = None
-        new = self._due_replan(aircraft)
+        new = self.due_replan(aircraft)
         if new is not None:
             path = new
         events = tuple(self._pending_events)
@@ -659,7 +711,7 @@ class DistanceTransformStrategy(BaseStrategy):
 
     def finish(self, t_s: float) -> tuple[Event, ...]:
         """Close the open replan record at ``t_s``."""
-        self._close_record(t_s)
+        self.close_record(t_s)
         events = tuple(self._pending_events)
         self._pending_events.clear()
         return events
@@ -691,8 +743,7 @@ class CombinedStrategy(BaseStrategy):
         self.mode = _Mode.ADAPTED
         self.handovers = 0
         self._drift_since_s = math.nan
-        self._pending_path: BezierPath | None = self.map._pending_path
-        self.map._pending_path = None
+        self._pending_path: BezierPath | None = self.map.take_pending_path()
 
     @property
     def initial_path(self) -> BezierPath:
@@ -716,7 +767,7 @@ class CombinedStrategy(BaseStrategy):
     def on_sample(self, sample: PerceivedSample, aircraft: AircraftState) -> None:
         """Map the sample, then let the adapted manager classify it (a drift on a return that
         the flown replanned path already clears is suppressed)."""
-        new = self.map._map_sample(sample)
+        new = self.map.map_sample(sample)
         if sample.range_m is None:
             return  # no return: the manager ignores it, and a miss never occupies a cell
         before = self.adapted.state
@@ -727,21 +778,18 @@ class CombinedStrategy(BaseStrategy):
             if drift:
                 ret = perceive_return(sample, self.map.config.detection)
                 hit = None if ret is None else np.array([ret.hit_enu_m[:2]])
-                if hit is not None and self.map._near_path_ahead(hit, self.map.config.threat_m):
+                if hit is not None and self.map.near_path_ahead(hit, self.map.config.threat_m):
                     # a threat to the flown path: the immediate drift takes over again
-                    self.map._close_record(aircraft.t_s)
-                    self.map._due = False
-                    self.map._trigger = None
+                    self.map.cancel_detour(aircraft.t_s)
                     self.mode = _Mode.ADAPTED
                 else:
                     self.adapted.state = self._suppressed(before, after)
-            elif new.shape[0] and self.map._near_path_ahead(self.map.spec.centers_enu_m(new)):
+            elif new.shape[0] and self.map.near_path_ahead(self.map.spec.centers_enu_m(new)):
                 ret = perceive_return(sample, self.map.config.detection)
                 track_id = next((tr.id for tr in after.tracks if tr.last_t_s == sample.t_s), None)
                 if ret is not None and track_id is not None:
                     # the adapted manager's track (one tracker): it gave the TA already
-                    self.map._ta_tracks.add(track_id)
-                    self.map._note_trigger(ret, track_id, aircraft)
+                    self.map.note_track_noticed(ret, track_id, aircraft)
 
     @staticmethod
     def _suppressed(before: AvoidanceState, after: AvoidanceState) -> AvoidanceState:
@@ -773,20 +821,14 @@ class CombinedStrategy(BaseStrategy):
             return None
         if math.isnan(self._drift_since_s):
             self._drift_since_s = st.record_start_s
-        if aircraft.t_s < m._next_replan_s:
+        if not m.replan_allowed(aircraft.t_s):
             return None
         early = aircraft.t_s < self._drift_since_s + m.config.handover_delay_s
         if early and not st.replan_requested:  # a drift that cannot clear replans at once
             return None
-        cp = m.reference.closest_point((aircraft.east_m, aircraft.north_m), m._ref_hint)
-        m._ref_hint = cp
-        s_conf = m.path_conflict(m.reference, cp.s_m, m.config.conflict_horizon_m)
-        distance = math.nan if s_conf is None else s_conf - cp.s_m
-        m._next_replan_s = aircraft.t_s + m.config.min_replan_interval_s
         side = None if st.side is None else st.side.value
-        result = m._replan_now(aircraft, side if m.config.side_by_curvature else None)
+        result, distance = m.replan_for_handover(aircraft, side)
         if not result.found:
-            m.replan_failures += 1
             return None
         # close the drift record, hand the lateral control to the map
         events = list(st.pending_events)
@@ -801,7 +843,7 @@ class CombinedStrategy(BaseStrategy):
                     math.degrees(st.drift_rad),
                 )
             )
-        path = m._accept(
+        path = m.accept_replan(
             result, aircraft, detection=False, distance_m=distance, category=st.category
         )
         self.adapted.state = replace(
@@ -835,19 +877,18 @@ class CombinedStrategy(BaseStrategy):
                 path = new
             elif out.path is not None:
                 path = out.path
-                m._set_path(out.path)
-            m._track(aircraft)
+                m.set_path(out.path)
+            m.track(aircraft)
         else:
             out = self.adapted.update(aircraft)
-            m._track(aircraft)
-            new = m._due_replan(aircraft)
+            m.track(aircraft)
+            new = m.due_replan(aircraft)
             if new is not None:
                 path = new
-            elif m._record is None:
+            elif not m.detour_active:
                 # the replanned detour is passed: the adapted manager flies the rest
                 self.mode = _Mode.ADAPTED
-        events = out.events + tuple(m._pending_events)
-        m._pending_events.clear()
+        events = out.events + m.take_events()
         return Decision(path, out.altitude_offset_m, events)
 
     def finish(self, t_s: float) -> tuple[Event, ...]:

@@ -16,13 +16,13 @@ Contract with the loop (the only place that knows time):
 
 Strategies: ``none`` (:class:`NoAvoidance`) and ``adapted_path`` (:class:`AdaptedPathStrategy`,
 section IV.A). ``distance_transform`` and ``combined`` (IV.B, the map and replanning) implement the
-same :class:`Strategy` protocol in their own modules; :class:`StrategyKind` names all four.
+same :class:`Strategy` protocol in their own modules; :data:`sna.registry.STRATEGIES` names them
+all (the one list of strategies: the schema, the CLI and campaigns read it).
 """
 
 from __future__ import annotations
 
 import math
-from enum import StrEnum
 from typing import TYPE_CHECKING, Any, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
@@ -60,22 +60,12 @@ __all__ = [
     "Event",
     "NoAvoidance",
     "Strategy",
-    "StrategyKind",
     "adapted_path_config",
     "build_adapted_path",
     "build_none",
     "event_to_json",
     "events_to_json",
 ]
-
-
-class StrategyKind(StrEnum):
-    """The scenario's ``avoidance.strategy`` values."""
-
-    NONE = "none"
-    ADAPTED_PATH = "adapted_path"
-    DISTANCE_TRANSFORM = "distance_transform"
-    COMBINED = "combined"
 
 
 class Decision(NamedTuple):

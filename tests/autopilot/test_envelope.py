@@ -137,10 +137,10 @@ def test_course_steps_are_coordinated(
 ) -> None:
     """Issue 12, item 5: |β| <= 5° in autopilot manoeuvres (yaw damper, sideslip feedback and
     aileron-rudder interconnect of :mod:`sna.autopilot.design`). Before: 11.7° at 15.3 m/s in a
-    90° course step (4.0° after). Not met at the edge: at 1.2 Vs (12.7 m/s with no payload, 14.2 m/s at
-    MTOW) the peak is 6.1° / 5.1° and the 1 s mean 5.1° / 4.2° (the adverse yaw grows with
-    the lift coefficient, and the coordination is designed at 15.3 and 20 m/s); there the test
-    holds the 1 s mean to 5.5°, a known gap, not the goal."""
+    90° course step (4.0° after). Not met at the edge: at 1.2 Vs (12.7 m/s with no payload,
+    14.2 m/s at MTOW) the peak is 6.1° / 5.1° and the 1 s mean 5.1° / 4.2° (the adverse yaw
+    grows with the lift coefficient, and the coordination is designed at 15.3 and 20 m/s);
+    there the test holds the 1 s mean to 5.5°, a known gap, not the goal."""
     airspeed = _speed(speed, payload_kg)
     step = math.radians(course_step_deg)
     run = fly(

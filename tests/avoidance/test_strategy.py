@@ -19,7 +19,6 @@ from sna.avoidance.strategy import (
     Decision,
     NoAvoidance,
     Strategy,
-    StrategyKind,
     events_to_json,
 )
 from sna.dynamics.interface import AircraftState
@@ -274,17 +273,10 @@ def test_events_to_json_has_the_result_keys(fig7: Flight) -> None:
     assert '"time_to_go_s": null' in text  # static obstacles: no time to go
 
 
-def test_strategy_kinds_name_the_four_strategies() -> None:
-    assert [k.value for k in StrategyKind] == [
-        "none",
-        "adapted_path",
-        "distance_transform",
-        "combined",
-    ]
-    # both implementations satisfy the protocol (on_sample, update, finish)
-    assert isinstance(NoAvoidance(), Strategy)
-    assert isinstance(AdaptedPathStrategy(FIG7_PATH), Strategy)
-    assert not isinstance(object(), Strategy)
+def test_the_registry_names_the_four_strategies() -> None:
+    from sna.registry import STRATEGIES
+
+    assert STRATEGIES.kinds() == ("none", "adapted_path", "distance_transform", "combined")
 
 
 def test_fig7_with_the_kinematic_twin_and_the_path_follower() -> None:
