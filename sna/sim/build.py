@@ -74,6 +74,10 @@ class BuildContext:
     def scenario(self) -> Scenario:
         return self.loaded.scenario
 
+    def gains_twin_climb_max_mps(self) -> float:
+        """The kinematic twin's climb-rate limit from the aircraft's gains file (m/s)."""
+        return float(load_kinematic_twin(self.aircraft.gains_path)["climb_max_mps"])
+
     def raycaster(self) -> Raycaster:
         """One ray caster over the world, shared by every range sensor of the run."""
         if self._raycaster is None:
@@ -160,9 +164,15 @@ def _terrain_guarded(strategy: Strategy, context: BuildContext) -> Strategy:
         TerrainGuardedStrategy,
     )
 
+    # the climb the autopilot flies: the TECS climb-rate limit (the twin is held below it too);
+    # the guard plans at 80 % of it, keeping the rest for the altitude loop's lag
+    from sna.autopilot.tecs import TecsLimits
+
+    climb_mps = min(TecsLimits().climb_max_mps, context.gains_twin_climb_max_mps())
     config = TerrainGuardConfig(
         clearance_m=spec.clearance_m + 10.0,  # 10 m for the altitude loop's tracking
-        plan_climb_rate_mps=min(spec.climb_rate_mps, 3.8),
+        plan_climb_rate_mps=min(spec.climb_rate_mps, 0.8 * climb_mps),
+        climb_performance_mps=climb_mps,
     )
     mission_up_m = scenario.path.alt_msl_m - scenario.origin.alt_msl_m
     guard = TerrainGuard(TerrainDatabase(context.world), mission_up_m, config)

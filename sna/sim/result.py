@@ -14,7 +14,11 @@ from typing import Any
 from sna import __version__
 from sna.dynamics.interface import AircraftState
 
-__all__ = ["Outcome", "RunResult", "finite_or_none", "versions"]
+__all__ = ["RESULT_FORMAT_VERSION", "Outcome", "RunResult", "finite_or_none", "versions"]
+
+RESULT_FORMAT_VERSION = 2
+"""The version of ``result.json``'s keys (``format_version``): 2 added ``format_version``,
+``run_id`` and the detections' ``time_to_go_truth_s``; a reader checks it before it reads."""
 
 
 class Outcome(StrEnum):
@@ -75,6 +79,7 @@ class RunResult:
     def to_json(self) -> dict[str, Any]:
         """The result as a JSON-ready dict with stable, documented keys."""
         return {
+            "format_version": RESULT_FORMAT_VERSION,
             "scenario": self.scenario,
             "seed": self.seed,
             "outcome": self.outcome.value,
