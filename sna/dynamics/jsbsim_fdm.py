@@ -348,38 +348,7 @@ class JSBSimFDM:
         self._battery = BatteryPack(config.battery_capacity_wh, config.battery_initial_soc)
         self._sandbox = Path(tempfile.mkdtemp(prefix="sna-jsbsim-"))
         self._finalizer = weakref.finalize(self, shutil.rmtree, self._sandbox, ignore_errors=True)
-        referenced = _referenced_properties(self.model_file)  # also: XML errors, missing files
-        _install_logger()
-        _BRIDGE.quiet, _BRIDGE.captured = True, []  # load messages go into the error, if any
-        try:
-            fdm = jsbsim.FGFDMExec(str(self._sandbox))
-            fdm.set_output_path(str(self._sandbox))
-            fdm.set_aircraft_path(str(root))
-            fdm.set_engine_path(str(root))
-            fdm.set_systems_path(str(root))
-            loaded = fdm.load_model(config.model)
-        except Exception as error:  # JSBSim raises on some malformed XML
-            self.close()
-            detail = " ".join("; ".join([*_BRIDGE.captured, str(error)]).split())
-            raise AircraftFileError(f"{self.model_file}: cannot load: {detail}") from error
-        finally:
-            _BRIDGE.quiet = False
-        if not loaded:
-            self.close()
-            detail = " ".join(("; ".join(_BRIDGE.captured) or "JSBSim rejected the model").split())
-            raise AircraftFileError(f"{self.model_file}: cannot load: {detail}")
-        pm = fdm.get_property_manager()
-        missing = sorted(n for n in referenced if not pm.hasNode(n))
-        if missing:
-            # JSBSim aborts the whole process when it evaluates, or merely destroys, a model
-            # that reads a property nobody defines: define them before letting go of it.
-            for name in missing:
-                pm.get_node(name, True)
-            self.close()
-            raise AircraftFileError(
-                f"{self.model_file}: unknown JSBSim propert{'y' if len(missing) == 1 else 'ies'} "
-                + ", ".join(missing)
-            )
+        fdm = self._load_model(root)
         self._fdm = fdm
         fdm.set_dt(self._dt)
         fdm["inertia/pointmass-weight-lbs[0]"] = config.payload_kg / KG_LB
@@ -425,6 +394,45 @@ class JSBSimFDM:
         self._servo_k = 1.0 - math.exp(-self._dt / SERVO_LAG_S)
         self._servo_step = SERVO_RATE_NORM_PER_S * self._dt
         self._bind_nodes()
+
+    def _load_model(self, root: Path) -> jsbsim.FGFDMExec:
+        """Load ``config.model`` from the aircraft folder ``root`` into a new JSBSim executive
+        working in the sandbox; closes this instance and raises :class:`AircraftFileError` when
+        the model cannot be loaded or reads properties that nobody defines."""
+        config = self.config
+        referenced = _referenced_properties(self.model_file)  # also: XML errors, missing files
+        _install_logger()
+        _BRIDGE.quiet, _BRIDGE.captured = True, []  # load messages go into the error, if any
+        try:
+            fdm = jsbsim.FGFDMExec(str(self._sandbox))
+            fdm.set_output_path(str(self._sandbox))
+            fdm.set_aircraft_path(str(root))
+            fdm.set_engine_path(str(root))
+            fdm.set_systems_path(str(root))
+            loaded = fdm.load_model(config.model)
+        except Exception as error:  # JSBSim raises on some malformed XML
+            self.close()
+            detail = " ".join("; ".join([*_BRIDGE.captured, str(error)]).split())
+            raise AircraftFileError(f"{self.model_file}: cannot load: {detail}") from error
+        finally:
+            _BRIDGE.quiet = False
+        if not loaded:
+            self.close()
+            detail = " ".join(("; ".join(_BRIDGE.captured) or "JSBSim rejected the model").split())
+            raise AircraftFileError(f"{self.model_file}: cannot load: {detail}")
+        pm = fdm.get_property_manager()
+        missing = sorted(n for n in referenced if not pm.hasNode(n))
+        if missing:
+            # JSBSim aborts the whole process when it evaluates, or merely destroys, a model
+            # that reads a property nobody defines: define them before letting go of it.
+            for name in missing:
+                pm.get_node(name, True)
+            self.close()
+            raise AircraftFileError(
+                f"{self.model_file}: unknown JSBSim propert{'y' if len(missing) == 1 else 'ies'} "
+                + ", ".join(missing)
+            )
+        return fdm
 
     # ------------------------------------------------------------------ properties
     def _bind_nodes(self) -> None:
@@ -584,6 +592,15 @@ class JSBSimFDM:
         if used >= self._available_wh:
             used = self._cut_motor()
         self._energy_used_wh = used
+        return self._stepped_state(a, e, r, t, power_w, used)
+
+    def _stepped_state(
+        self, a: float, e: float, r: float, t: float, power_w: float, used_wh: float
+    ) -> AircraftState:
+        """The state just after :meth:`step`, read from JSBSim and converted to SI and the
+        scenario ENU frame; ``a, e, r``: the servos' positions, ``t``: the clipped throttle
+        (normalized), ``power_w``: the battery power of the step (W), ``used_wh``: the energy drawn
+        from the pack (Wh). Raises :class:`SimulationDiverged` on a non-finite state."""
         (
             g_t,
             g_lat,
@@ -639,9 +656,9 @@ class JSBSimFDM:
                 e,
                 r,
                 t if self._motor_on else 0.0,
-                (self._available_wh - used) * self._inv_capacity,
+                (self._available_wh - used_wh) * self._inv_capacity,
                 power_w,
-                used,
+                used_wh,
             ),
         )
 
@@ -701,25 +718,9 @@ class JSBSimFDM:
         values = (east_m, north_m, alt_msl_m, heading_rad, airspeed_mps, flight_path_rad, bank_rad)
         if not all(math.isfinite(v) for v in values) or airspeed_mps <= 0.0:
             raise TrimError(f"trim needs finite values and airspeed > 0, got {values}")
-        f["ic/lat-geod-rad"] = self._lat0 + north_m / self._m_per_rad_lat
-        f["ic/long-gc-rad"] = self._lon0 + east_m / self._m_per_rad_lon
-        f["ic/h-sl-ft"] = alt_msl_m / FT_M
-        # Trim in the air mass: no wind, no turbulence (JSBSim 1.3.3's initial conditions mix
-        # up the sign of the wind in the airspeed, so the wind is added after the trim).
-        f["atmosphere/turb-type"] = 0
-        f["ic/vw-mag-fps"] = 0.0
-        # Order matters: setting beta re-derives the attitude, so the heading comes last.
-        f["ic/vt-fps"] = airspeed_mps / FT_M
-        f["ic/beta-rad"] = 0.0
-        f["ic/phi-rad"] = bank_rad
-        f["ic/theta-rad"] = 0.0
-        f["ic/p-rad_sec"] = 0.0
-        f["ic/q-rad_sec"] = 0.0
-        f["ic/r-rad_sec"] = 0.0
-        f["ic/gamma-rad"] = flight_path_rad
-        f["ic/psi-true-rad"] = heading_rad % _TWO_PI
-        for name in ("fcs/pitch-trim-cmd-norm", "fcs/roll-trim-cmd-norm", "fcs/yaw-trim-cmd-norm"):
-            f[name] = 0.0
+        self._set_trim_conditions(
+            east_m, north_m, alt_msl_m, heading_rad, airspeed_mps, flight_path_rad, bank_rad
+        )
         self._set_motor(1.0 if self._motor_on else 0.0)
         # A failed trim is an answer, not an incident: JSBSim's complaints go into the error.
         _BRIDGE.quiet, _BRIDGE.captured = True, []
@@ -750,6 +751,61 @@ class JSBSimFDM:
         self._set_rudder(rudder)
         self._servo = (aileron, elevator, rudder)  # the servos rest at the trim
         self._last_command = ()  # the next step() writes its command whatever it is
+        point = self._trim_point(heading_rad, flight_path_rad, elevator, aileron, rudder)
+        throttle = point.throttle_norm
+        numbers = [getattr(point, n) for n in TrimPoint.__slots__]
+        if not all(math.isfinite(v) for v in numbers) or not (0.0 <= throttle <= 1.0):
+            self._trimmed = False
+            raise TrimError(f"trim at {airspeed_mps:.2f} m/s gave an invalid point: {point}")
+        self._trimmed = True
+        return point
+
+    def _set_trim_conditions(
+        self,
+        east_m: float,
+        north_m: float,
+        alt_msl_m: float,
+        heading_rad: float,
+        airspeed_mps: float,
+        flight_path_rad: float,
+        bank_rad: float,
+    ) -> None:
+        """Write the initial conditions :meth:`trim` starts from (position ENU m, altitude MSL
+        m, heading rad, true airspeed m/s, flight path rad, bank rad), in calm air (no wind, no
+        turbulence), trim offsets zeroed."""
+        f = self._fdm
+        f["ic/lat-geod-rad"] = self._lat0 + north_m / self._m_per_rad_lat
+        f["ic/long-gc-rad"] = self._lon0 + east_m / self._m_per_rad_lon
+        f["ic/h-sl-ft"] = alt_msl_m / FT_M
+        # Trim in the air mass: no wind, no turbulence (JSBSim 1.3.3's initial conditions mix
+        # up the sign of the wind in the airspeed, so the wind is added after the trim).
+        f["atmosphere/turb-type"] = 0
+        f["ic/vw-mag-fps"] = 0.0
+        # Order matters: setting beta re-derives the attitude, so the heading comes last.
+        f["ic/vt-fps"] = airspeed_mps / FT_M
+        f["ic/beta-rad"] = 0.0
+        f["ic/phi-rad"] = bank_rad
+        f["ic/theta-rad"] = 0.0
+        f["ic/p-rad_sec"] = 0.0
+        f["ic/q-rad_sec"] = 0.0
+        f["ic/r-rad_sec"] = 0.0
+        f["ic/gamma-rad"] = flight_path_rad
+        f["ic/psi-true-rad"] = heading_rad % _TWO_PI
+        for name in ("fcs/pitch-trim-cmd-norm", "fcs/roll-trim-cmd-norm", "fcs/yaw-trim-cmd-norm"):
+            f[name] = 0.0
+
+    def _trim_point(
+        self,
+        heading_rad: float,
+        flight_path_rad: float,
+        elevator: float,
+        aileron: float,
+        rudder: float,
+    ) -> TrimPoint:
+        """The :class:`TrimPoint` read from the trimmed model (SI units), with the requested
+        heading and flight path (rad) and the held surface commands (normalized); lift and drag
+        from the aerodynamic body forces in wind axes."""
+        f = self._fdm
         throttle = f["fcs/throttle-cmd-norm"]
         alpha, beta = f["aero/alpha-rad"], f["aero/beta-rad"]
         fx, fz = f["forces/fbx-aero-lbs"] * LBF_N, f["forces/fbz-aero-lbs"] * LBF_N
@@ -757,7 +813,7 @@ class JSBSimFDM:
         ca, sa, cb, sb = math.cos(alpha), math.sin(alpha), math.cos(beta), math.sin(beta)
         lift = fx * sa - fz * ca
         drag = -(fx * ca * cb + fy * sb + fz * sa * cb)
-        point = TrimPoint(
+        return TrimPoint(
             airspeed_mps=f["velocities/vt-fps"] * FT_M,
             alt_msl_m=f["position/h-sl-ft"] * FT_M,
             heading_rad=heading_rad,
@@ -776,12 +832,6 @@ class JSBSimFDM:
             battery_power_w=self._get_power(),
             mass_kg=self.mass_kg,
         )
-        numbers = [getattr(point, n) for n in TrimPoint.__slots__]
-        if not all(math.isfinite(v) for v in numbers) or not (0.0 <= throttle <= 1.0):
-            self._trimmed = False
-            raise TrimError(f"trim at {airspeed_mps:.2f} m/s gave an invalid point: {point}")
-        self._trimmed = True
-        return point
 
     def _add_wind(self) -> None:
         """Re-initialize the trimmed state in the steady wind: same attitude, rates and air-

@@ -330,26 +330,9 @@ class KinematicAircraft:
 
         Raises :class:`SimulationDiverged` on a non-finite command or state.
         """
-        (
-            dt,
-            bank_lim,
-            max_d_bank,
-            v_lo,
-            v_hi,
-            max_dv,
-            k_alt,
-            sink_max,
-            climb_max,
-            energy_per_step,
-            k_bank,
-            k_speed,
-            k_climb,
-            throttle,
-            soc0,
-            inv_capacity,
-            power_w,
-            attitude,
-        ) = self._consts
+        consts = self._consts
+        dt, bank_lim, max_d_bank, v_lo, v_hi, max_dv, k_alt = consts[:7]
+        sink_max, climb_max, energy_per_step, k_bank, k_speed, k_climb = consts[7:13]
         t, east0, north0, up0, bank0, v0, c0, psi0, sin0, cos0, energy = self._x
         bank_cmd, speed_cmd, alt_cmd, climb_cmd = command
         if not (-1e9 < bank_cmd < 1e9 and -1e9 < speed_cmd < 1e9):  # False for NaN too
@@ -417,7 +400,20 @@ class KinematicAircraft:
         energy += energy_per_step
         self._x = [t, east, north, up, bank1, v1, c1, psi1, sin1, cos1, energy]
 
-        # the state (inlined for speed; _make_state is the same for the initial state)
+        # the state (one call; _make_state is the same for the initial state)
+        state = self._stepped_state(c0, d_bank)
+        self._state = state
+        return state
+
+    def _stepped_state(self, climb_before_mps: float, d_bank_rad: float) -> AircraftState:
+        """The state just after a step, from the integrator's state ``_x`` (already advanced),
+        the climb rate before the step (m/s) and the step's bank change (rad); the pitch rate
+        comes from the change of climb rate over the step (the same as ``_make_state``)."""
+        dt = self._consts[0]
+        throttle, soc0, inv_capacity, power_w, attitude = self._consts[13:]
+        t, east, north, up, bank1, v1, c1, psi1, sin1, cos1, energy = self._x
+        we, wn, wu = self.wind_enu_mps
+        origin_alt = self.origin_alt_msl_m
         sin_g = c1 / v1  # flight-path angle gamma, sin(gamma) = climb / V
         sin_g = -1.0 if sin_g < -1.0 else (1.0 if sin_g > 1.0 else sin_g)
         cos_g = _sqrt(1.0 - sin_g * sin_g)
@@ -433,9 +429,9 @@ class KinematicAircraft:
         sin_phi = _sin(phi)
         cos_phi = _cos(phi)
         psi_dot = GRAVITY_MPS2 * _tan(bank1) / v1
-        theta_dot = (c1 - c0) / (dt * vh1)
-        bank_rate = d_bank / dt
-        state = _new_tuple(
+        theta_dot = (c1 - climb_before_mps) / (dt * vh1)
+        bank_rate = d_bank_rad / dt
+        return _new_tuple(
             AircraftState,
             (
                 t,
@@ -464,8 +460,6 @@ class KinematicAircraft:
                 energy,
             ),
         )
-        self._state = state
-        return state
 
     def _make_state(self, bank_rate: float, climb_accel: float) -> AircraftState:
         t, east, north, up, bank, v, climb, heading, sin_h, cos_h, energy = self._x
