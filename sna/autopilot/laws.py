@@ -90,6 +90,41 @@ def _loop_constants(pid: Pid, *, rate_form: bool) -> tuple[float, ...]:
     return head + ((pid._kd,) if rate_form else (pid._a, pid._c)) + tail
 
 
+def _rate_form_pid(
+    kp: float,
+    ki_half_t: float,
+    kd: float,
+    out_min: float,
+    out_max: float,
+    rate_step: float,
+    integral_prev: float,
+    error_prev: float,
+    out_prev: float,
+    error: float,
+    rate_rad_s: float,
+) -> tuple[float, float, float]:
+    """One :meth:`Pid.step` of a rate-form loop (see :func:`_loop_constants`) on ``error`` with
+    the derivative ``-rate_rad_s`` (the measured body rate), clamping anti-windup, in the
+    arithmetic order of :meth:`Pid.step`: the new (integral, error, output)."""
+    integral = integral_prev + ki_half_t * (error + error_prev)
+    unlimited = kp * error + integral + kd * -rate_rad_s
+    out = unlimited
+    if out > out_max:
+        out = out_max
+    elif out < out_min:
+        out = out_min
+    if out > out_prev + rate_step:
+        out = out_prev + rate_step
+    elif out < out_prev - rate_step:
+        out = out_prev - rate_step
+    if out != unlimited and (
+        (unlimited > out and integral > integral_prev)
+        or (unlimited < out and integral < integral_prev)
+    ):
+        integral = integral_prev
+    return integral, error, out
+
+
 class Autopilot:
     """The cascade with explicit float state. ``step`` is called at the control rate.
 
@@ -249,48 +284,20 @@ class Autopilot:
         self.bank_cmd_rad = bank
 
         # roll: Pid.step(bank - roll, -p), clamping anti-windup
-        error = bank - a[7]
-        integral = r_i + r_ki * (error + r_e)
-        unlimited = r_kp * error + integral + r_kd * -a[10]
-        out = unlimited
-        if out > r_hi:
-            out = r_hi
-        elif out < r_lo:
-            out = r_lo
-        if out > r_o + r_rate:
-            out = r_o + r_rate
-        elif out < r_o - r_rate:
-            out = r_o - r_rate
-        if out != unlimited and (
-            (unlimited > out and integral > r_i) or (unlimited < out and integral < r_i)
-        ):
-            integral = r_i
-        r_i, r_e, r_o = integral, error, out
-        aileron = out
+        r_i, r_e, r_o = _rate_form_pid(
+            r_kp, r_ki, r_kd, r_lo, r_hi, r_rate, r_i, r_e, r_o, bank - a[7], a[10]
+        )
+        aileron = r_o
 
         # altitude and airspeed: the energy control
         pitch_cmd, throttle = self._tecs.step(a, alt_cmd_msl_m, airspeed_cmd_mps)
         self.pitch_cmd_rad = pitch_cmd
 
         # pitch: -Pid.step(pitch_cmd - pitch, -q)
-        error = pitch_cmd - a[8]
-        integral = p_i + p_ki * (error + p_e)
-        unlimited = p_kp * error + integral + p_kd * -a[11]
-        out = unlimited
-        if out > p_hi:
-            out = p_hi
-        elif out < p_lo:
-            out = p_lo
-        if out > p_o + p_rate:
-            out = p_o + p_rate
-        elif out < p_o - p_rate:
-            out = p_o - p_rate
-        if out != unlimited and (
-            (unlimited > out and integral > p_i) or (unlimited < out and integral < p_i)
-        ):
-            integral = p_i
-        p_i, p_e, p_o = integral, error, out
-        elevator = -out
+        p_i, p_e, p_o = _rate_form_pid(
+            p_kp, p_ki, p_kd, p_lo, p_hi, p_rate, p_i, p_e, p_o, pitch_cmd - a[8], a[11]
+        )
+        elevator = -p_o
 
         # turn coordination: rudder trim + k_r · washout(r) + k_beta · β + k_ari · Δaileron
         r = a[12]

@@ -938,20 +938,7 @@ def avoidance_update(
         state = _decide_lost(state, aircraft, config)
     events: list[Event] = list(state.pending_events)
     dt = 0.0 if math.isnan(state.last_update_s) else max(t - state.last_update_s, 0.0)
-
-    # vertical: target back to zero after the hold, offset rate-limited towards the target
-    target = state.altitude_target_m
-    if t - state.last_warning_s > config.pull_up_hold_s:
-        target = 0.0
-    offset = state.altitude_offset_m
-    if offset < target:
-        offset = min(target, offset + config.climb_rate_mps * dt)
-    elif offset > target:
-        offset = max(target, offset - config.descent_rate_mps * dt)
-    climb_start = state.climb_start_s
-    if not math.isnan(climb_start) and offset == 0.0 and target == 0.0:
-        events.append(Manoeuvre(climb_start, t, ManoeuvreKind.CLIMB, None, Direction.UP, 0.0))
-        climb_start = math.nan
+    target, offset, climb_start = _vertical_update(state, t, dt, config, events)
     # one replace for the common case (nothing but the clock moves): ~10 µs per update
     changes: dict[str, object] = {"last_update_s": t}
     if (target, offset) != (state.altitude_target_m, state.altitude_offset_m):
@@ -964,13 +951,61 @@ def avoidance_update(
         changes["pending_events"] = ()
     pending_path = state.pending_path
 
-    # lateral
     dcfg = config.detection
     course = _course(aircraft)
+    state, pending_path = _lateral_update(state, aircraft, course, config, events, pending_path)
+
+    # forget tracks far behind (never the ones the drift must still pass), once a second
+    if state.tracks and t >= state.next_forget_s:
+        changes["tracks"] = tuple(
+            tr
+            for tr in state.tracks
+            if tr.id in state.manoeuvre_tracks
+            or _along_max_m(tr, aircraft, course, dcfg) >= -config.forget_behind_m
+        )
+        changes["next_forget_s"] = t + _FORGET_INTERVAL_S
+    state = replace(state, **changes)  # type: ignore[arg-type]
+    return state, AvoidanceOutput(pending_path, offset, tuple(events))
+
+
+def _vertical_update(
+    state: AvoidanceState, t_s: float, dt_s: float, config: AdaptedPathConfig, events: list[Event]
+) -> tuple[float, float, float]:
+    """The vertical part of :func:`avoidance_update`: the altitude target back to zero after the
+    pull-up hold, the offset rate-limited towards it, the climb record closed (appended to
+    ``events``) once both are back at zero. Returns (target m, offset m, climb start s)."""
+    target = state.altitude_target_m
+    if t_s - state.last_warning_s > config.pull_up_hold_s:
+        target = 0.0
+    offset = state.altitude_offset_m
+    if offset < target:
+        offset = min(target, offset + config.climb_rate_mps * dt_s)
+    elif offset > target:
+        offset = max(target, offset - config.descent_rate_mps * dt_s)
+    climb_start = state.climb_start_s
+    if not math.isnan(climb_start) and offset == 0.0 and target == 0.0:
+        events.append(Manoeuvre(climb_start, t_s, ManoeuvreKind.CLIMB, None, Direction.UP, 0.0))
+        climb_start = math.nan
+    return target, offset, climb_start
+
+
+def _lateral_update(
+    state: AvoidanceState,
+    aircraft: AircraftState,
+    course_rad: float,
+    config: AdaptedPathConfig,
+    events: list[Event],
+    pending_path: BezierPath | None,
+) -> tuple[AvoidanceState, BezierPath | None]:
+    """The lateral part of :func:`avoidance_update`: a drift whose remembered obstacles are all
+    passed tries to rejoin (the rejoin path becomes ``pending_path``), a rejoin back on the
+    original path ends in nominal; closed records are appended to ``events``."""
+    t = aircraft.t_s
+    dcfg = config.detection
     if state.phase is Phase.DRIFT and t >= state.next_rejoin_try_s:
         by_id = {tr.id: tr for tr in state.tracks}
         passed = all(
-            _is_passed(by_id[i], aircraft, course, dcfg, config)
+            _is_passed(by_id[i], aircraft, course_rad, dcfg, config)
             for i in by_id.keys() & state.manoeuvre_tracks
         )
         found = _try_rejoin(state, aircraft, config) if passed else None
@@ -1003,18 +1038,7 @@ def avoidance_update(
                 record_start_s=math.nan,
                 junction_s_m=math.nan,
             )
-
-    # forget tracks far behind (never the ones the drift must still pass), once a second
-    if state.tracks and t >= state.next_forget_s:
-        changes["tracks"] = tuple(
-            tr
-            for tr in state.tracks
-            if tr.id in state.manoeuvre_tracks
-            or _along_max_m(tr, aircraft, course, dcfg) >= -config.forget_behind_m
-        )
-        changes["next_forget_s"] = t + _FORGET_INTERVAL_S
-    state = replace(state, **changes)  # type: ignore[arg-type]
-    return state, AvoidanceOutput(pending_path, offset, tuple(events))
+    return state, pending_path
 
 
 def avoidance_finish(state: AvoidanceState, t_s: float) -> tuple[AvoidanceState, tuple[Event, ...]]:

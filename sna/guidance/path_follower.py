@@ -256,31 +256,18 @@ def _step(
     inlined, same arithmetic. The new state is a plain tuple in :class:`FollowerState`'s field
     order whose hint may be a plain tuple in :class:`ClosestPoint`'s (building the two
     NamedTuples costs more than the rest of the bookkeeping); :func:`_as_state` makes the
-    public :class:`FollowerState` of it."""
-    (
-        path,
-        alt_cmd,
-        airspeed_cmd,
-        hint,
-        last,
-        swap_pending,
-        blend_course,
-        blend_ff,
-        blend_bank,
-        blend_left,
-    ) = state
-    course_gain, cross_gain, vg_floor, limit, chi_gain, swap_blend_s = constants
-    # AircraftState fields 1, 2: east, north; 4, 5: velocity east, north
+    public :class:`FollowerState` of it. The guidance law is :func:`_course_bank_cmds_rad`,
+    the swap blend and the outputs :func:`_blend_and_pack`."""
+    path = state[0]
+    hint = state[3]
+    # AircraftState fields 1, 2: east, north
     east = aircraft[1]
     north = aircraft[2]
-    v_east = aircraft[4]
-    v_north = aircraft[5]
     if hint is None:
         cp = path.closest_point((east, north))
     else:
         cp = path._track(east, north, hint[1], 100.0)  # closest_point((east, north), hint)
     along, u, cp_east, cp_north, tx, ty, kappa, _, cross = cp
-    length = path.length_m
     if u <= 0.0 or u >= path._segments:
         # On an end extension: measure along the end tangent line.
         de = east - cp_east
@@ -290,12 +277,46 @@ def _step(
             along += beyond
             cross = -ty * de + tx * dn
             kappa = 0.0
+    chi_path, course_cmd, bank_ff, bank_cmd = _course_bank_cmds_rad(
+        aircraft,
+        constants,
+        tx,
+        ty,
+        kappa,
+        cross,
+        course_offset_rad,
+        bank_offset_rad,
+        cross_track_bias_m,
+    )
+    return _blend_and_pack(
+        state, constants, dt_s, cp, along, cross, kappa, chi_path, course_cmd, bank_ff, bank_cmd
+    )
 
+
+def _course_bank_cmds_rad(
+    aircraft: AircraftState,
+    constants: tuple[float, float, float, float, float, float],
+    tx: float,
+    ty: float,
+    kappa_per_m: float,
+    cross_m: float,
+    course_offset_rad: float,
+    bank_offset_rad: float,
+    cross_track_bias_m: float,
+) -> tuple[float, float, float, float]:
+    """The guidance law of :func:`_step` at the path point with unit tangent ``(tx, ty)``
+    (east, north), curvature ``kappa_per_m`` and signed cross-track ``cross_m``: the path
+    course, the vector-field course command, the curvature feed-forward bank and the bank
+    command (all rad, before the swap blend). ``wrap_angle`` and ``bank_from_course`` inlined."""
+    course_gain, cross_gain, vg_floor, limit, chi_gain, _ = constants
+    # AircraftState fields 4, 5: velocity east, north
+    v_east = aircraft[4]
+    v_north = aircraft[5]
     # vector field (course) and curvature feed-forward (bank); wrap_angle inlined
     chi_path = _atan2(tx, ty)
     course_cmd = _fmod(
         chi_path
-        + course_gain * _atan(cross_gain * (cross - cross_track_bias_m))
+        + course_gain * _atan(cross_gain * (cross_m - cross_track_bias_m))
         + course_offset_rad
         + _PI,
         _TWO_PI,
@@ -307,11 +328,11 @@ def _step(
     if vg < vg_floor:
         vg = vg_floor
     course = _atan2(v_east, v_north)
-    ke = kappa * cross
+    ke = kappa_per_m * cross_m
     ke = -0.5 if ke < -0.5 else (0.5 if ke > 0.5 else ke)
     alignment = _cos(course - chi_path)
     if alignment > 0.0:
-        bank_ff = -_atan(vg * vg * kappa / ((1.0 - ke) * GRAVITY_MPS2)) * alignment
+        bank_ff = -_atan(vg * vg * kappa_per_m / ((1.0 - ke) * GRAVITY_MPS2)) * alignment
     else:
         bank_ff = 0.0
     bank_ff += bank_offset_rad
@@ -323,42 +344,68 @@ def _step(
     error -= _PI
     bank_cmd = bank_ff + _atan(vg * chi_gain * error / GRAVITY_MPS2)
     bank_cmd = -limit if bank_cmd < -limit else (limit if bank_cmd > limit else bank_cmd)
+    return chi_path, course_cmd, bank_ff, bank_cmd
+
+
+def _blend_and_pack(
+    state: tuple[Any, ...],
+    constants: tuple[float, float, float, float, float, float],
+    dt_s: float,
+    cp: tuple[Any, ...],
+    along_m: float,
+    cross_m: float,
+    kappa_per_m: float,
+    chi_path_rad: float,
+    course_cmd_rad: float,
+    bank_ff_rad: float,
+    bank_cmd_rad: float,
+) -> tuple[tuple[Any, ...], GuidanceCommand]:
+    """The end of :func:`_step`: blend a path swap's command jump out over ``swap_blend_s``,
+    then build the :class:`GuidanceCommand` and the new state tuple (``cp`` the new hint)."""
+    # the state tuple in FollowerState's field order (3, the old hint, is replaced by cp)
+    path, alt_cmd, airspeed_cmd, _, last, swap_pending = state[:6]
+    blend_course, blend_ff, blend_bank, blend_left = state[6:]
+    _, _, _, limit, _, swap_blend_s = constants
+    length = path.length_m
 
     # swap blend
     blend_left -= dt_s
     if swap_pending and last is not None and swap_blend_s > 0.0:
-        # Capture the jump against the previous output (itself possibly still blending).
-        blend_course = wrap_angle(last[0] - course_cmd)  # course_cmd_rad
-        blend_ff = last[1] - bank_ff  # bank_ff_rad
-        blend_bank = last[2] - bank_cmd  # bank_cmd_rad
+        # Capture the jump against the previous output (itself possibly still blending); last
+        # is the previous GuidanceCommand: 0 course_cmd_rad, 1 bank_ff_rad, 2 bank_cmd_rad.
+        blend_course = wrap_angle(last[0] - course_cmd_rad)
+        blend_ff = last[1] - bank_ff_rad
+        blend_bank = last[2] - bank_cmd_rad
         blend_left = swap_blend_s
     if blend_left > 0.0:
         w = blend_left / swap_blend_s
-        course_cmd = wrap_angle(course_cmd + w * blend_course)
-        bank_ff += w * blend_ff
-        bank_cmd += w * blend_bank
-        bank_cmd = -limit if bank_cmd < -limit else (limit if bank_cmd > limit else bank_cmd)
+        course_cmd_rad = wrap_angle(course_cmd_rad + w * blend_course)
+        bank_ff_rad += w * blend_ff
+        bank_cmd_rad += w * blend_bank
+        bank_cmd_rad = (
+            -limit if bank_cmd_rad < -limit else (limit if bank_cmd_rad > limit else bank_cmd_rad)
+        )
     else:
         blend_left = blend_course = blend_ff = blend_bank = 0.0
 
-    progress = along / length
+    progress = along_m / length
     progress = 0.0 if progress < 0.0 else (1.0 if progress > 1.0 else progress)
     # tuple.__new__: positional NamedTuple construction without the keyword handling.
     command = _new_tuple(
         GuidanceCommand,
         (
-            course_cmd,
-            bank_ff,
-            bank_cmd,
+            course_cmd_rad,
+            bank_ff_rad,
+            bank_cmd_rad,
             alt_cmd,
             airspeed_cmd,
-            cross,
-            along,
+            cross_m,
+            along_m,
             progress,
-            length - along,
-            chi_path,
-            kappa,
-            along >= length,
+            length - along_m,
+            chi_path_rad,
+            kappa_per_m,
+            along_m >= length,
         ),
     )
     # the follower state as a plain tuple in FollowerState's field order (cp may be a plain
