@@ -55,7 +55,7 @@ from sna.world.shapes import Box, Obstacle, Sphere, Static, VerticalCylinder
 __all__ = [
     "AIRCRAFT_MODEL_SCALE",
     "BODY_FRAME",
-    "DANGER_RGB",
+    "DANGER_FREE",
     "DEGREE_FIELDS",
     "LASER_FRAME",
     "SIM_EPOCH_NS",
@@ -154,6 +154,7 @@ DEGREE_FIELDS: tuple[str, ...] = (
 course − heading in (−180, 180] (the wind's crab angle seen over the ground)."""
 
 _DOUBLE = descriptor_pb2.FieldDescriptorProto.TYPE_DOUBLE
+_FLOAT = descriptor_pb2.FieldDescriptorProto.TYPE_FLOAT
 _BOOL = descriptor_pb2.FieldDescriptorProto.TYPE_BOOL
 _STRING = descriptor_pb2.FieldDescriptorProto.TYPE_STRING
 _MESSAGE = descriptor_pb2.FieldDescriptorProto.TYPE_MESSAGE
@@ -205,10 +206,14 @@ def _runtime_message(
 
 AircraftTelemetry = _runtime_message(
     "AircraftTelemetry",
-    [(f, _DOUBLE) for f in (*TELEMETRY_FIELDS, *STATE_EXTRA_FIELDS, *DEGREE_FIELDS)],
+    [
+        *((f, _DOUBLE) for f in (*TELEMETRY_FIELDS, *STATE_EXTRA_FIELDS)),
+        *((f, _FLOAT) for f in DEGREE_FIELDS),
+    ],
 )
 """``sna.AircraftTelemetry``: the aircraft state plus guidance values, SI, for the Plot panel,
-and the plotted angles again in degrees (:data:`DEGREE_FIELDS`)."""
+and the plotted angles again in degrees (:data:`DEGREE_FIELDS`, single precision: copies for
+plotting, 1e-5 degrees at worst, which keeps the log within its size budget)."""
 
 LaserRange = _runtime_message(
     "LaserRange",
@@ -266,7 +271,7 @@ TOPICS: Mapping[str, Topic] = {
             "/map/danger",
             Grid,
             0.5,
-            "danger map: danger 0 (free, transparent) .. 255 (obstacle); RGBA colours it",
+            "danger map: 0 free (drawn transparent) .. 255 an obstacle cell (opaque red)",
         ),
         Topic("events", "/events", Log, None, "detections, advisories, manoeuvres, outcome"),
         Topic("aircraft", "/scene/aircraft", SceneUpdate, None, "aircraft model (base_link)"),
@@ -623,16 +628,11 @@ def hits_cloud(points_enu_m: np.ndarray, t_ns: int) -> PointCloud:
     return msg
 
 
-DANGER_RGB = (255, 64, 0)
-"""The danger map's colour; its opacity is the danger itself."""
-
-# One cell: danger (= alpha), red, green, blue. The alpha field shares the danger byte, so the
-# colour costs only three constant bytes per cell (nearly nothing after compression).
-_GRID_FIELDS = tuple(
-    PackedElementField(name=n, offset=i, type=PackedElementField.NumericType.UINT8)
-    for n, i in (("danger", 0), ("alpha", 0), ("red", 1), ("green", 2), ("blue", 3))
-)
-_GRID_CELL_BYTES = 4
+DANGER_FREE = 0
+"""The danger of a free cell (0 free … 255 an obstacle cell). The layout paints the field with a
+gradient from fully transparent (0) to opaque red (255). Colour fields in the log (RGBA, which
+Foxglove would pick by itself) cost at least one more byte per cell: with them a 200 x 200 map
+of noise, the worst case, took 2.02-2.4 MB per simulated minute against the log's 2 MB."""
 
 
 def danger_grid(
@@ -642,10 +642,8 @@ def danger_grid(
     up_m: float,
     t_ns: int,
 ) -> Grid:
-    """The danger map as a ``foxglove.Grid`` of uint8 cells: ``danger`` and its colour
-    ``red``, ``green``, ``blue`` (:data:`DANGER_RGB`), ``alpha`` (the danger byte itself), so
-    Foxglove (which picks RGBA fields by itself) draws free cells fully transparent and the
-    more dangerous the more opaque.
+    """The danger map as a ``foxglove.Grid`` of uint8 cells (field ``danger``: 0 free, 255 an
+    obstacle cell; the layout draws 0 transparent and danger red, more opaque the higher).
 
     ``danger[row, col]`` in [0, 1] (0 free, 1 an obstacle): rows go north (y), columns east
     (x); cell (0, 0) has its south-west corner at ``origin_enu_m``, drawn at height ``up_m``.
@@ -654,16 +652,15 @@ def danger_grid(
     values = np.nan_to_num(np.asarray(danger, dtype=float), nan=0.0)
     cells = np.rint(np.clip(values, 0.0, 1.0) * 255.0).astype(np.uint8)
     cols = cells.shape[1]
-    packed = np.empty((*cells.shape, _GRID_CELL_BYTES), dtype=np.uint8)
-    packed[..., 0] = cells
-    packed[..., 1:] = DANGER_RGB
     msg = Grid(
         frame_id=WORLD_FRAME,
         column_count=cols,
-        row_stride=cols * _GRID_CELL_BYTES,
-        cell_stride=_GRID_CELL_BYTES,
-        fields=_GRID_FIELDS,
-        data=np.ascontiguousarray(packed).tobytes(),
+        row_stride=cols,
+        cell_stride=1,
+        fields=[
+            PackedElementField(name="danger", offset=0, type=PackedElementField.NumericType.UINT8)
+        ],
+        data=np.ascontiguousarray(cells).tobytes(),
     )
     _stamp(msg.timestamp, t_ns)
     msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = (

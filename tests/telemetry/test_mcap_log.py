@@ -268,14 +268,9 @@ def test_large_danger_map_is_max_pooled(tmp_path, flight):
     assert len(grids) == 1
     grid = grids[0]
     assert grid.column_count == 144 and grid.cell_size.x == 6.0
-    offsets = {f.name: f.offset for f in grid.fields}
-    packed = np.frombuffer(grid.data, dtype=np.uint8).reshape(-1, grid.column_count, 4)
-    cells = packed[..., offsets["danger"]]
+    cells = np.frombuffer(grid.data, dtype=np.uint8).reshape(-1, grid.column_count)
     assert cells.shape == (150, 144)
     assert cells[301 // 3, 17 // 3] == round(0.9 * 255) and cells.sum() == round(0.9 * 255)
-    # free cells are transparent, the one dangerous cell is not
-    alpha = packed[..., offsets["alpha"]]
-    assert alpha[301 // 3, 17 // 3] > 0 and np.count_nonzero(alpha) == 1
 
 
 def test_no_wall_clock_is_read_while_logging(tmp_path, flight, monkeypatch):

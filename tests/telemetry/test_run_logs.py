@@ -12,6 +12,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 from sna.scenario import LoadedScenario, load_scenario, parse_scenario
@@ -227,12 +228,8 @@ def test_what_a_seek_must_show_is_in_every_later_message(tmp_path, name, seed):
     assert sorted(len(h.events) for h in history) == list(range(1, len(history) + 1))
     assert len(history) == len(by_topic["/events"])
     state = by_topic["/aircraft/state"][-1]
-    assert math.isclose(state.bank_deg, math.degrees(state.roll_rad))
-    for grid in by_topic.get("/map/danger", []):
-        offsets = {f.name: f.offset for f in grid.fields}
-        cells = memoryview(grid.data)
-        danger = cells[offsets["danger"] :: grid.cell_stride]
-        alpha = cells[offsets["alpha"] :: grid.cell_stride]
-        assert all((d == 0) == (a == 0) for d, a in zip(danger, alpha, strict=True))
-    if name == "forest":
-        assert by_topic["/map/danger"], "the forest's map strategy logs its danger map"
+    assert math.isclose(state.bank_deg, math.degrees(state.roll_rad), rel_tol=1e-6, abs_tol=1e-5)
+    if name == "forest":  # free space is 0 (drawn transparent): most of the ground, not 255
+        last = np.frombuffer(by_topic["/map/danger"][-1].data, dtype=np.uint8)
+        assert np.mean(last == 0) > 0.5 and np.count_nonzero(last == 255) < last.size / 20
+        assert (np.count_nonzero(last) > 0) == bool(detections)  # danger where it saw trees

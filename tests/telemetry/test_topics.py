@@ -116,17 +116,17 @@ def test_degree_fields_repeat_the_radian_angles(heading_deg, v_east, v_north, ro
         beta_rad=-0.02,
     )
     msg = tp.telemetry(state, {"cmd_roll_rad": -0.3, "cmd_course_rad": -0.5}, T_NS)
-    assert math.isclose(msg.bank_deg, roll_deg)
-    assert math.isclose(msg.heading_deg, heading_deg, abs_tol=1e-9)
+    assert math.isclose(msg.bank_deg, roll_deg, rel_tol=1e-6, abs_tol=1e-5)
+    assert math.isclose(msg.heading_deg, heading_deg, abs_tol=1e-4)
     course = math.degrees(math.atan2(v_east, v_north)) % 360.0
-    assert 0.0 <= msg.course_deg < 360.0 and math.isclose(msg.course_deg, course)
+    assert 0.0 <= msg.course_deg < 360.0 and math.isclose(msg.course_deg, course, abs_tol=1e-4)
     drift = (course - heading_deg + 180.0) % 360.0 - 180.0
-    assert -180.0 < msg.drift_deg <= 180.0 and math.isclose(msg.drift_deg, drift, abs_tol=1e-9)
-    assert math.isclose(msg.alpha_deg, math.degrees(0.07))
-    assert math.isclose(msg.beta_deg, math.degrees(-0.02))
-    assert math.isclose(msg.pitch_deg, math.degrees(state.pitch_rad))
-    assert math.isclose(msg.cmd_bank_deg, math.degrees(-0.3))
-    assert math.isclose(msg.cmd_course_deg, 360.0 - math.degrees(0.5))
+    assert -180.0 < msg.drift_deg <= 180.0 and math.isclose(msg.drift_deg, drift, abs_tol=1e-4)
+    assert math.isclose(msg.alpha_deg, math.degrees(0.07), rel_tol=1e-6)
+    assert math.isclose(msg.beta_deg, math.degrees(-0.02), rel_tol=1e-6)
+    assert math.isclose(msg.pitch_deg, math.degrees(state.pitch_rad), rel_tol=1e-6, abs_tol=1e-5)
+    assert math.isclose(msg.cmd_bank_deg, math.degrees(-0.3), rel_tol=1e-6)
+    assert math.isclose(msg.cmd_course_deg, 360.0 - math.degrees(0.5), rel_tol=1e-6)
     assert math.isnan(tp.telemetry(state, {}, T_NS).cmd_course_deg)  # not given: NaN
 
 
@@ -191,17 +191,10 @@ def test_danger_grid_quantises_rows_north_columns_east():
     danger[0, 3] = 0.5
     danger[1, 0] = np.nan
     msg = tp.danger_grid(danger, (-10.0, -20.0), 5.0, 30.0, T_NS)
-    assert msg.column_count == 4 and msg.row_stride == 16 and msg.cell_stride == 4
-    packed = np.frombuffer(msg.data, dtype=np.uint8).reshape(3, 4, 4)
-    field = {f.name: f.offset for f in msg.fields}
-    cells = packed[..., field["danger"]]
-    assert cells[2, 1] == 255 and cells[0, 3] == 128 and cells[1, 0] == 0
+    assert msg.column_count == 4 and msg.row_stride == 4 and msg.cell_stride == 1
+    cells = np.frombuffer(msg.data, dtype=np.uint8).reshape(3, 4)
+    assert cells[2, 1] == 255 and cells[0, 3] == 128 and cells[1, 0] == tp.DANGER_FREE == 0
     assert cells.sum() == 255 + 128
-    # colour: free cells fully transparent, danger more opaque the higher, constant hue
-    alpha = packed[..., field["alpha"]]
-    assert (alpha[cells == 0] == 0).all() and alpha[2, 1] == 255 and 0 < alpha[0, 3] < 255
-    rgb = packed[..., [field["red"], field["green"], field["blue"]]]
-    assert (rgb == tp.DANGER_RGB).all()
     assert (msg.pose.position.x, msg.pose.position.y, msg.pose.position.z) == (-10.0, -20.0, 30.0)
     assert msg.cell_size.x == msg.cell_size.y == 5.0
 
@@ -253,7 +246,12 @@ def test_layout_refers_only_to_logged_topics_and_fields():
     assert set(three_d) <= set(names)
     for key in ("obstacles", "moving", "paths", "trail", "beam", "hits", "grid"):
         assert tp.TOPICS[key].name in three_d, key
-    assert three_d["/map/danger"]["colorMode"] == "rgba-fields"
+    # the danger map: free cells (0) fully transparent, danger opaque red at 255
+    danger = three_d["/map/danger"]
+    assert danger["colorField"] == "danger" and danger["colorMode"] == "gradient"
+    assert (danger["minValue"], danger["maxValue"]) == (tp.DANGER_FREE, 255)
+    low, high = danger["gradient"]
+    assert low.endswith("00") and high.endswith("ff") and high[1:3] == "ff"  # #rrggbbaa
     assert three_d[tp.TOPICS["aircraft"].name]["visible"]
     assert three_d[tp.TOPICS["detections"].name]["visible"]
     assert config["Table!history"]["topicPath"] == tp.TOPICS["history"].name + ".events"
