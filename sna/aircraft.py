@@ -50,6 +50,7 @@ class AircraftLimits(ConfigModel):
 class _Manifest(ConfigModel):
     manifest_version: int = Field(ge=1, le=1)
     name: str = Field(min_length=1, max_length=100)
+    display_name: str = Field("", max_length=100, description="how messages name it")
     description: str = Field("", max_length=500)
     jsbsim_model: str = Field(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9_-]+$")
     gains_file: str = Field(min_length=1, max_length=200)
@@ -68,6 +69,8 @@ class Aircraft:
     properties: PropulsionProperties
     payload_max_kg: float
     description: str = ""
+    display_name: str = ""
+    """How messages name it (the folder name when the manifest gives none)."""
 
     @property
     def root(self) -> Path:
@@ -107,4 +110,5 @@ def load_aircraft(name: str, root: Path | None = None) -> Aircraft:
         properties=manifest.properties,
         payload_max_kg=manifest.limits.payload_max_kg,
         description=manifest.description,
+        display_name=manifest.display_name or name,
     )

@@ -157,16 +157,15 @@ def _terrain_guarded(strategy: Strategy, context: BuildContext) -> Strategy:
     spec = scenario.avoidance
     if not spec.terrain_database or spec.strategy == "none":
         return strategy
+    # the climb the autopilot flies: the TECS climb-rate limit (the twin is held below it too);
+    # the guard plans at 80 % of it, keeping the rest for the altitude loop's lag
+    from sna.autopilot.tecs import TecsLimits
     from sna.avoidance.terrain import (
         TerrainDatabase,
         TerrainGuard,
         TerrainGuardConfig,
         TerrainGuardedStrategy,
     )
-
-    # the climb the autopilot flies: the TECS climb-rate limit (the twin is held below it too);
-    # the guard plans at 80 % of it, keeping the rest for the altitude loop's lag
-    from sna.autopilot.tecs import TecsLimits
 
     climb_mps = min(TecsLimits().climb_max_mps, context.gains_twin_climb_max_mps())
     config = TerrainGuardConfig(
@@ -234,8 +233,8 @@ def build_backend(context: BuildContext) -> tuple[Any, Pilot]:
         return DYNAMICS.get(context.dynamics).factory(context)
     except TrimError as error:
         raise ScenarioError(
-            f"{context.loaded.path}: initial: the {context.aircraft.name} does not trim here: "
-            f"{error}"
+            f"{context.loaded.path}: initial: the {context.aircraft.display_name} does not trim "
+            f"here: {error}"
         ) from None
 
 

@@ -272,6 +272,7 @@ def test_a_schema_1_file_means_the_same_run_as_its_schema_2_form() -> None:
     a, b = loaded_from(old), loaded_from(new)
     assert a.scenario.sensors == b.scenario.sensors
     ra, rb = run_scenario(a).to_json(), run_scenario(b).to_json()
+    assert ra.pop("run_id") != rb.pop("run_id")  # the identity hashes the file's text
     assert ra == rb and ra["detections"]
     assert "write [sensor] as [[sensors]]" in (upgrade_hint(a) or "")
     assert upgrade_hint(b) is None
