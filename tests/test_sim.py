@@ -107,7 +107,8 @@ def test_descending_into_the_ground_ends_with_ground_impact() -> None:
 def test_result_json_is_stable_and_finite() -> None:
     result = run_scenario(load_scenario(FIG4), duration_s=5.0)
     data = json.loads(result.to_json_text())
-    assert list(data)[:7] == [
+    assert list(data)[:8] == [
+        "format_version",
         "scenario",
         "seed",
         "outcome",
@@ -485,5 +486,8 @@ def test_a_drift_that_outlasts_the_original_path_still_heads_for_the_goal() -> N
     task = task_for_run(base, 4, "adapted_path")
     result = run_scenario(loaded_for_task(base.text, str(base.path), task), seed=task.seed)
     assert result.outcome is Outcome.REACHED_GOAL
-    assert max(m["drift_deg"] for m in result.manoeuvres) >= 20.0  # the escalations happened
+    # since issue 14 the drift is chosen clear of every remembered tree and bounded, so this run
+    # no longer escalates past 15 deg; the rejoin beyond the path's end itself is unit-tested
+    # (tests/avoidance/test_adapted_path.py::test_rejoin_beyond_the_end_goes_to_the_end_point)
+    assert max(m["drift_deg"] for m in result.manoeuvres) > 0.0
     assert [m["kind"] for m in result.manoeuvres][-1] == "rejoin"

@@ -168,10 +168,13 @@ def _terrain_guarded(strategy: Strategy, context: BuildContext) -> Strategy:
     )
 
     climb_mps = min(TecsLimits().climb_max_mps, context.gains_twin_climb_max_mps())
+    tracking_m = 10.0  # the altitude loop's lag behind a climbing command (about 6 m at 2.4 m/s)
     config = TerrainGuardConfig(
-        clearance_m=spec.clearance_m + 10.0,  # 10 m for the altitude loop's tracking
+        clearance_m=spec.clearance_m + tracking_m,
         plan_climb_rate_mps=min(spec.climb_rate_mps, 0.8 * climb_mps),
         climb_performance_mps=climb_mps,
+        # the need holds the tracking allowance already: a lag within it is no reason to turn
+        feasibility_margin_m=tracking_m,
     )
     mission_up_m = scenario.path.alt_msl_m - scenario.origin.alt_msl_m
     guard = TerrainGuard(TerrainDatabase(context.world), mission_up_m, config)

@@ -87,8 +87,30 @@ BESIDE = [
 ]
 
 
-def detected_ids(result: Any) -> set[int]:
-    return {d["obstacle_id"] for d in result.detections if d["obstacle_id"] is not None}
+class Returns:
+    """An observer of the run (sna.sim.observers): every return of every sensor, with the
+    truth of what it hit (for evaluation: the strategy never sees it)."""
+
+    def __init__(self) -> None:
+        self.by_sensor: dict[str, list[tuple[int | None, float, tuple[float, ...]]]] = {}
+
+    def on_samples(self, flight: Any, batch: Any) -> None:
+        got = self.by_sensor.setdefault(batch.sensor_id, [])
+        for sample in batch.samples:
+            if sample.range_m is not None:
+                got.append((sample.truth_obstacle_id, sample.range_m, sample.point_enu_m))
+
+    def hits_of(self, obstacle_id: int) -> list[tuple[int | None, float, tuple[float, ...]]]:
+        return [h for hits in self.by_sensor.values() for h in hits if h[0] == obstacle_id]
+
+    def on_start(self, flight: Any) -> None: ...
+    def on_path(self, flight: Any, path: Any) -> None: ...
+    def on_events(self, flight: Any, events: Any) -> None: ...
+    def on_step(self, flight: Any) -> None: ...
+    def on_finish(self, flight: Any, result: Any) -> Any:
+        return result
+
+    def on_abort(self, flight: Any) -> None: ...
 
 
 # every geometry with both seeds on the kinematic twin; half of them (each geometry once,
@@ -109,17 +131,21 @@ def test_it_sees_a_tree_beside_the_path_that_the_forward_beam_misses(
 ) -> None:
     where, speed = BESIDE[case]
     common = dict(dynamics=dynamics, seed=seed, speed=speed, obstacles=(where,))
-    alone = run_scenario(loaded_from(scenario(None, **common)))
-    both = run_scenario(loaded_from(scenario(kind, **common)))
-    assert 1 not in detected_ids(alone), alone.detections  # the forward beam never touches it
-    assert 1 in detected_ids(both), both.detections
-    first = next(d for d in both.detections if d["obstacle_id"] == 1)
+    alone, both = Returns(), Returns()
+    run_scenario(loaded_from(scenario(None, **common)), observers=[alone])
+    result = run_scenario(loaded_from(scenario(kind, **common)), observers=[both])
+    assert alone.hits_of(1) == []  # the forward beam never touches it
+    hits = both.hits_of(1)
+    assert hits, both.by_sensor.keys()
     limit = 360.0 if kind == "multibeam" else 250.0
-    assert 0.0 < first["range_m"] <= limit + 1.0
-    # the detection is of the tree where it stands (hit point within its radius + noise)
-    e, n = first["hit_enu_m"][:2]
-    assert math.hypot(e - where[0], n - where[1]) <= 6.0 + 1.5
-    assert both.outcome is not Outcome.COLLISION
+    _, range_m, point = hits[0]
+    assert 0.0 < range_m <= limit + 1.0
+    # the return is of the tree where it stands (hit point within its radius + noise)
+    assert math.hypot(point[0] - where[0], point[1] - where[1]) <= 6.0 + 1.5
+    # a tree beside the path is tracked, not avoided (issue 14's threat rule): a TA, no RA
+    levels = {a["level"] for a in result.to_json()["advisories"]}
+    assert "RA" not in levels
+    assert result.outcome is not Outcome.COLLISION
 
 
 class Counting(BaseStrategy):

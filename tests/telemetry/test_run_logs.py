@@ -232,4 +232,6 @@ def test_what_a_seek_must_show_is_in_every_later_message(tmp_path, name, seed):
     if name == "forest":  # free space is 0 (drawn transparent): most of the ground, not 255
         last = np.frombuffer(by_topic["/map/danger"][-1].data, dtype=np.uint8)
         assert np.mean(last == 0) > 0.5 and np.count_nonzero(last == 255) < last.size / 20
-        assert (np.count_nonzero(last) > 0) == bool(detections)  # danger where it saw trees
+        # danger where the laser saw trees (tracked or avoided: since issue 14 a tree beside the
+        # path is mapped without a detection)
+        assert (np.count_nonzero(last) > 0) == bool(counts and counts[-1] > 0)
