@@ -51,6 +51,7 @@ if TYPE_CHECKING:
 __all__ = [
     "AIRCRAFT_RADIUS_M",
     "COVERAGE_SAMPLE_HZ",
+    "GOAL_PROGRESS",
     "GROUND_CONTACT_HEIGHT_M",
     "Flight",
     "RateTable",
@@ -66,6 +67,9 @@ when its CG is this low (JSBSim's contact points then hold it up)."""
 AIRCRAFT_RADIUS_M = 1.0
 """Half the P 200's 2 m wing span: an obstacle surface this close to the centre of gravity is
 touched (outcome ``collision``)."""
+
+GOAL_PROGRESS = 0.95
+"""Fraction of the planned path's length to be flown before the goal counts."""
 
 COVERAGE_SAMPLE_HZ = 1.0
 """How often the scan coverage of the corridor ahead is evaluated for ``mean_scan_coverage``."""
@@ -240,10 +244,17 @@ class Flight:
             self.outcome = Outcome.GROUND_IMPACT
         elif math.hypot(state.east_m - goal_e, state.north_m - goal_n) <= (
             self.context.scenario.path.goal_radius_m
-        ):
+        ) and self._path_flown(state):
             self.outcome = Outcome.REACHED_GOAL
         elif state.battery_soc <= 0.0:
             self.outcome = Outcome.BATTERY_EMPTY
+
+    def _path_flown(self, state: Any) -> bool:
+        """The goal counts only once the path has been flown: the closest point on the planned
+        path at least ``GOAL_PROGRESS`` of its length along (a path that ends near its start
+        is not reached at t = 0)."""
+        s_m = self.path.closest_point((state.east_m, state.north_m)).s_m
+        return s_m >= GOAL_PROGRESS * self.path.length_m
 
     def observe(self) -> None:
         for observer in self.observers:

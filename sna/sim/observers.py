@@ -164,7 +164,12 @@ class MetricsObserver:
             rms_cross_track_m=rms,
             max_cross_track_m=max_xt,
             max_altitude_error_m=max_alt,
-            rejoin_error_m=self.rejoin_error_m,
+            # a run that ended on an obstacle or the ground never rejoined: the metric is null
+            rejoin_error_m=(
+                math.nan
+                if result.outcome in (Outcome.COLLISION, Outcome.GROUND_IMPACT)
+                else self.rejoin_error_m
+            ),
             detections=tuple(grouped["detections"]),
             advisories=tuple(grouped["advisories"]),
             manoeuvres=tuple(grouped["manoeuvres"]),
