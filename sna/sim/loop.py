@@ -147,6 +147,7 @@ class Flight:
         self._min_separation = separation.min_separation if world.obstacles else None
         self._clearance = separation.height_above_ground_m
         self._goal = self.context.scenario.path.waypoints_m[-1]
+        self._goal_radius_m = self.context.scenario.path.goal_radius_m
         self._coverage = _coverage_tracker(self.context, sensors)
         self._next_coverage_s = (
             self.context.scenario.coverage.window_s if self._coverage is not None else math.inf
@@ -242,9 +243,9 @@ class Flight:
             self.outcome = Outcome.COLLISION
         elif self.clearance_m <= GROUND_CONTACT_HEIGHT_M:
             self.outcome = Outcome.GROUND_IMPACT
-        elif math.hypot(state.east_m - goal_e, state.north_m - goal_n) <= (
-            self.context.scenario.path.goal_radius_m
-        ) and self._path_flown(state):
+        elif math.hypot(
+            state.east_m - goal_e, state.north_m - goal_n
+        ) <= self._goal_radius_m and self._path_flown(state):
             self.outcome = Outcome.REACHED_GOAL
         elif state.battery_soc <= 0.0:
             self.outcome = Outcome.BATTERY_EMPTY

@@ -81,8 +81,9 @@ class MetricsObserver:
         self.path_length_m = 0.0
         self.rejoin_error_m = math.nan
         self.events: list[Any] = []
-        # truth, for evaluation: sample time -> (obstacle id, true time to go)
-        self.return_ids: dict[float, tuple[int | None, float]] = {}
+        # truth, for evaluation: sample time -> (the sample, its pose); the true time to go is
+        # computed at the end, for the returns that became detections only
+        self.returns: dict[float, tuple[Any, AircraftState]] = {}
 
     def on_start(self, flight: Flight) -> None:
         """The truth obstacles by id (for the returns' truth)."""
@@ -105,10 +106,10 @@ class MetricsObserver:
     def on_samples(self, flight: Flight, batch: SampleBatch) -> None:
         """The truth of every return (the obstacle it hit, the true time to go to it), for the
         detections' ``obstacle_id`` and ``time_to_go_truth_s``."""
-        ids = self.return_ids
+        returns = self.returns
         for sample, pose in zip(batch.samples, batch.poses, strict=True):
-            if sample.range_m is not None and sample.t_s not in ids:
-                ids[sample.t_s] = _return_truth(self._by_id, sample, pose)
+            if sample.range_m is not None and sample.t_s not in returns:
+                returns[sample.t_s] = (sample, pose)
 
     def on_step(self, flight: Flight) -> None:
         """Path length, tracking (on control steps), separation and clearance, coverage."""
@@ -146,7 +147,10 @@ class MetricsObserver:
         grouped = events_to_json(self.events)
         detection_events = [e for e in self.events if isinstance(e, Detection)]
         for detection, event in zip(grouped["detections"], detection_events, strict=True):
-            obstacle_id, tau_s = self.return_ids.get(event.t_s, (None, math.inf))
+            seen = self.returns.get(event.t_s)
+            obstacle_id, tau_s = (
+                (None, math.inf) if seen is None else _return_truth(self._by_id, *seen)
+            )
             detection["obstacle_id"] = obstacle_id
             detection["time_to_go_truth_s"] = finite_or_none(tau_s)
         # the part of the original path the flight covered: up to the final position's
