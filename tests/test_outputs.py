@@ -21,7 +21,7 @@ import pytest
 from sna.cli import main
 from sna.errors import OutputError
 from sna.outputs import LOCK_NAME, create_exclusive, run_identity, write_atomic
-from sna.telemetry.mcap_log import read_run_metadata
+from sna.telemetry.mcap_log import read_run_metadata, scan_log
 
 REPO = Path(__file__).resolve().parents[1]
 DEMO = (REPO / "scenarios" / "demo.toml").read_text().replace('"jsbsim"', '"kinematic"')
@@ -45,7 +45,10 @@ def run(path: Path, out: Path, *extra: str) -> tuple[int, str, str]:
 
 
 def ids(out: Path) -> tuple[str, str]:
+    """(result.json's run_id, the log's), after checking the log's outcome record agrees."""
     result = json.loads((out / "result.json").read_text())["run_id"]
+    metadata = dict(scan_log(out / "run.mcap").metadata)
+    assert dict(metadata["sna.outcome"])["run_id"] == result  # the outcome record's copy too
     return result, read_run_metadata(out / "run.mcap")["run_id"]
 
 

@@ -265,11 +265,12 @@ class Flight:
         for observer in self.observers:
             observer.on_events(self, events)
 
-    def finish(self) -> RunResult:
-        """Close the strategy's open records; the observers fill in the result."""
+    def finish(self, run_id: str) -> RunResult:
+        """Close the strategy's open records; the observers fill in the result (the log's
+        outcome record carries the same ``run_id`` as result.json)."""
         self._events(self.strategy.finish(self.state.t_s))
         result = _bare_result(self.context, self.outcome or Outcome.TIMEOUT, self.state.t_s)
-        result = _with(result, final_state=self.state, message=self.message)
+        result = _with(result, final_state=self.state, message=self.message, run_id=run_id)
         for observer in self.observers:
             result = observer.on_finish(self, result)
         return result
@@ -370,4 +371,4 @@ def run_scenario(
         for observer in flight.observers:
             observer.on_abort(flight)
         raise
-    return _with(flight.finish(), run_id=run_id)
+    return flight.finish(run_id)
