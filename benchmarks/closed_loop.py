@@ -36,12 +36,15 @@ GOALS = {"with_log": 4.0, "no_log": 3.0}  # issue 16 (replacing the earlier 3.0 
 REPEATS = 5
 
 
-def forest_scenario(strategy: str, sensor: bool = True) -> LoadedScenario:
-    """The benchmark's world: trees scattered 30-400 m either side of a 7 km leg east.
-    ``sensor=False`` drops the ``[sensor]`` section (no laser, so no mapping or avoidance)."""
+def leg_through_trees(
+    name: str, sim_s: float, sensors_toml: str, strategy: str, n_trees: int = N_TREES
+) -> LoadedScenario:
+    """The benchmarks' world: ``n_trees`` seeded trees scattered 30-400 m either side of a 7 km
+    leg east, flown at 20 m/s for ``sim_s`` with the given ``[[sensors]]`` tables (TOML text,
+    empty for none) and strategy. Shared by ``closed_loop`` and ``lidar``."""
     rng = np.random.default_rng(2024)
     trees = []
-    for k in range(N_TREES):
+    for k in range(n_trees):
         east = float(rng.uniform(300.0, 6800.0))
         north = float(rng.choice([-1.0, 1.0]) * rng.uniform(30.0, 400.0))
         radius = float(rng.uniform(2.0, 6.0))
@@ -50,14 +53,13 @@ def forest_scenario(strategy: str, sensor: bool = True) -> LoadedScenario:
             f"centre_en_m = [{east:.2f}, {north:.2f}]\nradius_m = {radius:.2f}\n"
             f"height_m = 150.0\n"
         )
-    sensor_section = "[sensor]\nrate_hz = 200.0" if sensor else ""
     text = f"""
-schema_version = 1
-name = "closed_loop_benchmark"
+schema_version = 2
+name = "{name}"
 seed = 1
 dynamics = "jsbsim"
 [sim]
-duration_s = {SIM_S}
+duration_s = {sim_s}
 fdm_rate_hz = 120.0
 [initial]
 position_m = [0.0, 0.0]
@@ -67,13 +69,18 @@ airspeed_mps = 20.0
 [path]
 waypoints_m = [[0.0, 0.0], [7000.0, 0.0]]
 alt_msl_m = 100.0
-{sensor_section}
+{sensors_toml}
 [avoidance]
 strategy = "{strategy}"
 """ + "\n".join(trees)
-    return LoadedScenario(
-        parse_scenario(text, source="closed_loop"), Path("closed_loop.toml"), text
-    )
+    return LoadedScenario(parse_scenario(text, source=name), Path(f"{name}.toml"), text)
+
+
+def forest_scenario(strategy: str, sensor: bool = True) -> LoadedScenario:
+    """The closed-loop world with the laser at 200 Hz; ``sensor=False`` flies it blind (no
+    laser, so no mapping or avoidance)."""
+    laser = '[[sensors]]\nkind = "laser"\nrate_hz = 200.0' if sensor else ""
+    return leg_through_trees("closed_loop_benchmark", SIM_S, laser, strategy)
 
 
 def paired_ratio(loaded: LoadedScenario, log: bool) -> dict[str, float]:

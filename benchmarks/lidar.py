@@ -21,12 +21,11 @@ import json
 import math
 import sys
 import time
-from pathlib import Path
 
-import numpy as np
+from closed_loop import leg_through_trees  # the same world (benchmarks/ is on sys.path)
 
 from sna.dynamics.jsbsim_fdm import bare_cpu_seconds_per_step
-from sna.scenario import LoadedScenario, parse_scenario
+from sna.scenario import LoadedScenario
 from sna.sim import run_scenario
 
 SIM_S = 60.0
@@ -37,44 +36,14 @@ RATES = {"sf40c_2001": (2001.0, 1.0), "sf40c_10005": (10005.0, 0.2)}
 
 
 def forest(lidar: tuple[float, float] | None) -> LoadedScenario:
-    """Trees 30-400 m either side of a 7 km leg east; ``lidar`` = (points/s, resolution deg)."""
-    rng = np.random.default_rng(2024)
-    trees = []
-    for k in range(N_TREES):
-        east = float(rng.uniform(300.0, 6800.0))
-        north = float(rng.choice([-1.0, 1.0]) * rng.uniform(30.0, 400.0))
-        radius = float(rng.uniform(2.0, 6.0))
-        trees.append(
-            f'[[obstacles]]\nkind = "cylinder"\nid = {k + 1}\n'
-            f"centre_en_m = [{east:.2f}, {north:.2f}]\nradius_m = {radius:.2f}\nheight_m = 150.0\n"
-        )
+    """The closed-loop benchmark's trees and leg; ``lidar`` = (points/s, resolution deg)."""
     sensor = ""
     if lidar is not None:
         sensor = (
             f'[[sensors]]\nkind = "lidar"\nid = "lidar"\npoints_per_s = {lidar[0]}\n'
             f"resolution_deg = {lidar[1]}\n"
         )
-    text = f"""
-schema_version = 2
-name = "lidar_benchmark"
-seed = 1
-dynamics = "jsbsim"
-[sim]
-duration_s = {SIM_S}
-fdm_rate_hz = 120.0
-[initial]
-position_m = [0.0, 0.0]
-alt_msl_m = 100.0
-heading_deg = 90.0
-airspeed_mps = 20.0
-[path]
-waypoints_m = [[0.0, 0.0], [7000.0, 0.0]]
-alt_msl_m = 100.0
-{sensor}
-[avoidance]
-strategy = "none"
-""" + "\n".join(trees)
-    return LoadedScenario(parse_scenario(text, source="lidar"), Path("lidar.toml"), text)
+    return leg_through_trees("lidar_benchmark", SIM_S, sensor, "none", N_TREES)
 
 
 def paired(loaded: LoadedScenario) -> tuple[float, float]:
