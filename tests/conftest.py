@@ -14,7 +14,9 @@ from hypothesis import settings
 
 # No deadlines: a hypothesis deadline is a wall-time assertion, and these machines are shared
 # (a 50 ms example took 520 ms once under load). Speed is measured by benchmarks/.
-settings.register_profile("sna", deadline=None)
+# Derandomized: every run (CI's fresh clone included) explores the same examples, as the
+# project's determinism rule asks; a new example is found by changing a test, not by chance.
+settings.register_profile("sna", deadline=None, derandomize=True)
 settings.load_profile("sna")
 
 REPO = Path(__file__).resolve().parents[1]

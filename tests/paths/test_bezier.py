@@ -190,8 +190,10 @@ def test_closest_point_is_locally_and_globally_optimal(
     # the reported frame and cross-track agree with the vectorized evaluation
     np.testing.assert_allclose((cp.east_m, cp.north_m), path.position(cp.s_m), atol=1e-4)
     n = path.normal(cp.s_m)
+    # the normal is re-evaluated at cp.s_m (arc length -> parameter and back): its direction
+    # agrees to ~1e-9 rad, which a point 1.5 km away turns into ~1e-6 m, hence the relative term
     assert cp.cross_track_m == pytest.approx(
-        float(np.dot(q - (cp.east_m, cp.north_m), n)), abs=1e-6
+        float(np.dot(q - (cp.east_m, cp.north_m), n)), rel=1e-8, abs=1e-6
     )
     assert abs(cp.cross_track_m) == pytest.approx(cp.distance_m, abs=1e-6) or cp.s_m in (
         0.0,
