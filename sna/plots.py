@@ -23,7 +23,14 @@ from matplotlib.patches import Circle, Polygon
 
 from sna.paths.bezier import BezierPath
 
-__all__ = ["RunTrack", "obstacle_outline", "plot_path", "plot_run", "read_run_track"]
+__all__ = [
+    "RunTrack",
+    "mover_trajectories",
+    "obstacle_outline",
+    "plot_path",
+    "plot_run",
+    "read_run_track",
+]
 
 _PNG_METADATA: dict[str, Any] = {"Software": None}
 
@@ -84,6 +91,49 @@ def _draw_obstacles(ax: Any, obstacles: Iterable[Any]) -> None:
             patch = Polygon(np.asarray(shape), closed=True, facecolor="0.6", edgecolor="0.3")
             patch.set_zorder(1)
         ax.add_patch(patch)
+
+
+def mover_trajectories(
+    obstacles: Iterable[Any], times_s: np.ndarray
+) -> list[tuple[int, np.ndarray]]:
+    """(id, positions) of every moving obstacle: its reference point (ENU, m) at each of
+    ``times_s``, shape (len(times_s), 3); static obstacles are left out."""
+    from sna.world.shapes import Static
+
+    movers = []
+    for obstacle in obstacles:
+        motion = getattr(obstacle, "motion", None)
+        if motion is None or isinstance(motion, Static):
+            continue
+        base = np.asarray(obstacle.reference_enu_m, dtype=float)
+        moved = [motion.displacement_enu_m(float(t)) for t in times_s]
+        movers.append((obstacle.id, base + np.asarray(moved, dtype=float).reshape(-1, 3)))
+    return movers
+
+
+def _draw_movers(ax: Any, movers: list[tuple[int, np.ndarray]], track: RunTrack) -> None:
+    """Each mover's trajectory over the run (thin red line, its start as an open circle, its
+    end as a filled one) and the horizontal closest point of approach to the flown track: a
+    dotted line between the two positions at that time, labelled with the distance and time."""
+    for k, (oid, xyz) in enumerate(movers):
+        label = "intruders" if k == 0 else None
+        ax.plot(xyz[:, 0], xyz[:, 1], "-", color="tab:red", linewidth=1.0, label=label)
+        ax.plot(xyz[0, 0], xyz[0, 1], "o", mfc="none", mec="tab:red", markersize=6)
+        ax.plot(xyz[-1, 0], xyz[-1, 1], "o", color="tab:red", markersize=4)
+        if not track.t_s.size:
+            continue
+        d = np.hypot(xyz[:, 0] - track.east_m, xyz[:, 1] - track.north_m)
+        i = int(np.argmin(d))
+        own = (track.east_m[i], track.north_m[i])
+        ax.plot([own[0], xyz[i, 0]], [own[1], xyz[i, 1]], ":", color="tab:red", linewidth=0.9)
+        ax.annotate(
+            f"{oid}: CPA {d[i]:.0f} m at {track.t_s[i]:.0f} s",
+            (xyz[i, 0], xyz[i, 1]),
+            textcoords="offset points",
+            xytext=(4, 4 + 10 * k),  # stacked: movers often meet the track near each other
+            fontsize=7,
+            color="tab:red",
+        )
 
 
 def plot_path(
@@ -296,7 +346,9 @@ def plot_run(log_path: str | Path, out_png: str | Path, *, dpi: int = 110) -> Pa
     loaded = LoadedScenario(
         scenario, Path(log_path).with_name("scenario.toml"), track.scenario_text
     )
-    _draw_obstacles(top, world_obstacles(loaded, track.seed))
+    obstacles = world_obstacles(loaded, track.seed)
+    _draw_obstacles(top, obstacles)
+    _draw_movers(top, mover_trajectories(obstacles, track.t_s), track)
     planned = path.polyline(step_m=max(path.length_m / 2000.0, 0.05))
     top.plot(planned[:, 0], planned[:, 1], "--", color="0.35", linewidth=1.2, label="planned")
     top.plot(track.east_m, track.north_m, "-", color="tab:blue", linewidth=1.6, label="flown")

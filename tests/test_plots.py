@@ -75,3 +75,90 @@ def test_plots_draw_the_generated_forest_as_the_run_saw_it() -> None:
     trees = world_obstacles(loaded)
     assert len(trees) == 50  # [forest] count, none given as [[obstacles]]
     assert world_obstacles(loaded, seed=loaded.scenario.seed + 1) != trees  # placement is seeded
+
+
+def _crossing_run(tmp_path: Path, velocities: list[tuple[float, float]]) -> Path:
+    """A kinematic flight east along y = 0 with an intruder per velocity crossing the path,
+    flown through run_scenario with its log; returns the log's path."""
+    from sna.scenario import LoadedScenario, parse_scenario
+    from sna.sim import run_scenario
+
+    intruders = "".join(
+        f"""
+[[obstacles]]
+kind = "sphere"
+id = {10 + k}
+centre_enu_m = [{400.0 + 60.0 * k}, {30.0 - vn * 20.0}, 100.0]
+radius_m = 2.0
+velocity_enu_mps = [{ve}, {vn}, 0.0]
+"""
+        for k, (ve, vn) in enumerate(velocities)
+    )
+    text = f"""schema_version = 1
+name = "crossing"
+seed = 3
+dynamics = "kinematic"
+[sim]
+duration_s = 40.0
+[initial]
+position_m = [0.0, 0.0]
+alt_msl_m = 100.0
+heading_deg = 90.0
+airspeed_mps = 20.0
+[path]
+waypoints_m = [[0.0, 0.0], [1500.0, 0.0]]
+alt_msl_m = 100.0
+[avoidance]
+strategy = "none"
+[[obstacles]]
+kind = "cylinder"
+id = 1
+centre_en_m = [300.0, 80.0]
+radius_m = 4.0
+height_m = 150.0
+{intruders}"""
+    loaded = LoadedScenario(parse_scenario(text, source="crossing.toml"), tmp_path / "c.toml", text)
+    log = tmp_path / "run.mcap"
+    run_scenario(loaded, log_path=log)
+    return log
+
+
+@pytest.mark.parametrize("velocities", [[(0.0, 5.0)], [(0.0, -8.0), (-3.0, 12.0)]])
+def test_a_run_plot_draws_every_mover_and_its_closest_approach(
+    tmp_path: Path, velocities: list[tuple[float, float]]
+) -> None:
+    """sna plot draws each moving obstacle's trajectory over the run (the static tower none) and
+    labels its horizontal closest approach to the flown track, as the motion and the log give."""
+    from matplotlib.figure import Figure
+
+    from sna.plots import (
+        _draw_movers,
+        mover_trajectories,
+        plot_run,
+        read_run_track,
+        world_obstacles,
+    )
+    from sna.scenario import LoadedScenario, parse_scenario
+
+    log = _crossing_run(tmp_path, velocities)
+    track = read_run_track(log)
+    scenario = parse_scenario(track.scenario_text, source="crossing.toml")
+    obstacles = world_obstacles(LoadedScenario(scenario, log, track.scenario_text), track.seed)
+    movers = mover_trajectories(obstacles, track.t_s)
+    assert [oid for oid, _ in movers] == [10 + k for k in range(len(velocities))]
+    for (oid, xyz), (ve, vn) in zip(movers, velocities, strict=True):
+        k = oid - 10
+        expected_e = 400.0 + 60.0 * k + ve * track.t_s
+        expected_n = 30.0 - vn * 20.0 + vn * track.t_s
+        np.testing.assert_allclose(xyz[:, 0], expected_e, atol=1e-9)
+        np.testing.assert_allclose(xyz[:, 1], expected_n, atol=1e-9)
+    ax = Figure().add_subplot()
+    _draw_movers(ax, movers, track)
+    texts = [t.get_text() for t in ax.texts]
+    for (oid, xyz), text in zip(movers, texts, strict=True):
+        d = np.hypot(xyz[:, 0] - track.east_m, xyz[:, 1] - track.north_m)
+        i = int(np.argmin(d))
+        assert text == f"{oid}: CPA {d[i]:.0f} m at {track.t_s[i]:.0f} s"
+    assert len(ax.lines) == 4 * len(velocities)  # trajectory, start, end, CPA link each
+    out = plot_run(log, tmp_path / "run.png")
+    assert imread(out).shape[0] > 100
