@@ -9,6 +9,7 @@ default root is this repository's ``aircraft/``.
 from __future__ import annotations
 
 import tomllib
+import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,10 +24,14 @@ __all__ = [
     "PropulsionProperties",
     "aircraft_names",
     "default_aircraft_root",
+    "empty_mass_kg",
     "load_aircraft",
 ]
 
 MANIFEST = "manifest.toml"
+
+_KG_PER = {"KG": 1.0, "LBS": 0.45359237}
+"""JSBSim's mass units (``LBS`` when none is given)."""
 
 
 def default_aircraft_root() -> Path:
@@ -82,6 +87,41 @@ class Aircraft:
     def root(self) -> Path:
         """The folder holding this aircraft's folder (JSBSim's ``aircraft/`` directory)."""
         return self.folder.parent
+
+    @property
+    def model_path(self) -> Path:
+        """The JSBSim model file, ``<folder>/<jsbsim_model>.xml``."""
+        return self.folder / f"{self.jsbsim_model}.xml"
+
+
+def empty_mass_kg(model_path: Path) -> float:
+    """The airframe's mass without payload, kg: the JSBSim model's ``<emptywt>`` plus every
+    ``<pointmass>`` but the first (pointmass 0 is the payload, which the adapter sets from
+    ``aircraft.payload_kg``). What JSBSim flies, so the kinematic twin flies the same mass.
+    An :class:`AircraftFileError` naming the file when it cannot be read or lacks the mass."""
+    try:
+        balance = ET.parse(model_path).getroot().find("mass_balance")
+    except (OSError, ET.ParseError) as error:
+        raise AircraftFileError(f"{model_path}: cannot read: {error}") from None
+    empty = None if balance is None else balance.find("emptywt")
+    if balance is None or empty is None:
+        raise AircraftFileError(f"{model_path}: mass_balance.emptywt: missing")
+    weights = [("mass_balance.emptywt", empty)] + [
+        (f"mass_balance.pointmass[{k}].weight", p.find("weight"))
+        for k, p in enumerate(balance.findall("pointmass"))
+        if k > 0
+    ]
+    total = 0.0
+    for where, element in weights:
+        unit = "LBS" if element is None else element.get("unit", "LBS").upper()
+        try:
+            value = float(element.text or "") if element is not None else float("nan")
+        except ValueError:
+            value = float("nan")
+        if unit not in _KG_PER or not value >= 0.0:
+            raise AircraftFileError(f"{model_path}: {where}: not a mass in KG or LBS")
+        total += value * _KG_PER[unit]
+    return total
 
 
 def aircraft_names(root: Path | None = None) -> tuple[str, ...]:

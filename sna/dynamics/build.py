@@ -43,7 +43,8 @@ def start_heading_rad(context: BuildContext) -> float:
 
 def build_kinematic(context: BuildContext) -> tuple[Any, Pilot]:
     """The kinematic twin at the initial state (parameters from the aircraft's gains file)."""
-    from sna.dynamics.kinematic import P200_AIRFRAME_MASS_KG, KinematicAircraft, KinematicParams
+    from sna.aircraft import empty_mass_kg
+    from sna.dynamics.kinematic import KinematicAircraft, KinematicParams
 
     scenario = context.scenario
     init = scenario.initial
@@ -51,7 +52,7 @@ def build_kinematic(context: BuildContext) -> tuple[Any, Pilot]:
     twin["power_w"] = twin.get("power_w", KinematicParams().power_w) + sensors_power_w(scenario)
     params = KinematicParams(
         dt_s=1.0 / scenario.sim.kinematic_rate_hz,
-        mass_kg=P200_AIRFRAME_MASS_KG + scenario.aircraft.payload_kg,
+        mass_kg=empty_mass_kg(context.aircraft.model_path) + scenario.aircraft.payload_kg,
         **twin,
     )
     env = scenario.environment

@@ -50,7 +50,6 @@ from sna.dynamics.interface import AircraftState
 from sna.errors import InputError, SimulationDiverged
 
 __all__ = [
-    "P200_AIRFRAME_MASS_KG",
     "KinematicAircraft",
     "KinematicCommand",
     "KinematicParams",
@@ -59,9 +58,6 @@ __all__ = [
 ]
 
 GRAVITY_MPS2 = 9.80665
-P200_AIRFRAME_MASS_KG = 4.0
-"""The P 200 without payload (aircraft/p200/p200.xml, with its battery): JSBSim's mass is this
-plus ``aircraft.payload_kg``."""
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
 _asin = math.asin

@@ -216,7 +216,7 @@ def test_the_twin_attitude_is_the_jsbsim_trim_attitude(
     coordinated turn, so the twin without its closed-loop sideslip: ``sideslip_lever_m`` = 0;
     the sideslip in the loop is tests/test_backend_attitude.py's)."""
     from sna.dynamics.jsbsim_fdm import FdmConfig, JSBSimFDM
-    from sna.dynamics.kinematic import P200_AIRFRAME_MASS_KG
+    from sna.aircraft import empty_mass_kg, load_aircraft
 
     bank, gamma = math.radians(bank_deg), math.radians(gamma_deg)
     with JSBSimFDM(FdmConfig(payload_kg=payload_kg)) as fdm:
@@ -228,7 +228,8 @@ def test_the_twin_attitude_is_the_jsbsim_trim_attitude(
             flight_path_rad=gamma,
         )
         six = fdm.state()
-    params = KinematicParams(mass_kg=P200_AIRFRAME_MASS_KG + payload_kg, sideslip_lever_m=0.0)
+    airframe_kg = empty_mass_kg(load_aircraft("p200").model_path)
+    params = KinematicParams(mass_kg=airframe_kg + payload_kg, sideslip_lever_m=0.0)
     ac = make(params=params, airspeed_mps=airspeed_mps, alt_msl_m=alt_msl_m, bank_rad=bank)
     ac._x[6] = airspeed_mps * math.sin(gamma)  # a steady climb (the twin's climb-rate state)
     twin = ac._make_state(0.0, 0.0)

@@ -383,6 +383,35 @@ def test_a_second_airframe_is_a_folder_flown_through_its_manifest(tmp_path: Path
     assert contexts["p200_heavy"].aircraft.gains_path.name == "soft_gains.json"
 
 
+def test_the_twin_flies_the_mass_of_the_airframe_folder(tmp_path: Path) -> None:
+    """Both backends, same aircraft: the kinematic twin takes its airframe mass from the folder's
+    JSBSim model (not a P 200 constant), so its trim angle of attack at the start agrees with
+    JSBSim's within 0.2 deg for the P 200 and for the 1.5 kg heavier copy, whose alpha is
+    clearly higher."""
+    from sna.aircraft import empty_mass_kg, load_aircraft
+    from sna.sim.build import build_backend, new_context
+
+    heavy_p200(tmp_path / "fleet")
+    shutil.copytree(REPO / "aircraft" / "p200", tmp_path / "fleet" / "p200")
+    assert empty_mass_kg(load_aircraft("p200_heavy", tmp_path / "fleet").model_path) == (
+        pytest.approx(empty_mass_kg(load_aircraft("p200").model_path) + 1.5)
+    )
+    path = tmp_path / "s.toml"
+    alpha = {}
+    for model in ("p200", "p200_heavy"):
+        for dynamics in ("jsbsim", "kinematic"):
+            text = base(dynamics=dynamics).replace(
+                "[initial]", f'[aircraft]\nroot = "fleet"\nmodel = "{model}"\n[initial]'
+            )
+            path.write_text(text)
+            backend, _pilot = build_backend(new_context(sna.load(path)))
+            alpha[model, dynamics] = math.degrees(backend.state().alpha_rad)
+            getattr(backend, "close", lambda: None)()
+    for model in ("p200", "p200_heavy"):
+        assert alpha[model, "kinematic"] == pytest.approx(alpha[model, "jsbsim"], abs=0.2)
+    assert alpha["p200_heavy", "kinematic"] > alpha["p200", "kinematic"] + 0.8
+
+
 def test_an_unknown_aircraft_names_the_known_ones(tmp_path: Path) -> None:
     path = tmp_path / "s.toml"
     path.write_text(base().replace("[initial]", '[aircraft]\nmodel = "p300"\n[initial]'))
