@@ -208,7 +208,7 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
     import functools
 
     from sna.campaign import run_campaign
-    from sna.campaign.flights import campaign_definition, campaign_run
+    from sna.campaign.flights import campaign_definition, campaign_inputs_sha256, campaign_run
     from sna.campaign.report import format_summary
     from sna.errors import CampaignError
     from sna.scenario import load_scenario
@@ -255,6 +255,7 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
         ),
         title=f"Campaign: {loaded.scenario.name} ({runs} runs)",
         mp_context="fork",
+        inputs_sha256=campaign_inputs_sha256(loaded),
     )
     print(format_summary(result.summary))
     print(f"results   {out_dir / 'results.jsonl'}")

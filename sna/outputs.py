@@ -73,11 +73,15 @@ def run_identity(
     dynamics: str,
     duration_s: float,
     versions: Mapping[str, str],
+    inputs_sha256: str,
 ) -> str:
     """SHA-256 (hex) of everything that decides a run's bytes: deterministic (no time, no
-    random id), so the same run always has the same identity and any other run another."""
+    random id), so the same run always has the same identity and any other run another.
+    ``inputs_sha256``: the digest of the files besides the scenario that the run reads (its
+    aircraft's folder, the data files the scenario names)."""
     record = {
-        "format": "sna.run-identity/1",
+        "format": "sna.run-identity/2",
+        "inputs_sha256": inputs_sha256,
         "scenario_sha256": hashlib.sha256(scenario_text.encode("utf-8")).hexdigest(),
         "overrides": [[k, v] for k, v in sorted(overrides)],
         "seed": int(seed),

@@ -152,14 +152,64 @@ def test_a_result_and_its_log_carry_the_same_deterministic_run_identity(tmp_path
         assert len(set(ids(tmp_path / extra[1]))) == 1
 
 
-def test_the_identity_covers_text_overrides_seed_dynamics_duration_and_versions() -> None:
-    base = ("text", (("a.b", 1.0),), 7, "jsbsim", 60.0, {"sna": "1"})
+def test_the_identity_covers_text_overrides_seed_dynamics_duration_versions_and_inputs() -> None:
+    base = ("text", (("a.b", 1.0),), 7, "jsbsim", 60.0, {"sna": "1"}, "ab")
     reference = run_identity(*base)
     assert reference == run_identity(*base)
-    for k, changed in enumerate(["text ", (("a.b", 1.5),), 8, "kinematic", 60.5, {"sna": "2"}]):
+    changes = ["text ", (("a.b", 1.5),), 8, "kinematic", 60.5, {"sna": "2"}, "ac"]
+    for k, changed in enumerate(changes):
         variant = list(base)
         variant[k] = changed
         assert run_identity(*variant) != reference, k
+
+
+def test_the_identity_changes_with_the_aircraft_files_and_the_named_data_files(
+    tmp_path: Path,
+) -> None:
+    """The same scenario text flown with an edited aircraft folder or obstacle matrix is another
+    run: its run_id differs (a campaign resumed after such an edit is refused, see
+    tests/campaign/test_runner.py); the aircraft's scripts and notes do not count."""
+    import shutil
+
+    import numpy as np
+
+    from sna.scenario import load_scenario
+    from sna.sim.build import input_files_sha256
+
+    repo = Path(__file__).resolve().parents[1]
+    shutil.copytree(repo / "aircraft" / "p200", tmp_path / "fleet" / "p200")
+    np.save(tmp_path / "known.npy", np.zeros((4, 4), dtype=bool))
+    path = tmp_path / "s.toml"
+    path.write_text(
+        """schema_version = 1
+name = "inputs"
+seed = 1
+[initial]
+position_m = [0.0, 0.0]
+alt_msl_m = 100.0
+heading_deg = 90.0
+airspeed_mps = 20.0
+[path]
+waypoints_m = [[0.0, 0.0], [500.0, 0.0]]
+alt_msl_m = 100.0
+[aircraft]
+root = "fleet"
+[map]
+obstacle_matrix = "known.npy"
+"""
+    )
+    first = input_files_sha256(load_scenario(path))
+    assert first == input_files_sha256(load_scenario(path))
+    gains = tmp_path / "fleet" / "p200" / "autopilot_gains.json"
+    seen = {first}
+    for edit in (
+        lambda: (tmp_path / "fleet" / "p200" / "README.md").write_text("notes"),
+        lambda: gains.write_text(gains.read_text() + " "),
+        lambda: np.save(tmp_path / "known.npy", np.ones((4, 4), dtype=bool)),
+    ):
+        edit()
+        seen.add(input_files_sha256(load_scenario(path)))
+    assert len(seen) == 3  # the README did not count; the gains file and the matrix did
 
 
 def test_another_runs_outputs_are_refused_then_moved_aside_with_force(tmp_path: Path) -> None:
@@ -333,3 +383,27 @@ def test_a_campaign_never_writes_through_links_planted_in_its_folder(
     assert victim.read_text() == "precious\n"
     for name in ("report.md", "summary.json", "campaign.json"):
         assert (out / name).is_file() and not (out / name).is_symlink()
+
+
+def test_a_campaign_resumed_after_its_aircraft_was_edited_is_refused(tmp_path: Path) -> None:
+    """sna campaign --resume on a folder whose runs flew another version of the aircraft's files
+    is refused (rows of two models would mix), naming the reason; the folder is unchanged."""
+    import shutil
+
+    shutil.copytree(REPO / "aircraft" / "p200", tmp_path / "fleet" / "p200")
+    text = DEMO.replace("duration_s = 60.0", "duration_s = 2.0")
+    text = text.replace("[aircraft]", '[aircraft]\nroot = "fleet"', 1)
+    path = tmp_path / "c.toml"
+    path.write_text(text + "\n[campaign]\nseed = 1\nruns = 1\n")
+    out = tmp_path / "c"
+    args = ("campaign", str(path), "--out", str(out), "--workers", "1", "--no-progress")
+    assert cli(*args)[0] == 0
+    assert cli(*args, "--resume")[0] == 0  # the same inputs: a finished campaign, nothing to do
+    gains = tmp_path / "fleet" / "p200" / "autopilot_gains.json"
+    gains.write_text(gains.read_text() + "\n")
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    code, _, err = cli(*args, "--resume")
+    assert code == 2
+    assert "aircraft files, data files or library versions differ" in err
+    assert len(err.strip().splitlines()) == 1
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before

@@ -24,6 +24,7 @@ from sna.scenario import LoadedScenario, parse_scenario
 __all__ = [
     "STRATEGY_PATH",
     "campaign_definition",
+    "campaign_inputs_sha256",
     "campaign_run",
     "compile_kernels",
     "loaded_for_task",
@@ -96,6 +97,19 @@ def loaded_for_task(text: str, source: str, task: CampaignTask) -> LoadedScenari
         text,
         tuple(sorted(overrides.items())),
     )
+
+
+def campaign_inputs_sha256(loaded: LoadedScenario) -> str:
+    """What a campaign's rows depend on besides its scenario text and parameters: the files its
+    runs read (:func:`sna.sim.build.input_files_sha256`) and the library versions."""
+    import hashlib
+    import json
+
+    from sna.sim.build import input_files_sha256
+    from sna.sim.result import versions
+
+    record = {"files": input_files_sha256(loaded), "versions": versions()}
+    return hashlib.sha256(json.dumps(record, sort_keys=True).encode()).hexdigest()
 
 
 def campaign_run(text: str, source: str, task: CampaignTask) -> dict[str, Any]:

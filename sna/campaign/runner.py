@@ -182,6 +182,7 @@ def run_campaign(
     max_attempts: int = 2,
     run_timeout_s: float | None = None,
     backend: Backend | None = None,
+    inputs_sha256: str = "",
 ) -> CampaignResult:
     """Run ``runs`` × ``strategies`` tasks of the campaign ``spec`` into ``out_dir``.
 
@@ -189,7 +190,8 @@ def run_campaign(
     numbers). Rows go to ``out_dir/results.jsonl`` as tasks finish; at the end
     ``summary.json``, ``report.md`` and ``plots/`` are written from all rows. The scenario's
     text identifies the campaign with the seed, ``runs``, ``strategies`` and the parameters;
-    ``resume`` continues a folder of the same campaign and refuses any other. ``workers``
+    ``resume`` continues a folder of the same campaign and refuses any other (``inputs_sha256``:
+    the digest of what else the runs depend on, see :class:`CampaignIdentity`). ``workers``
     local processes (default: the cores) or the Dask ``scheduler``; a ``backend`` overrides both.
     ``run_timeout_s`` (local workers): a longer run counts as a crash (retried once, then
     ``error``, "timed out"). ``progress``: a bar on stderr when it is a terminal. Raises
@@ -198,7 +200,9 @@ def run_campaign(
     """
     strategies = _check_inputs(runs, strategies, run_fn)
     out_dir = Path(out_dir)
-    identity = identity_for(scenario_text, spec.seed, runs, strategies, repr(spec.parameters))
+    identity = identity_for(
+        scenario_text, spec.seed, runs, strategies, repr(spec.parameters), inputs_sha256
+    )
     check_folder(out_dir, identity, resume=resume)  # refuse early, write nothing
     owned_backend = backend is None
     if backend is None:

@@ -63,6 +63,10 @@ class CampaignIdentity:
     runs: int
     strategies: tuple[str, ...]
     parameters_sha256: str
+    inputs_sha256: str = ""
+    """The files besides the scenario and the library versions the runs depend on
+    (:func:`sna.sim.build.input_files_sha256` with the versions): a campaign resumed after an
+    edited aircraft or an upgrade would mix rows of two different models."""
 
     def to_json(self) -> dict[str, Any]:
         data = asdict(self)
@@ -78,6 +82,7 @@ class CampaignIdentity:
             "runs": "number of runs",
             "strategies": "strategies",
             "parameters_sha256": "campaign parameters",
+            "inputs_sha256": "aircraft files, data files or library versions",
         }
         for key, label in names.items():
             mine = getattr(self, key)
@@ -288,7 +293,12 @@ def _open_append(path: Path) -> int:
 
 
 def identity_for(
-    scenario_text: str, seed: int, runs: int, strategies: Sequence[str], parameters_repr: str
+    scenario_text: str,
+    seed: int,
+    runs: int,
+    strategies: Sequence[str],
+    parameters_repr: str,
+    inputs_sha256: str = "",
 ) -> CampaignIdentity:
     """The identity of a campaign from its inputs."""
     return CampaignIdentity(
@@ -297,4 +307,5 @@ def identity_for(
         runs=runs,
         strategies=tuple(strategies),
         parameters_sha256=sha256_text(parameters_repr),
+        inputs_sha256=inputs_sha256,
     )

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from sna.aircraft import Aircraft, load_aircraft
+from sna.aircraft import Aircraft, default_aircraft_root, load_aircraft
 from sna.autopilot.gains import AutopilotGains, load_gains, load_kinematic_twin
 from sna.errors import AircraftFileError, InputError, ScenarioError, TrimError
 from sna.guidance.scan import ScanParams, ScanWeave, WeaveFlight, weave_unflyable
@@ -269,7 +269,47 @@ def run_id_of(
         scenario.dynamics if dynamics is None else dynamics,
         scenario.sim.duration_s if duration_s is None else duration_s,
         versions(),
+        input_files_sha256(loaded),
     )
+
+
+_NOT_INPUTS = (".py", ".md", ".pyc", ".txt")
+"""Files of an aircraft folder that no run reads: its derivation scripts, notes and caches."""
+
+
+def input_files_sha256(loaded: LoadedScenario) -> str:
+    """SHA-256 (hex) of the files besides the scenario text that decide a run's numbers: every
+    file of the aircraft's folder that a run reads (its manifest, JSBSim model, gains file and
+    JSBSim's engine and system files: all but scripts, notes and caches) and the data files the
+    scenario names (``terrain.file``, ``map.obstacle_matrix``). Each counts by its name and
+    content; one that cannot be read counts by its name (the run itself then says why)."""
+    import hashlib
+
+    scenario = loaded.scenario
+    root = aircraft_root(loaded)
+    folder = (root if root is not None else default_aircraft_root()) / scenario.aircraft.model
+    named: list[tuple[str, Path]] = []
+    if folder.is_dir():
+        named += [
+            (f"aircraft/{p.relative_to(folder).as_posix()}", p)
+            for p in sorted(folder.rglob("*"))
+            if p.is_file() and p.suffix not in _NOT_INPUTS and "__pycache__" not in p.parts
+        ]
+    for field_name, value in (
+        ("terrain.file", scenario.terrain.file if scenario.terrain is not None else None),
+        ("map.obstacle_matrix", scenario.map.obstacle_matrix),
+    ):
+        if value is not None:
+            path = Path(value)
+            named.append((field_name, path if path.is_absolute() else loaded.path.parent / path))
+    digest = hashlib.sha256()
+    for name, path in named:
+        try:
+            content = hashlib.sha256(path.read_bytes()).hexdigest()
+        except OSError:
+            content = "unreadable"
+        digest.update(f"{name}\0{content}\n".encode())
+    return digest.hexdigest()
 
 
 @functools.cache

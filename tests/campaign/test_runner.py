@@ -169,6 +169,10 @@ def test_killed_campaign_resumes_to_the_uninterrupted_result(
             {"spec": CampaignSpec({"gap_m": Uniform(0.0, 5.0)}, seed=2026)},
             "campaign parameters differ",
         ),
+        (  # an edited aircraft or data file, or another library version (sna campaign's)
+            {"inputs_sha256": "0" * 64},
+            "aircraft files, data files or library versions differ",
+        ),
     ],
 )
 def test_resume_into_a_foreign_folder_is_refused_and_changes_nothing(

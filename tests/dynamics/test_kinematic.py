@@ -215,8 +215,8 @@ def test_the_twin_attitude_is_the_jsbsim_trim_attitude(
     0.2 deg, the nose's lead over the air velocity within 0.3 deg (JSBSim's trim is a
     coordinated turn, so the twin without its closed-loop sideslip: ``sideslip_lever_m`` = 0;
     the sideslip in the loop is tests/test_backend_attitude.py's)."""
-    from sna.dynamics.jsbsim_fdm import FdmConfig, JSBSimFDM
     from sna.aircraft import empty_mass_kg, load_aircraft
+    from sna.dynamics.jsbsim_fdm import FdmConfig, JSBSimFDM
 
     bank, gamma = math.radians(bank_deg), math.radians(gamma_deg)
     with JSBSimFDM(FdmConfig(payload_kg=payload_kg)) as fdm:
