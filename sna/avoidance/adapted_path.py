@@ -81,6 +81,7 @@ from sna.avoidance.detection import (
     is_moving,
     memory_position_en_m,
     motion_known,
+    observe_free_ray,
     perceive_return,
     time_to_go_s,
     track_extent_m,
@@ -552,8 +553,9 @@ def avoidance_on_sample(
     """
     dcfg = config.detection
     ret = perceive_return(sample, dcfg)
-    if ret is None:
-        return state
+    if ret is None:  # a beam without a return: free space the tracker may need
+        tracks = observe_free_ray(state.tracks, sample, dcfg)
+        return state if tracks is state.tracks else replace(state, tracks=tracks)
     events: list[Event] = []
     if ret.kind is ReturnKind.TERRAIN:
         state = _terrain_return(state, ret, aircraft, config, events)

@@ -62,6 +62,7 @@ from enum import StrEnum
 from typing import NamedTuple, Protocol
 
 from sna.avoidance.categories import Category, Direction
+from sna.avoidance.free_space import FreeRay, free_length_m, passes_near, separates
 from sna.errors import InputError
 from sna.sensing.laser import PerceivedSample
 
@@ -79,6 +80,7 @@ __all__ = [
     "memory_position_en_m",
     "motion_known",
     "motion_threshold_mps",
+    "observe_free_ray",
     "perceive_return",
     "radial_velocity_mps",
     "time_to_go_s",
@@ -130,6 +132,16 @@ class DetectionConfig:
     return; beyond that its position is unknown and it no longer holds a manoeuvre."""
     max_hits_per_track: int = 256
     """Hits kept per track for the velocity fit (the bounding box keeps all of them)."""
+    free_space_margin_m: float = 0.5
+    """A beam separates two hits when it passes between them at least this far from each
+    (:func:`sna.avoidance.free_space.separates`)."""
+    free_space_height_m: float = 1.0
+    """... and at most this far above or below the segment between them where it crosses."""
+    free_space_rays: int = 2
+    """Beams that must separate a return from a track's point before that point no longer
+    takes it (more than one: a lone dropout inside an object proves nothing)."""
+    max_free_rays_per_track: int = 64
+    """Free beams kept per track since its latest return (the most recent ones)."""
 
     def __post_init__(self) -> None:
         for name in ("ground_ref_up_m", "terrain_height_m", "terrain_depression_rad"):
@@ -148,12 +160,24 @@ class DetectionConfig:
             value = getattr(self, name)
             if math.isnan(value) or value <= 0.0:
                 raise InputError(f"{name}: must be > 0, got {value!r}")
-        for name in ("range_noise_m", "surface_depth_m"):
+        for name in ("range_noise_m", "surface_depth_m", "free_space_margin_m"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise InputError(f"{name}: must be finite and >= 0, got {value!r}")
         if self.max_hits_per_track < 2:
             raise InputError(f"max_hits_per_track: must be >= 2, got {self.max_hits_per_track}")
+        if not (math.isfinite(self.free_space_height_m) and self.free_space_height_m >= 0.0):
+            raise InputError(
+                f"free_space_height_m: must be finite and >= 0, got {self.free_space_height_m!r}"
+            )
+        for name in ("free_space_rays", "max_free_rays_per_track"):
+            if getattr(self, name) < 1:
+                raise InputError(f"{name}: must be >= 1, got {getattr(self, name)}")
+        if self.max_free_rays_per_track < self.free_space_rays:
+            raise InputError(
+                f"max_free_rays_per_track: must be >= free_space_rays ({self.free_space_rays}),"
+                f" got {self.max_free_rays_per_track}"
+            )
 
 
 class ObstacleReturn(NamedTuple):
@@ -230,6 +254,9 @@ class Track:
     """The transponder address of a cooperative track (set by its first ADS-B report)."""
     reported_velocity_en_mps: tuple[float, float] | None = None
     """The latest reported velocity of a cooperative track (east, north; m/s)."""
+    free_rays: tuple[FreeRay, ...] = ()
+    """Beams that passed near a static track since its latest return without returning from
+    it (:func:`observe_free_ray`; at most ``max_free_rays_per_track``, the most recent)."""
     _recent: tuple[DetectionConfig, _Recent] | None = field(
         default=None, init=False, repr=False, compare=False
     )
@@ -418,6 +445,11 @@ def associate(
     ``association_gate_m``, or start a new track with id ``next_id``. Returns ``(tracks, index
     of the track that got the return, is_new)``.
 
+    A track's point that free space separates from the return (``free_space_rays`` beams
+    since its latest return crossed between them, :func:`observe_free_ray`) does not take it:
+    the return is of another object, however near. A range return's beam is itself free up to
+    its hit, for every other static track.
+
     A cooperative report (an ``address``, :mod:`sna.sensing.adsb`) joins the track of its
     address; its first joins the nearest track without an address within the gate (the range
     sensors saw the aircraft first) or starts one. A range return may join a cooperative track
@@ -432,31 +464,116 @@ def associate(
     for i, track in enumerate(tracks) if best_i < 0 else ():
         if address is not None and track.address is not None:
             continue  # another transponder's track
-        _, le, ln, _, _, _ = track.hits[-1]
-        d = min(math.hypot(e - le, n - ln), gate_distance_m(track, ret, config))
+        d = _candidate_distance_m(track, ret, config)
         if d <= best_d:
             best_i, best_d = i, d
     hit = (ret.t_s, e, n, u, ret.origin_enu_m[0], ret.origin_enu_m[1])
     velocity = getattr(ret, "velocity_en_mps", None)
     if best_i < 0:
         new = Track(next_id, (hit,), (e, n, e, n), 1, ret.t_s, address, velocity)
-        return (*tracks, new), len(tracks), True
-    old = tracks[best_i]
-    e0, n0, e1, n1 = old.box_en_m
-    hits = (*old.hits, hit)[-config.max_hits_per_track :]
-    cooperative = old.address is not None or address is not None
-    box = (e, n, e, n) if cooperative else (min(e0, e), min(n0, n), max(e1, e), max(n1, n))
-    updated = replace(
-        old,
-        hits=hits,
-        box_en_m=box,
-        n_returns=old.n_returns + 1,
-        address=old.address if address is None else address,
-        reported_velocity_en_mps=old.reported_velocity_en_mps if velocity is None else velocity,
-    )
-    out = list(tracks)
-    out[best_i] = updated
-    return tuple(out), best_i, False
+        out, index = (*tracks, new), len(tracks)
+    else:
+        old = tracks[best_i]
+        e0, n0, e1, n1 = old.box_en_m
+        hits = (*old.hits, hit)[-config.max_hits_per_track :]
+        cooperative = old.address is not None or address is not None
+        box = (e, n, e, n) if cooperative else (min(e0, e), min(n0, n), max(e1, e), max(n1, n))
+        updated = replace(
+            old,
+            hits=hits,
+            box_en_m=box,
+            n_returns=old.n_returns + 1,
+            address=old.address if address is None else address,
+            reported_velocity_en_mps=old.reported_velocity_en_mps if velocity is None else velocity,
+            free_rays=(),
+        )
+        listed = list(tracks)
+        listed[best_i] = updated
+        out, index = tuple(listed), best_i
+    if address is None:  # a range return: its beam flew free up to the hit
+        out = _note_free(out, _beam_of(ret, config), config, skip=index)
+    return out, index, best_i < 0
+
+
+def _candidate_distance_m(track: Track, ret: Measurement, config: DetectionConfig) -> float:
+    """The smaller of the return's horizontal distances to the track's latest hit and to its
+    prediction (:func:`gate_distance_m`), leaving out a point free space separates from the
+    return (``inf`` when both are)."""
+    e, n, _ = ret.hit_enu_m
+    _, le, ln, lu, _, _ = track.hits[-1]
+    d_last = math.hypot(e - le, n - ln)
+    d_pred = gate_distance_m(track, ret, config)
+    if not track.free_rays:
+        return min(d_last, d_pred)
+    gate = config.association_gate_m
+    if d_last <= gate and _separated(track, ret.hit_enu_m, (le, ln, lu), config):
+        d_last = math.inf
+    if d_pred <= gate:
+        pe, pn = memory_position_en_m(track, ret.t_s, config)
+        if _separated(track, ret.hit_enu_m, (pe, pn, lu), config):
+            d_pred = math.inf
+    return min(d_last, d_pred)
+
+
+def _separated(track: Track, a_enu_m: Vec3, b_enu_m: Vec3, config: DetectionConfig) -> bool:
+    """True when at least ``free_space_rays`` of the track's free beams cross between the two
+    points (:func:`sna.avoidance.free_space.separates`)."""
+    needed = config.free_space_rays
+    margin, height = config.free_space_margin_m, config.free_space_height_m
+    for ray in track.free_rays:
+        if separates(ray, a_enu_m, b_enu_m, margin, height):
+            needed -= 1
+            if needed == 0:
+                return True
+    return False
+
+
+def _beam_of(ret: Measurement, config: DetectionConfig) -> FreeRay:
+    """The free part of a range return's beam: from its origin towards the hit, up to the
+    range less the noise bound."""
+    ox, oy, oz = ret.origin_enu_m
+    e, n, u = ret.hit_enu_m
+    r = math.sqrt((e - ox) ** 2 + (n - oy) ** 2 + (u - oz) ** 2)
+    if r < 1e-9:
+        return FreeRay(ret.t_s, (ox, oy, oz), (1.0, 0.0, 0.0), 0.0)
+    direction = ((e - ox) / r, (n - oy) / r, (u - oz) / r)
+    return FreeRay(ret.t_s, (ox, oy, oz), direction, free_length_m(r, config.range_noise_m))
+
+
+def observe_free_ray(
+    tracks: tuple[Track, ...], sample: PerceivedSample, config: DetectionConfig
+) -> tuple[Track, ...]:
+    """Take a beam WITHOUT a return (``range_m is None``) into the tracks: the free space it
+    proves may separate a later return from a track (:func:`associate`). The same tuple back
+    when no track is near the beam. A sample with a return goes to :func:`associate`."""
+    if not tracks or sample.range_m is not None:
+        return tracks
+    ox, oy, oz = (float(c) for c in sample.origin_enu_m)
+    dx, dy, dz = (float(c) for c in sample.direction_enu)
+    ray = FreeRay(float(sample.t_s), (ox, oy, oz), (dx, dy, dz), math.inf)
+    return _note_free(tracks, ray, config, skip=-1)
+
+
+def _note_free(
+    tracks: tuple[Track, ...], ray: FreeRay, config: DetectionConfig, skip: int
+) -> tuple[Track, ...]:
+    """Remember ``ray`` on every static range track (not ``skip``) whose latest hit it passes
+    within twice the gate of (the only beams that can separate a return in the gate)."""
+    reach = 2.0 * config.association_gate_m
+    out: list[Track] | None = None
+    for i, track in enumerate(tracks):
+        if i == skip or track.address is not None or ray.t_s < track.last_t_s:
+            continue
+        _, le, ln, _, _, _ = track.hits[-1]
+        if not passes_near(ray, (le, ln), reach) or is_moving(track, config):
+            continue
+        rays = (*track.free_rays, ray)[-config.max_free_rays_per_track :]
+        updated = replace(track, free_rays=rays)
+        object.__setattr__(updated, "_recent", track._recent)  # the same hits, the same fit
+        if out is None:
+            out = list(tracks)
+        out[i] = updated
+    return tracks if out is None else tuple(out)
 
 
 def _address_index(tracks: tuple[Track, ...], address: int | None) -> int:

@@ -75,6 +75,7 @@ from sna.avoidance.detection import (
     ObstacleReturn,
     Track,
     associate,
+    observe_free_ray,
     perceive_return,
 )
 from sna.avoidance.replan import ReplanParams, ReplanResult, replan
@@ -425,7 +426,8 @@ class DistanceTransformStrategy(BaseStrategy):
         :mod:`sna.avoidance.detection`): ``(return, track id, new track)``, None without a
         return. One object is one track, however many replans it causes."""
         ret = perceive_return(sample, self.config.detection)
-        if ret is None:
+        if ret is None:  # no return: where space is free, for the association
+            self._tracks = observe_free_ray(self._tracks, sample, self.config.detection)
             return None
         self._tracks, index, new = associate(
             self._tracks, ret, self.config.detection, self._next_track_id
@@ -771,10 +773,10 @@ class CombinedStrategy(BaseStrategy):
         """Map the sample, then let the adapted manager classify it (a drift on a return that
         the flown replanned path already clears is suppressed)."""
         new = self.map.map_sample(sample)
-        if sample.range_m is None:
-            return  # no return: the manager ignores it, and a miss never occupies a cell
         before = self.adapted.state
         self.adapted.on_sample(sample, aircraft)
+        if sample.range_m is None:
+            return  # no return: only the tracker's free space, and a miss never occupies a cell
         after = self.adapted.state
         drift = after.pending_path is not None and after.pending_path is not before.pending_path
         if self.mode is _Mode.MAP:

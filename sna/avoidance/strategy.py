@@ -157,9 +157,9 @@ class AdaptedPathStrategy(BaseStrategy):
         self.state: AvoidanceState = avoidance_start(original)
 
     def on_sample(self, sample: PerceivedSample, aircraft: AircraftState) -> None:
-        """Classify, track and decide on one perceived return."""
-        if sample.range_m is not None:  # a sample without a return changes nothing
-            self.state = avoidance_on_sample(self.state, sample, aircraft, self.config)
+        """Classify, track and decide on one perceived return (a sample without one only
+        tells the tracker where space is free)."""
+        self.state = avoidance_on_sample(self.state, sample, aircraft, self.config)
 
     def update(self, aircraft: AircraftState) -> Decision:
         """Hand out the queued decisions; rejoin / climb bookkeeping."""

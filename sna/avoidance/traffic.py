@@ -34,6 +34,7 @@ from sna.avoidance.detection import (
     associate,
     is_moving,
     memory_position_en_m,
+    observe_free_ray,
     perceive_return,
     track_extent_m,
     track_velocity_en_mps,
@@ -78,7 +79,10 @@ class TrafficPicture:
     def on_sample(self, sample: PerceivedSample) -> Advisory | None:
         """Track one sample; the TA of a new track (its first return), else None."""
         ret = perceive_return(sample, self.detection)
-        if ret is None or ret.kind is ReturnKind.TERRAIN:
+        if ret is None:  # no return: where space is free, for the association
+            self.tracks = observe_free_ray(self.tracks, sample, self.detection)
+            return None
+        if ret.kind is ReturnKind.TERRAIN:
             return None
         self.tracks, _, new = associate(self.tracks, ret, self.detection, self._next_id)
         if new:
@@ -232,9 +236,8 @@ class TrafficStrategy(BaseStrategy):
         self._events: list[Event] = []
 
     def on_sample(self, sample: PerceivedSample, aircraft: AircraftState) -> None:
-        """Track a perceived return (a new track gives a TA)."""
-        if sample.range_m is None:
-            return
+        """Track a perceived return (a new track gives a TA; a sample without a return tells
+        the tracker where space is free)."""
         advisory = self.traffic.on_sample(sample)
         if advisory is not None:
             self._events.append(advisory)

@@ -252,10 +252,9 @@ class VfhStrategy(BaseStrategy):
     def on_sample(self, sample: PerceivedSample, aircraft: AircraftState) -> None:
         """Map the perceived sample; track its return (a new track gives a TA)."""
         self.grid.integrate(sample)
-        if sample.range_m is not None:
-            advisory = self.traffic.on_sample(sample)
-            if advisory is not None:
-                self._events.append(advisory)
+        advisory = self.traffic.on_sample(sample)  # without a return: the tracker's free space
+        if advisory is not None:
+            self._events.append(advisory)
 
     def window(self, aircraft: AircraftState) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The occupied cells of the active window: (cell centre minus aircraft, probability)."""
