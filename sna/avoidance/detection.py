@@ -37,6 +37,14 @@ within the gate:
   the aircraft (for a mover that a scan weave ranges in bursts a few seconds apart) merged
   neighbouring trees of a forest into spurious movers; such a mover gives one track per burst,
   each decided as static when lost (:mod:`sna.avoidance.adapted_path`).
+- free space: a point of a static track (its latest hit, its mean) does not take a return that
+  beams seen since the track's latest return separate from it (they crossed between the two
+  without a return there: every obstacle is convex, so the two are two objects; see
+  :mod:`sna.avoidance.free_space`). Beams without a return reach the tracker through
+  :func:`observe_free_ray`, the beams of other returns inside :func:`associate`. Two
+  neighbouring trees whose gap the scan weave sweeps through are two tracks, however near;
+  at least ``free_space_rays`` beams spread over ``free_space_gap_m`` are needed, so a run of
+  dropouts inside one object splits it only with probability ``p ** free_space_rays``.
 
 Motion (:func:`is_moving`): the object's horizontal velocity is the least-squares slope of its
 hit points (world frame: the aircraft's own motion is removed by construction, the hit point is
@@ -62,7 +70,7 @@ from enum import StrEnum
 from typing import NamedTuple, Protocol
 
 from sna.avoidance.categories import Category, Direction
-from sna.avoidance.free_space import FreeRay, free_length_m, passes_near, separates
+from sna.avoidance.free_space import FreeRay, crossing, free_length_m, passes_near
 from sna.errors import InputError
 from sna.sensing.laser import PerceivedSample
 
@@ -137,9 +145,13 @@ class DetectionConfig:
     (:func:`sna.avoidance.free_space.separates`)."""
     free_space_height_m: float = 1.0
     """... and at most this far above or below the segment between them where it crosses."""
-    free_space_rays: int = 2
+    free_space_rays: int = 3
     """Beams that must separate a return from a track's point before that point no longer
-    takes it (more than one: a lone dropout inside an object proves nothing)."""
+    takes it: a dropout or two in a row inside one object prove nothing (with dropouts of
+    probability ``p``, a run of this many has ``p ** free_space_rays``)."""
+    free_space_gap_m: float = 1.5
+    """... and they must cross the segment between them spread over at least this much of it
+    (a gap narrower than this plus the margins is no way through for the aircraft anyway)."""
     max_free_rays_per_track: int = 64
     """Free beams kept per track since its latest return (the most recent ones)."""
 
@@ -160,7 +172,7 @@ class DetectionConfig:
             value = getattr(self, name)
             if math.isnan(value) or value <= 0.0:
                 raise InputError(f"{name}: must be > 0, got {value!r}")
-        for name in ("range_noise_m", "surface_depth_m", "free_space_margin_m"):
+        for name in ("range_noise_m", "surface_depth_m", "free_space_margin_m", "free_space_gap_m"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise InputError(f"{name}: must be finite and >= 0, got {value!r}")
@@ -170,9 +182,8 @@ class DetectionConfig:
             raise InputError(
                 f"free_space_height_m: must be finite and >= 0, got {self.free_space_height_m!r}"
             )
-        for name in ("free_space_rays", "max_free_rays_per_track"):
-            if getattr(self, name) < 1:
-                raise InputError(f"{name}: must be >= 1, got {getattr(self, name)}")
+        if self.free_space_rays < 1:
+            raise InputError(f"free_space_rays: must be >= 1, got {self.free_space_rays}")
         if self.max_free_rays_per_track < self.free_space_rays:
             raise InputError(
                 f"max_free_rays_per_track: must be >= free_space_rays ({self.free_space_rays}),"
@@ -445,10 +456,10 @@ def associate(
     ``association_gate_m``, or start a new track with id ``next_id``. Returns ``(tracks, index
     of the track that got the return, is_new)``.
 
-    A track's point that free space separates from the return (``free_space_rays`` beams
-    since its latest return crossed between them, :func:`observe_free_ray`) does not take it:
-    the return is of another object, however near. A range return's beam is itself free up to
-    its hit, for every other static track.
+    A track's point that free space separates from the return (beams since its latest return
+    crossed between them over at least ``free_space_gap_m``, :func:`observe_free_ray`) does
+    not take it: the return is of another object, however near. A range return's beam is
+    itself free up to its hit, for every other static track.
 
     A cooperative report (an ``address``, :mod:`sna.sensing.adsb`) joins the track of its
     address; its first joins the nearest track without an address within the gate (the range
@@ -517,13 +528,16 @@ def _candidate_distance_m(track: Track, ret: Measurement, config: DetectionConfi
 
 def _separated(track: Track, a_enu_m: Vec3, b_enu_m: Vec3, config: DetectionConfig) -> bool:
     """True when at least ``free_space_rays`` of the track's free beams cross between the two
-    points (:func:`sna.avoidance.free_space.separates`)."""
-    needed = config.free_space_rays
+    points, spread over at least ``free_space_gap_m`` of the segment
+    (:func:`sna.avoidance.free_space.crossing`)."""
     margin, height = config.free_space_margin_m, config.free_space_height_m
+    length = math.hypot(b_enu_m[0] - a_enu_m[0], b_enu_m[1] - a_enu_m[1])
+    count, lo, hi = 0, math.inf, -math.inf
     for ray in track.free_rays:
-        if separates(ray, a_enu_m, b_enu_m, margin, height):
-            needed -= 1
-            if needed == 0:
+        f = crossing(ray, a_enu_m, b_enu_m, margin, height)
+        if f is not None:
+            count, lo, hi = count + 1, min(lo, f), max(hi, f)
+            if count >= config.free_space_rays and (hi - lo) * length >= config.free_space_gap_m:
                 return True
     return False
 

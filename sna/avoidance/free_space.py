@@ -29,7 +29,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-__all__ = ["FreeRay", "free_length_m", "passes_near", "separates"]
+__all__ = ["FreeRay", "crossing", "free_length_m", "passes_near", "separates"]
 
 Vec3 = tuple[float, float, float]
 
@@ -70,22 +70,32 @@ def passes_near(ray: FreeRay, point_en_m: tuple[float, float], distance_m: float
 def separates(ray: FreeRay, a_enu_m: Vec3, b_enu_m: Vec3, margin_m: float, height_m: float) -> bool:
     """True when ``ray`` crossed the segment ``a``-``b`` in free space (see the module
     docstring): the two points cannot be of one convex object."""
+    return crossing(ray, a_enu_m, b_enu_m, margin_m, height_m) is not None
+
+
+def crossing(
+    ray: FreeRay, a_enu_m: Vec3, b_enu_m: Vec3, margin_m: float, height_m: float
+) -> float | None:
+    """Where ``ray`` crossed the segment ``a``-``b`` in free space, as the fraction of the way
+    from ``a`` (0) to ``b`` (1); None when it did not (:func:`separates`)."""
     ox, oy, oz = ray.origin_enu_m
     dx, dy, dz = ray.direction_enu
     h = math.hypot(dx, dy)
     if h < 1e-9:
-        return False
+        return None
     ux, uy = dx / h, dy / h
     ae, an, au = a_enu_m
     be, bn, bu = b_enu_m
     ca = (ae - ox) * uy - (an - oy) * ux  # signed distances from the beam's horizontal line
     cb = (be - ox) * uy - (bn - oy) * ux
     if ca * cb >= 0.0 or abs(ca) < margin_m or abs(cb) < margin_m:
-        return False
+        return None
     f = ca / (ca - cb)  # where the line crosses the segment, from a (0) to b (1)
     xe, xn = ae + f * (be - ae), an + f * (bn - an)
     s = (xe - ox) * ux + (xn - oy) * uy  # horizontal distance along the beam
     along = s / h  # the same along the (possibly inclined) beam
     if s <= 0.0 or along > ray.free_m:
-        return False
-    return abs(oz + along * dz - (au + f * (bu - au))) <= height_m
+        return None
+    if abs(oz + along * dz - (au + f * (bu - au))) > height_m:
+        return None
+    return f

@@ -278,13 +278,18 @@ def test_clutter_bounded_deviation_and_one_track_per_tree(
     tree per track). A collision may only be with a tree the loop never identified (a small
     tree the scan weave did not sweep in time: the weave's realized amplitude is issue 14's
     item 4); one it had avoided is never hit."""
-    if strategy == "adapted_path" and seed == 23:  # a known failure, run and required to fail
+    if strategy == "adapted_path" and seed == 23 and dynamics == "jsbsim":
+        # a known failure, run and required to fail. Trees 1004 and 1006 (17.2 m apart, an
+        # 8.6 m gap) are two tracks now (free space between them, sna.avoidance.free_space);
+        # but the drift had committed to pass 1004 on the south before 1006 showed, and from
+        # 117 m no drift within 30 deg clears 20 m: the best candidate threads the gap (3.8 m
+        # predicted), which JSBSim flies 0.98 m from 1004. The adapted path alone has no
+        # replanner to hand over to (the combined strategy has).
         request.applymarker(
             pytest.mark.xfail(
                 strict=True,
-                reason="two neighbouring trees (1004, 1006) share one track with the twin's "
-                "real attitude and the new autopilot (found when issues 12 and 14 merged): the "
-                "tracker's gate merges them; open in issue 14",
+                reason="the drift threads the 8.6 m gap between trees 1004 and 1006 (two tracks) "
+                "and JSBSim passes 1004 at 0.98 m: no drift within the bound clears, no replanner",
             )
         )
     text = header(
@@ -302,3 +307,36 @@ def test_clutter_bounded_deviation_and_one_track_per_tree(
         assert hit_tree(text, result) not in {d["obstacle_id"] for d in result.detections}
     else:
         assert result.outcome is Outcome.REACHED_GOAL
+
+
+# (centre spacing across the path, stagger along it, airspeed, seed): a tree in the way and its
+# neighbour beside it, 8-20 m apart (3-15.5 m of free gap between the trunks: clutter seed 23
+# met 17.2 m and 8.6 m). The scan weave sweeps the beam from one into the other through the
+# gap; with the 12 m gate alone the neighbour's first hit joined the first tree's track.
+NEIGHBOURS = [
+    (8.0, 0.0, 20.0, 31),
+    (11.0, 3.0, 18.0, 32),
+    (14.0, -2.0, 22.0, 33),
+    (17.2, -1.2, 21.0, 34),
+    (20.0, 4.0, 19.0, 35),
+]
+
+
+@pytest.mark.parametrize("dynamics", DYNAMICS)
+@pytest.mark.parametrize(("spacing_m", "stagger_m", "airspeed", "seed"), NEIGHBOURS)
+def test_neighbouring_trees_are_two_tracks(
+    dynamics: str, spacing_m: float, stagger_m: float, airspeed: float, seed: int
+) -> None:
+    """Two trees side by side: one track each (one TA each: the adapted manager raises a TA
+    for every new track, so a merge gives one and a split three), neither hit."""
+    a = (520.0, 1.5)  # in the way
+    b = (520.0 + stagger_m, a[1] - spacing_m)
+    text = header(
+        seed=seed, waypoints=[(0.0, 0.0), (1050.0, 0.0)], airspeed_mps=airspeed,
+        strategy="adapted_path", duration_s=75.0, rate_hz=50.0, scan=True,
+    ) + tower(1, *a, radius_m=3.0) + tower(2, *b, radius_m=2.5)  # fmt: skip
+    result = fly(text, dynamics)
+    one_tree_one_track(result)
+    assert result.detections  # they were in the way
+    assert len(levels(result, "TA")) == 2
+    assert result.outcome is Outcome.REACHED_GOAL
