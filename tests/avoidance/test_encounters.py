@@ -310,7 +310,7 @@ def test_clutter_bounded_deviation_and_one_track_per_tree(
 
 
 # (centre spacing across the path, stagger along it, airspeed, seed): a tree in the way and its
-# neighbour beside it, 8-20 m apart (3-15.5 m of free gap between the trunks: clutter seed 23
+# neighbour beside it, 8-20 m apart (2.5-14.5 m of free gap between the trunks: clutter seed 23
 # met 17.2 m and 8.6 m). The scan weave sweeps the beam from one into the other through the
 # gap; with the 12 m gate alone the neighbour's first hit joined the first tree's track.
 NEIGHBOURS = [
