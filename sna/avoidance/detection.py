@@ -562,9 +562,7 @@ def observe_free_ray(
     when no track is near the beam. A sample with a return goes to :func:`associate`."""
     if not tracks or sample.range_m is not None:
         return tracks
-    ox, oy, oz = (float(c) for c in sample.origin_enu_m)
-    dx, dy, dz = (float(c) for c in sample.direction_enu)
-    ray = FreeRay(float(sample.t_s), (ox, oy, oz), (dx, dy, dz), math.inf)
+    ray = FreeRay(sample.t_s, sample.origin_enu_m, sample.direction_enu, math.inf)
     return _note_free(tracks, ray, config, skip=-1)
 
 
