@@ -86,6 +86,13 @@ from sna.avoidance.detection import (
     track_extent_m,
     track_velocity_en_mps,
 )
+from sna.avoidance.rejoin import (
+    REJOIN_TOLERANCE_M,
+    back_on_path,
+    flyable_turn_radius_m,
+    rejoin_head,
+    splice_point,
+)
 from sna.dynamics.interface import AircraftState
 from sna.errors import InputError
 from sna.paths.bezier import BezierPath, ClosestPoint, tail_control_points
@@ -199,8 +206,13 @@ class AdaptedPathConfig:
     """How far ahead (in time, at the ground speed) the path still to be flown is checked for
     threats and drift candidates for clearance."""
     min_turn_radius_m: float = 80.0
-    """The rejoin curve's radius never drops below this (m); the P 200 at 20 m/s and 35° bank
-    turns on about 58 m."""
+    """The rejoin curve's radius never drops below this (m), nor below the radius flown at
+    ``REJOIN_BANK_FRACTION`` of ``bank_limit_rad`` (:func:`~.rejoin.flyable_turn_radius_m`)."""
+    bank_limit_rad: float = math.radians(35.0)
+    """The autopilot's bank limit (``[autopilot] bank_limit_deg``): how tight a rejoin may turn."""
+    rejoin_tolerance_m: float = REJOIN_TOLERANCE_M
+    """A rejoin ends past its junction once the aircraft is within this of the original path
+    (m) and flies its course (:func:`~.rejoin.back_on_path`)."""
     forget_behind_m: float = 400.0
     """Tracks passed and this far behind are forgotten."""
     pull_up_time_s: float = 15.0
@@ -231,6 +243,7 @@ class AdaptedPathConfig:
             "threat_horizon_s",
             "lost_after_s",
             "min_turn_radius_m",
+            "rejoin_tolerance_m",
             "forget_behind_m",
             "pull_up_time_s",
             "pull_up_step_m",
@@ -256,6 +269,8 @@ class AdaptedPathConfig:
         ):
             if getattr(self, name) <= 0.0:
                 raise InputError(f"{name}: must be > 0, got {getattr(self, name)!r}")
+        if not 0.0 < self.bank_limit_rad < math.radians(80.0):
+            raise InputError(f"bank_limit_rad: must be in (0, 80°), got {self.bank_limit_rad!r}")
         if not 0.0 < self.rejoin_angle_rad < math.pi / 2.0:
             raise InputError(f"rejoin_angle_rad: must be in (0, 90°), got {self.rejoin_angle_rad}")
 
@@ -333,10 +348,11 @@ def rejoin_path(
     """A path from ``position_en_m`` (tangent to ``course_rad``) back onto ``original`` at arc
     length ``rejoin_s_m``, ending tangent to it, continued by the original path's remainder.
 
-    One cubic ``b0 = p``, ``b1 = p + L/3 t0``, ``b2 = R - L/3 tR``, ``b3 = R`` with ``L = |R - p|``,
-    then the remainder's control points (G1 at ``R``: both legs lie along the original tangent).
+    The rejoin curve of :func:`sna.avoidance.rejoin.rejoin_head` (three cubic segments, zero
+    curvature where it leaves the aircraft and where it meets the original at ``R``), then the
+    remainder's control points (G1 at ``R``: both legs lie along the original tangent).
     Returns ``(path, junction_s_m)``: the arc length on the new path where it meets the original.
-    Raises :class:`~sna.errors.InputError` when the cubic would double back (a cusp).
+    Raises :class:`~sna.errors.InputError` when the curve would double back (a cusp).
     """
     p = np.asarray(position_en_m, dtype=np.float64).reshape(2)
     s_r = min(max(float(rejoin_s_m), 0.0), original.length_m)
@@ -348,10 +364,9 @@ def rejoin_path(
     gap = float(np.hypot(*(r - p)))
     if gap < 1.0:
         raise InputError("rejoin point coincides with the aircraft")
-    leg = gap / 3.0
-    head = np.array([p, p + leg * _unit(course_rad), r - leg * tr])
-    path = BezierPath(np.vstack((head, tail)))
-    junction = float(path.s_at_parameter(1.0))
+    head = rejoin_head(p, course_rad, r, tr)
+    path = BezierPath(np.vstack((head[:-1], tail)))
+    junction = float(path.s_at_parameter(float(head.shape[0] // 3)))
     return path, junction
 
 
@@ -915,6 +930,8 @@ def _clear_of_tracks(
 
 
 _REJOIN_FACTORS = (1.0, 1.5, 2.25, 3.375, 5.0)
+_REJOIN_HEAD_U = np.linspace(0.0, 3.0, 3 * 128 + 1)
+"""Parameters of the rejoin curve's three segments where its curvature is checked."""
 _FORGET_INTERVAL_S = 1.0
 
 
@@ -925,15 +942,24 @@ def _try_rejoin(
     state, cp = _project_original(state, aircraft)
     base = max(config.rejoin_ahead_m, abs(cp.cross_track_m) / math.tan(config.rejoin_angle_rad))
     course = _course(aircraft)
+    start, start_course = splice_point(
+        state.path, (aircraft.east_m, aircraft.north_m), course, state.path_hint
+    )
+    radius = flyable_turn_radius_m(
+        aircraft.airspeed_mps,
+        math.hypot(aircraft.v_east_mps, aircraft.v_north_mps),
+        config.bank_limit_rad,
+        config.min_turn_radius_m,
+    )
     for factor in _REJOIN_FACTORS:
         try:
             path, junction = rejoin_path(
-                (aircraft.east_m, aircraft.north_m), course, state.original, cp.s_m + factor * base
+                start, start_course, state.original, cp.s_m + factor * base
             )
         except InputError:
             continue
-        head_kappa = np.abs(path.curvature_at_parameter(np.linspace(0.0, 1.0, 129)))
-        if float(head_kappa.max()) * config.min_turn_radius_m > 1.0:
+        head_kappa = np.abs(path.curvature_at_parameter(_REJOIN_HEAD_U))
+        if float(head_kappa.max()) * radius > 1.0:
             continue
         if _clear_of_tracks(path, junction + config.rejoin_ahead_m, state, aircraft.t_s, config):
             return path, junction
@@ -1055,7 +1081,11 @@ def _lateral_update(
     if state.phase is Phase.REJOIN:
         cp = state.path.closest_point((aircraft.east_m, aircraft.north_m), state.path_hint)
         state = replace(state, path_hint=cp)
-        if cp.s_m >= state.junction_s_m:
+        back = False
+        if cp.s_m >= state.junction_s_m:  # the curve is flown: back on the original yet?
+            state, on_original = _project_original(state, aircraft)
+            back = back_on_path(on_original, course_rad, config.rejoin_tolerance_m)
+        if back:
             events.extend(_close_record(state, t))
             state = replace(
                 state,

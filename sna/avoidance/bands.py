@@ -282,5 +282,7 @@ def build_bands(context: BuildContext) -> BandsStrategy:
     """The registry's factory of strategy ``bands`` (the scenario's ``[bands]`` section)."""
     section = context.scenario.bands
     return BandsStrategy(
-        context.path, bands_params(section), HeadingCommander.from_section(section)
+        context.path,
+        bands_params(section),
+        HeadingCommander.from_section(section, context.scenario.autopilot.bank_limit_rad),
     )

@@ -33,6 +33,12 @@ import numpy as np
 from sna.avoidance.adapted_path import Event, Manoeuvre, ManoeuvreKind, rejoin_path
 from sna.avoidance.baseline_sections import HeadingCommandFields
 from sna.avoidance.categories import Direction
+from sna.avoidance.rejoin import (
+    REJOIN_TOLERANCE_M,
+    back_on_path,
+    flyable_turn_radius_m,
+    splice_point,
+)
 from sna.dynamics.interface import AircraftState
 from sna.errors import InputError
 from sna.paths.bezier import BezierPath, ClosestPoint
@@ -55,9 +61,21 @@ class HeadingCommandConfig:
     rejoin_angle_rad: float = math.radians(20.0)
     leg_m: float = 1000.0
     max_turn_rad: float = math.radians(75.0)
+    bank_limit_rad: float = math.radians(35.0)
+    """The autopilot's bank limit: the rejoin turns no tighter than
+    :func:`~sna.avoidance.rejoin.flyable_turn_radius_m` at it."""
+    rejoin_tolerance_m: float = REJOIN_TOLERANCE_M
+    """A rejoin ends past its junction within this of the planned path, on its course."""
 
     def __post_init__(self) -> None:
-        for name in ("rebuild_rad", "min_turn_radius_m", "rejoin_ahead_m", "leg_m"):
+        for name in (
+            "rebuild_rad",
+            "min_turn_radius_m",
+            "rejoin_ahead_m",
+            "leg_m",
+            "bank_limit_rad",
+            "rejoin_tolerance_m",
+        ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise InputError(f"{name}: must be finite and > 0, got {value!r}")
@@ -152,7 +170,9 @@ class HeadingCommander:
         if self.mode is CommandMode.REJOIN:
             cp = self._path.closest_point((aircraft.east_m, aircraft.north_m), self._path_hint)
             self._path_hint = cp
-            if cp.s_m >= self.junction_s_m:
+            if cp.s_m >= self.junction_s_m and back_on_path(
+                self.planned(aircraft), _course(aircraft), self.config.rejoin_tolerance_m
+            ):
                 return None, self._close(aircraft.t_s, ManoeuvreKind.REJOIN, CommandMode.NOMINAL)
         return None, ()
 
@@ -203,7 +223,15 @@ class HeadingCommander:
             end_e, end_n = (float(c) for c in self.original.position(self.original.length_m))
             bearing = math.atan2(end_e - aircraft.east_m, end_n - aircraft.north_m)
             return self._heading(aircraft, bearing)
-        position, course = (aircraft.east_m, aircraft.north_m), _course(aircraft)
+        position, course = splice_point(
+            self._path, (aircraft.east_m, aircraft.north_m), _course(aircraft), self._path_hint
+        )
+        radius = flyable_turn_radius_m(
+            aircraft.airspeed_mps,
+            aircraft.groundspeed_mps,
+            cfg.bank_limit_rad,
+            cfg.min_turn_radius_m,
+        )
         best: tuple[BezierPath, float] | None = None
         for factor in (1.0, 1.5, 2.25, 3.375, 5.0):
             try:
@@ -215,7 +243,7 @@ class HeadingCommander:
             best = (path, junction)
             s = np.linspace(0.0, junction, 64)
             kappa = float(np.max(np.abs(path.curvature(s))))
-            if kappa * cfg.min_turn_radius_m <= 1.0:
+            if kappa * radius <= 1.0:
                 break
         events = self._close(aircraft.t_s, ManoeuvreKind.HEADING, CommandMode.REJOIN)
         if best is None:  # at the planned path's end: fly the rest of it
@@ -244,11 +272,15 @@ class HeadingCommander:
         return ()
 
     @staticmethod
-    def from_section(section: HeadingCommandFields) -> HeadingCommandConfig:
+    def from_section(
+        section: HeadingCommandFields, bank_limit_rad: float = math.radians(35.0)
+    ) -> HeadingCommandConfig:
         """The config from a scenario section with the fields of
-        :class:`~sna.avoidance.baseline_sections.HeadingCommandFields`."""
+        :class:`~sna.avoidance.baseline_sections.HeadingCommandFields` and the autopilot's
+        ``bank_limit_rad``."""
         return HeadingCommandConfig(
             rebuild_rad=section.rebuild_rad,
             min_turn_radius_m=section.min_turn_radius_m,
             rejoin_ahead_m=section.rejoin_ahead_m,
+            bank_limit_rad=bank_limit_rad,
         )

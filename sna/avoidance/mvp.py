@@ -237,4 +237,5 @@ def mvp_params(section: object) -> MvpParams:
 def build_mvp(context: BuildContext) -> MvpStrategy:
     """The registry's factory of strategy ``mvp`` (the scenario's ``[mvp]`` section)."""
     section = context.scenario.mvp
-    return MvpStrategy(context.path, mvp_params(section), HeadingCommander.from_section(section))
+    command = HeadingCommander.from_section(section, context.scenario.autopilot.bank_limit_rad)
+    return MvpStrategy(context.path, mvp_params(section), command)

@@ -194,6 +194,7 @@ def adapted_path_config(scenario: Scenario) -> AdaptedPathConfig:
         pull_up_time_s=spec.pull_up_time_s,
         climb_rate_mps=spec.climb_rate_mps,
         max_drift_rad=math.radians(spec.max_deviation_deg),
+        bank_limit_rad=scenario.autopilot.bank_limit_rad,
     )
 
 

@@ -412,5 +412,7 @@ def build_vfh(context: BuildContext) -> VfhStrategy:
         context.path,
         _grid(context),
         vfh_params(context),
-        HeadingCommander.from_section(context.scenario.vfh),
+        HeadingCommander.from_section(
+            context.scenario.vfh, context.scenario.autopilot.bank_limit_rad
+        ),
     )

@@ -1,0 +1,133 @@
+"""The rejoin onto the original path (issue 14, item 7), shared by the adapted path of section
+IV.A (:mod:`.adapted_path`) and the outside baselines' course hand-over (:mod:`.heading_command`):
+the curve, how tight it may turn, and when it is over.
+
+- **The curve** (:func:`rejoin_head`): the uniform cubic B-spline of eq. (2) on the four de Boor
+  points ``p, p + a t0, R - a tR, R`` (``p`` the aircraft, ``t0`` its course, ``R`` the rejoin
+  point on the original, ``tR`` the original's tangent there, ``a = REJOIN_LEG_FRACTION |R - p|``):
+  three cubic segments, C2, leaving the aircraft tangent to its course with ZERO curvature and
+  arriving at ``R`` tangent to the original with zero curvature. The aircraft comes off a
+  straight drift or heading line, so the swap asks for no jump of the feed-forward bank: the
+  follower's swap blend (3 s) has nothing to fade out and the bank builds up along the curve as
+  the curvature does. Before, one cubic ``p, p + L/3 t0, R - L/3 tR, R`` started at its largest
+  curvature (1/130 m for 30 m off over 150 m): that bank was faded in over 3 s, the aircraft fell
+  behind the curve by up to 18 m (25 m at 25 m/s) and was still 8-22 m off when the curve
+  ended. With ``a = 0.25 |R - p|`` the four-point family turns least (its peak curvature about
+  1.5 times that of the two-arc S through the same ends, e.g. 131 m for 30 m off over 150 m).
+- **How tight** (:func:`flyable_turn_radius_m`): the curve is accepted only if it never turns
+  tighter than the radius the aircraft flies at ``bank_fraction`` of its bank limit at its
+  airspeed and ground speed, ``Va Vg / (g tan(f phi_max))`` (the ground track's curvature at bank
+  ``phi`` is ``g tan(phi) / (Va Vg)``), and never tighter than the configured floor. The rest of
+  the bank (``1 - f``) is left to the follower's feedback and to wind. The P 200's 35° limit and
+  ``f = 0.6`` (21°): 59 m at 15 m/s, 104 m at 20 m/s, 163 m at 25 m/s; before, the adapted path
+  accepted 80 m at every speed, tighter than the 91 m the aircraft turns at 35° at 25 m/s.
+- **Its end** (:func:`back_on_path`): a rejoin is over once the aircraft has passed the
+  junction (the curve is flown) and is back on the original path: within ``tolerance_m``
+  (5 m) of it and its course within ``course_tolerance_rad`` (10°) of the path's. Until then the
+  record stays open and the aircraft flies the original's remainder. Measured on the state the
+  strategy perceives (the estimate in ``[estimation] mode = "estimated"``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from sna.paths.bezier import BezierPath, ClosestPoint, bspline_control_points
+
+__all__ = [
+    "GRAVITY_MPS2",
+    "REJOIN_BANK_FRACTION",
+    "REJOIN_COURSE_TOLERANCE_RAD",
+    "REJOIN_LEG_FRACTION",
+    "REJOIN_TOLERANCE_M",
+    "SPLICE_MAX_M",
+    "back_on_path",
+    "flyable_turn_radius_m",
+    "rejoin_head",
+    "splice_point",
+]
+
+GRAVITY_MPS2 = 9.80665
+REJOIN_LEG_FRACTION = 0.25
+"""The de Boor legs of the curve, as a fraction of the distance from the aircraft to ``R``."""
+REJOIN_BANK_FRACTION = 0.6
+"""The curve is planned at this fraction of the bank limit (the rest is the follower's)."""
+REJOIN_TOLERANCE_M = 5.0
+"""A rejoin ends within this distance (m) of the original path."""
+REJOIN_COURSE_TOLERANCE_RAD = math.radians(10.0)
+"""... with the course within this of the original path's (rad)."""
+SPLICE_MAX_M = 15.0
+"""Farther than this (m) from the path being flown, a rejoin leaves from the aircraft itself."""
+
+
+def rejoin_head(
+    position_en_m: NDArray[np.float64],
+    course_rad: float,
+    rejoin_en_m: NDArray[np.float64],
+    tangent_en: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """Control points (10, 2) of the rejoin curve from ``position_en_m`` (tangent to
+    ``course_rad``, radians clockwise from north) to ``rejoin_en_m`` (tangent to the unit
+    ``tangent_en``), ENU metres; see the module docstring."""
+    p = np.asarray(position_en_m, dtype=np.float64).reshape(2)
+    r = np.asarray(rejoin_en_m, dtype=np.float64).reshape(2)
+    leg = REJOIN_LEG_FRACTION * float(np.hypot(*(r - p)))
+    t0 = np.array((math.sin(course_rad), math.cos(course_rad)))
+    return bspline_control_points(np.array([p, p + leg * t0, r - leg * tangent_en, r]))
+
+
+def flyable_turn_radius_m(
+    airspeed_mps: float,
+    groundspeed_mps: float,
+    bank_limit_rad: float,
+    floor_m: float,
+    bank_fraction: float = REJOIN_BANK_FRACTION,
+) -> float:
+    """The tightest radius (m) a rejoin may turn: ``Va Vg / (g tan(f phi_max))``, at least
+    ``floor_m``."""
+    va, vg = max(airspeed_mps, 1.0), max(groundspeed_mps, 1.0)
+    return max(floor_m, va * vg / (GRAVITY_MPS2 * math.tan(bank_fraction * bank_limit_rad)))
+
+
+def back_on_path(
+    cp: ClosestPoint,
+    course_rad: float,
+    tolerance_m: float = REJOIN_TOLERANCE_M,
+    course_tolerance_rad: float = REJOIN_COURSE_TOLERANCE_RAD,
+) -> bool:
+    """True when the aircraft, whose closest point on the original path is ``cp``, is within
+    ``tolerance_m`` of the path and flies its course within ``course_tolerance_rad``."""
+    if cp.distance_m > tolerance_m:
+        return False
+    path_course = math.atan2(cp.tangent_east, cp.tangent_north)
+    return abs(math.remainder(course_rad - path_course, 2.0 * math.pi)) <= course_tolerance_rad
+
+
+def splice_point(
+    path: BezierPath,
+    position_en_m: tuple[float, float],
+    course_rad: float,
+    hint: ClosestPoint | None = None,
+) -> tuple[tuple[float, float], float]:
+    """Where a rejoin curve leaves ``path``, the path being flown: ``(point, course)``.
+
+    The aircraft's closest point on ``path`` (on its end tangent's extension once past its end,
+    as the follower flies it), tangent to the path: the new path continues the one flown, so the
+    follower's cross-track error and course reference do not jump at the swap, and a scan
+    weave about the flown path goes on about the new one (a curve leaving from the aircraft
+    along its instantaneous course would take the weave's swing in as a turn of the path, then
+    the weave would swing again about it). The aircraft's own position and ``course_rad`` when
+    it is more than :data:`SPLICE_MAX_M` from ``path``."""
+    east, north = position_en_m
+    cp = path.closest_point((east, north), hint)
+    te, tn = cp.tangent_east, cp.tangent_north
+    pe, pn = cp.east_m, cp.north_m
+    beyond = (east - pe) * te + (north - pn) * tn
+    if beyond > 0.0 and cp.s_m >= path.length_m - 1e-9:
+        pe, pn = pe + beyond * te, pn + beyond * tn
+    if math.hypot(east - pe, north - pn) > SPLICE_MAX_M:
+        return (east, north), course_rad
+    return (pe, pn), math.atan2(te, tn)
