@@ -89,6 +89,7 @@ from sna.avoidance.detection import (
 from sna.avoidance.rejoin import (
     REJOIN_TOLERANCE_M,
     back_on_path,
+    band_entry_s_m,
     flyable_turn_radius_m,
     rejoin_head,
     splice_point,
@@ -402,7 +403,8 @@ class AvoidanceState:
     record_start_s: float = math.nan
     """Start of the open drift/rejoin record (nan: none open)."""
     junction_s_m: float = math.nan
-    """Arc length on ``path`` where the rejoin curve meets the original."""
+    """Arc length on ``path`` from which the rejoin curve stays within ``rejoin_tolerance_m`` of
+    the original (:func:`~sna.avoidance.rejoin.band_entry_s_m`; at most where it meets it)."""
     next_rejoin_try_s: float = -math.inf
     original_hint: ClosestPoint | None = None
     path_hint: ClosestPoint | None = None
@@ -1070,7 +1072,9 @@ def _lateral_update(
                 phase=Phase.REJOIN,
                 path=path,
                 path_hint=None,
-                junction_s_m=junction,
+                junction_s_m=band_entry_s_m(
+                    path, junction, state.original, config.rejoin_tolerance_m
+                ),
                 record_start_s=t,
                 manoeuvre_tracks=frozenset(),
                 replan_requested=False,
@@ -1082,7 +1086,7 @@ def _lateral_update(
         cp = state.path.closest_point((aircraft.east_m, aircraft.north_m), state.path_hint)
         state = replace(state, path_hint=cp)
         back = False
-        if cp.s_m >= state.junction_s_m:  # the curve is flown: back on the original yet?
+        if cp.s_m >= state.junction_s_m:  # the curve stays near the original: back on it yet?
             state, on_original = _project_original(state, aircraft)
             back = back_on_path(on_original, course_rad, config.rejoin_tolerance_m)
         if back:

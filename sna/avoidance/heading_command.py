@@ -36,8 +36,8 @@ from sna.avoidance.categories import Direction
 from sna.avoidance.rejoin import (
     REJOIN_TOLERANCE_M,
     back_on_path,
+    band_entry_s_m,
     flyable_turn_radius_m,
-    splice_point,
 )
 from sna.dynamics.interface import AircraftState
 from sna.errors import InputError
@@ -223,9 +223,7 @@ class HeadingCommander:
             end_e, end_n = (float(c) for c in self.original.position(self.original.length_m))
             bearing = math.atan2(end_e - aircraft.east_m, end_n - aircraft.north_m)
             return self._heading(aircraft, bearing)
-        position, course = splice_point(
-            self._path, (aircraft.east_m, aircraft.north_m), _course(aircraft), self._path_hint
-        )
+        position, course = (aircraft.east_m, aircraft.north_m), _course(aircraft)
         radius = flyable_turn_radius_m(
             aircraft.airspeed_mps,
             aircraft.groundspeed_mps,
@@ -248,7 +246,10 @@ class HeadingCommander:
         events = self._close(aircraft.t_s, ManoeuvreKind.HEADING, CommandMode.REJOIN)
         if best is None:  # at the planned path's end: fly the rest of it
             best = (self.original, cp.s_m)
-        self._path, self.junction_s_m = best
+        self._path = best[0]
+        self.junction_s_m = band_entry_s_m(
+            best[0], best[1], self.original, self.config.rejoin_tolerance_m
+        )
         self._path_hint = None
         self.record_start_s = aircraft.t_s
         self.target_rad = math.nan

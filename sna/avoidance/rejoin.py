@@ -21,11 +21,14 @@ the curve, how tight it may turn, and when it is over.
   the bank (``1 - f``) is left to the follower's feedback and to wind. The P 200's 35° limit and
   ``f = 0.6`` (21°): 59 m at 15 m/s, 104 m at 20 m/s, 163 m at 25 m/s; before, the adapted path
   accepted 80 m at every speed, tighter than the 91 m the aircraft turns at 35° at 25 m/s.
-- **Its end** (:func:`back_on_path`): a rejoin is over once the aircraft has passed the
-  junction (the curve is flown) and is back on the original path: within ``tolerance_m``
-  (5 m) of it and its course within ``course_tolerance_rad`` (10°) of the path's. Until then the
-  record stays open and the aircraft flies the original's remainder. Measured on the state the
-  strategy perceives (the estimate in ``[estimation] mode = "estimated"``).
+- **Its end** (:func:`back_on_path`): a rejoin is over once the aircraft is back on the
+  original path: within ``tolerance_m`` (5 m) of it and its course within
+  ``course_tolerance_rad`` (10°) of the path's, and past the point of the curve from which the
+  curve itself stays within the tolerance (:func:`band_entry_s_m`; the curve may first swing
+  out). Until then the record stays open (past the junction the aircraft flies the original's
+  remainder). Measured on the state the strategy perceives (the estimate in ``[estimation]
+  mode = "estimated"``). A record also ends when a new manoeuvre interrupts it, or at the
+  run's end (then the aircraft had not rejoined).
 """
 
 from __future__ import annotations
@@ -43,8 +46,10 @@ __all__ = [
     "REJOIN_COURSE_TOLERANCE_RAD",
     "REJOIN_LEG_FRACTION",
     "REJOIN_TOLERANCE_M",
+    "SPLICE_MAX_COURSE_RAD",
     "SPLICE_MAX_M",
     "back_on_path",
+    "band_entry_s_m",
     "flyable_turn_radius_m",
     "rejoin_head",
     "splice_point",
@@ -59,8 +64,11 @@ REJOIN_TOLERANCE_M = 5.0
 """A rejoin ends within this distance (m) of the original path."""
 REJOIN_COURSE_TOLERANCE_RAD = math.radians(10.0)
 """... with the course within this of the original path's (rad)."""
-SPLICE_MAX_M = 15.0
+SPLICE_MAX_M = 8.0
 """Farther than this (m) from the path being flown, a rejoin leaves from the aircraft itself."""
+SPLICE_MAX_COURSE_RAD = math.radians(15.0)
+"""... and also when its course is farther than this from the path's (still turning onto it;
+a scan weave swings the course by about 8°)."""
 
 
 def rejoin_head(
@@ -120,7 +128,8 @@ def splice_point(
     weave about the flown path goes on about the new one (a curve leaving from the aircraft
     along its instantaneous course would take the weave's swing in as a turn of the path, then
     the weave would swing again about it). The aircraft's own position and ``course_rad`` when
-    it is more than :data:`SPLICE_MAX_M` from ``path``."""
+    it does not track ``path`` (more than :data:`SPLICE_MAX_M` from it, or its course more than
+    :data:`SPLICE_MAX_COURSE_RAD` from the path's)."""
     east, north = position_en_m
     cp = path.closest_point((east, north), hint)
     te, tn = cp.tangent_east, cp.tangent_north
@@ -128,6 +137,29 @@ def splice_point(
     beyond = (east - pe) * te + (north - pn) * tn
     if beyond > 0.0 and cp.s_m >= path.length_m - 1e-9:
         pe, pn = pe + beyond * te, pn + beyond * tn
-    if math.hypot(east - pe, north - pn) > SPLICE_MAX_M:
+    path_course = math.atan2(te, tn)
+    if (
+        math.hypot(east - pe, north - pn) > SPLICE_MAX_M
+        or abs(math.remainder(course_rad - path_course, 2.0 * math.pi)) > SPLICE_MAX_COURSE_RAD
+    ):
         return (east, north), course_rad
-    return (pe, pn), math.atan2(te, tn)
+    return (pe, pn), path_course
+
+
+def band_entry_s_m(
+    path: BezierPath, junction_s_m: float, original: BezierPath, tolerance_m: float
+) -> float:
+    """Arc length on the rejoin ``path`` from which it stays within ``tolerance_m`` of the
+    ``original`` up to ``junction_s_m`` (sampled every 5 m; at most ``junction_s_m``): a rejoin
+    may end there at the earliest, once the aircraft is back on the path. Before it the curve
+    may still swing out (it leaves tangent to the aircraft's course, possibly away from the
+    original)."""
+    n = max(math.ceil(junction_s_m / 5.0), 1)
+    s = np.linspace(0.0, junction_s_m, n + 1)
+    xy = path.position(s)
+    entry, hint = 0.0, None
+    for k in range(n + 1):
+        hint = original.closest_point((float(xy[k, 0]), float(xy[k, 1])), hint)
+        if hint.distance_m > tolerance_m:
+            entry = float(s[min(k + 1, n)])
+    return entry

@@ -80,6 +80,8 @@ class MetricsObserver:
         self.coverage_sum = 0.0
         self.path_length_m = 0.0
         self.rejoin_error_m = math.nan
+        self.last_step_t_s = math.nan
+        """Time of the last step observed (events after it come from the run's end)."""
         self.events: list[Any] = []
         # truth, for evaluation: sample time -> (the sample, its pose); the true time to go is
         # computed at the end, for the returns that became detections only
@@ -94,14 +96,19 @@ class MetricsObserver:
 
     def on_events(self, flight: Flight, events: tuple[Any, ...]) -> None:
         """Keep the events; a finished manoeuvre records how far from the original path the
-        aircraft is at that moment (``rejoin_error_m``)."""
+        aircraft is at that moment (``rejoin_error_m``). The records the strategy closes at
+        the run's end (:meth:`Flight.finish`, after the last step was observed) were still
+        open: the aircraft had not rejoined, and the metric is null (nan)."""
+        at_finish = flight.state.t_s == self.last_step_t_s
         for event in events:
             self.events.append(event)
             if isinstance(event, Manoeuvre):
                 state = flight.state
-                self.rejoin_error_m = flight.path.closest_point(
-                    (state.east_m, state.north_m)
-                ).distance_m
+                self.rejoin_error_m = (
+                    math.nan
+                    if at_finish
+                    else flight.path.closest_point((state.east_m, state.north_m)).distance_m
+                )
 
     def on_samples(self, flight: Flight, batch: SampleBatch) -> None:
         """The truth of every return (the obstacle it hit, the true time to go to it), for the
@@ -114,6 +121,7 @@ class MetricsObserver:
     def on_step(self, flight: Flight) -> None:
         """Path length, tracking (on control steps), separation and clearance, coverage."""
         previous, state = flight.previous, flight.state
+        self.last_step_t_s = state.t_s
         self.path_length_m += math.dist(
             (previous.east_m, previous.north_m, previous.up_m),
             (state.east_m, state.north_m, state.up_m),

@@ -194,6 +194,11 @@ def test_rejoin_starts_tangent_and_ends_on_the_original_path_tangent(
     p, course, path, junction, s_r = rejoin_case(offset_m, course_err_deg, ahead_m, s0_m)
     assert path.position(0.0) == pytest.approx(p, abs=1e-9)
     assert path.tangent(0.0) == pytest.approx((math.sin(course), math.cos(course)), abs=1e-9)
+    # zero curvature where it leaves (G2 with a drift line: no bank jump at the swap) and where
+    # it meets the original
+    assert float(path.curvature_at_parameter(0.0)) == pytest.approx(0.0, abs=1e-12)
+    _, d1, d2 = path.derivatives_at_parameter(3.0, side="left")
+    assert abs(d1[0] * d2[1] - d1[1] * d2[0]) < 1e-9 * np.hypot(*d1) ** 3
     assert path.position(junction) == pytest.approx(S_CURVE.position(s_r), abs=1e-6)
     assert path.tangent(junction) == pytest.approx(S_CURVE.tangent(s_r), abs=1e-6)
     # after the junction the path IS the original path (exact split)
@@ -206,7 +211,7 @@ def test_rejoin_starts_tangent_and_ends_on_the_original_path_tangent(
 
 def test_rejoin_beyond_the_end_goes_to_the_end_point() -> None:
     path, junction = rejoin_path((1500.0, 30.0), math.pi / 2, S_CURVE, S_CURVE.length_m + 500.0)
-    assert path.segment_count == 1
+    assert path.segment_count == 3  # the rejoin curve alone: nothing of the original remains
     assert junction == pytest.approx(path.length_m)
     assert path.end_m == pytest.approx(S_CURVE.end_m)
 
