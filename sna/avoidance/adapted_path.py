@@ -21,14 +21,20 @@ Lateral avoidance (Table 2, eq. (3), Fig. 5–7):
   recent hit points; a moving track's latest hit extrapolated with its velocity for at most
   ``memory_extrapolation_s``; a static track's hit box too) lies more than ``pass_behind_m``
   behind the aircraft along its course.
-- Rejoin (:func:`rejoin_path`): once passed, one cubic from the aircraft (tangent to its course)
-  onto the original path at ``max(rejoin_ahead_m, |cross-track| / tan(rejoin_angle_rad))`` ahead of
-  the closest point along the original path, ending tangent to it, followed by the original
-  path's remainder (split exactly by de Casteljau). It is taken only if its curve never turns
-  tighter than ``min_turn_radius_m`` and every point up to ``rejoin_ahead_m`` past the junction
-  keeps ``clearance_m`` from every remembered obstacle track (the lateral clearance margin);
+- Rejoin (:func:`rejoin_path`, :mod:`sna.avoidance.rejoin`): once passed, a curve from the path
+  being flown (the aircraft's closest point on it, tangent to it; from the aircraft along its
+  course when it does not track that path) onto the original path at ``max(rejoin_ahead_m,
+  |cross-track| / tan(rejoin_angle_rad))`` ahead of the closest point along the original path,
+  ending tangent to it, followed by the original path's remainder (split exactly by de
+  Casteljau). The curve has zero curvature at both ends. It is taken only if it never turns
+  tighter than ``min_turn_radius_m`` nor than the radius flown at 60 % of ``bank_limit_rad`` at
+  the aircraft's speed, and every point up to ``rejoin_ahead_m`` past the junction keeps
+  ``clearance_m`` from every remembered obstacle track (the lateral clearance margin);
   otherwise the rejoin point moves farther ahead (x1.5, x2.25, x3.375, x5), and if no candidate
-  passes, the drift continues and the rejoin is retried ``rejoin_retry_s`` later.
+  passes, the drift continues and the rejoin is retried ``rejoin_retry_s`` later. The rejoin
+  ends (phase NOMINAL, the record closed) once the aircraft is back on the original path:
+  within ``rejoin_tolerance_m`` of it, on its course (:func:`~sna.avoidance.rejoin.back_on_path`),
+  past the point from which the curve stays within that tolerance.
 - A closer return during the drift whose category is more severe escalates III → II → I: a new
   drift path with the larger angle from the original course (at least as far out as the current
   drift), the side kept. A return of an obstacle NOT yet remembered by the drift, or of a

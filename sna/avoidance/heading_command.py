@@ -11,15 +11,18 @@ adapted path of section IV.A they hand the follower a path (``Decision.path``).
   the paths rebuilt as the aircraft turns. A path is rebuilt when the (limited) wanted course
   moves more than ``rebuild_rad`` from the one flown: the command's hysteresis.
 - **Clear** after a course command: a rejoin onto the planned path
-  (:func:`sna.avoidance.adapted_path.rejoin_path`: one cubic tangent to the aircraft's course
-  onto the planned path at ``max(rejoin_ahead_m, |cross-track| / tan 20°)`` ahead, then the
-  planned path's remainder); the rejoin point moves farther ahead (x1.5 ... x5) until the
-  cubic turns no tighter than ``min_turn_radius_m``.
+  (:func:`sna.avoidance.adapted_path.rejoin_path`: the curve of :mod:`sna.avoidance.rejoin`
+  from the aircraft, tangent to its course, onto the planned path at ``max(rejoin_ahead_m,
+  |cross-track| / tan 20°)`` ahead, then the planned path's remainder); the rejoin point moves
+  farther ahead (x1.5 ... x5) until the curve turns no tighter than ``min_turn_radius_m`` nor
+  than the radius flown at 60 % of ``bank_limit_rad``
+  (:func:`~sna.avoidance.rejoin.flyable_turn_radius_m`).
 - Clear with no room left before the planned path's end (the rejoin point would lie beyond
   it): the course direct to the path's end (the goal) instead, rebuilt like any course.
 - Records: a ``heading`` manoeuvre from the first command to the rejoin (direction: the side of
   the planned course the largest deviation went to; ``drift_deg``: that deviation), then a
-  ``rejoin`` until the aircraft passes the junction.
+  ``rejoin`` until the aircraft is back on the planned path (within ``rejoin_tolerance_m``, on
+  its course: :func:`~sna.avoidance.rejoin.back_on_path`).
 """
 
 from __future__ import annotations

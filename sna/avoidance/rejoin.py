@@ -10,17 +10,21 @@ the curve, how tight it may turn, and when it is over.
   straight drift or heading line, so the swap asks for no jump of the feed-forward bank: the
   follower's swap blend (3 s) has nothing to fade out and the bank builds up along the curve as
   the curvature does. Before, one cubic ``p, p + L/3 t0, R - L/3 tR, R`` started at its largest
-  curvature (1/130 m for 30 m off over 150 m): that bank was faded in over 3 s, the aircraft fell
-  behind the curve by up to 18 m (25 m at 25 m/s) and was still 8-22 m off when the curve
-  ended. With ``a = 0.25 |R - p|`` the four-point family turns least (its peak curvature about
-  1.5 times that of the two-arc S through the same ends, e.g. 131 m for 30 m off over 150 m).
+  curvature (1/130 m for 30 m off over 150 m): that bank was faded in over 3 s, and at 20-25 m/s
+  the aircraft fell behind the curve by up to 19 m (29 m with the scan weave) and was 8-22 m
+  off the path when the record was closed at the junction. With ``a = 0.25 |R - p|`` the
+  four-point family turns least (its peak curvature about 1.5 times that of the two-arc S
+  through the same ends, e.g. 131 m for 30 m off over 150 m).
 - **How tight** (:func:`flyable_turn_radius_m`): the curve is accepted only if it never turns
   tighter than the radius the aircraft flies at ``bank_fraction`` of its bank limit at its
   airspeed and ground speed, ``Va Vg / (g tan(f phi_max))`` (the ground track's curvature at bank
   ``phi`` is ``g tan(phi) / (Va Vg)``), and never tighter than the configured floor. The rest of
   the bank (``1 - f``) is left to the follower's feedback and to wind. The P 200's 35° limit and
-  ``f = 0.6`` (21°): 59 m at 15 m/s, 104 m at 20 m/s, 163 m at 25 m/s; before, the adapted path
+  ``f = 0.6`` (21°): 60 m at 15 m/s, 106 m at 20 m/s, 166 m at 25 m/s; before, the adapted path
   accepted 80 m at every speed, tighter than the 91 m the aircraft turns at 35° at 25 m/s.
+- **Where it leaves** (:func:`splice_point`, the adapted path): from the path being flown, so
+  that a scan weave goes on about the new path (the baselines' rejoin leaves from the aircraft:
+  their course paths turn it until the command clears).
 - **Its end** (:func:`back_on_path`): a rejoin is over once the aircraft is back on the
   original path: within ``tolerance_m`` (5 m) of it and its course within
   ``course_tolerance_rad`` (10°) of the path's, and past the point of the curve from which the
@@ -41,6 +45,7 @@ from numpy.typing import NDArray
 from sna.paths.bezier import BezierPath, ClosestPoint, bspline_control_points
 
 __all__ = [
+    "BAND_COURSE_RAD",
     "GRAVITY_MPS2",
     "REJOIN_BANK_FRACTION",
     "REJOIN_COURSE_TOLERANCE_RAD",
@@ -64,6 +69,8 @@ REJOIN_TOLERANCE_M = 5.0
 """A rejoin ends within this distance (m) of the original path."""
 REJOIN_COURSE_TOLERANCE_RAD = math.radians(10.0)
 """... with the course within this of the original path's (rad)."""
+BAND_COURSE_RAD = math.radians(5.0)
+"""From where the rejoin curve may end, its course stays within this of the original's."""
 SPLICE_MAX_M = 8.0
 """Farther than this (m) from the path being flown, a rejoin leaves from the aircraft itself."""
 SPLICE_MAX_COURSE_RAD = math.radians(15.0)
@@ -150,16 +157,20 @@ def band_entry_s_m(
     path: BezierPath, junction_s_m: float, original: BezierPath, tolerance_m: float
 ) -> float:
     """Arc length on the rejoin ``path`` from which it stays within ``tolerance_m`` of the
-    ``original`` up to ``junction_s_m`` (sampled every 5 m; at most ``junction_s_m``): a rejoin
-    may end there at the earliest, once the aircraft is back on the path. Before it the curve
-    may still swing out (it leaves tangent to the aircraft's course, possibly away from the
-    original)."""
+    ``original``, its course within :data:`BAND_COURSE_RAD` of the original's, up to
+    ``junction_s_m`` (sampled every 5 m; at most ``junction_s_m``): a rejoin may end there at
+    the earliest, once the aircraft is back on the path. Before it the curve may still swing
+    out (it leaves tangent to the aircraft's course, possibly away from the original) or still
+    cross towards the path."""
     n = max(math.ceil(junction_s_m / 5.0), 1)
     s = np.linspace(0.0, junction_s_m, n + 1)
     xy = path.position(s)
+    tangents = path.tangent(s)
     entry, hint = 0.0, None
+    cos_limit = math.cos(BAND_COURSE_RAD)
     for k in range(n + 1):
         hint = original.closest_point((float(xy[k, 0]), float(xy[k, 1])), hint)
-        if hint.distance_m > tolerance_m:
+        along = tangents[k, 0] * hint.tangent_east + tangents[k, 1] * hint.tangent_north
+        if hint.distance_m > tolerance_m or along < cos_limit:
             entry = float(s[min(k + 1, n)])
     return entry

@@ -124,7 +124,13 @@ def fly(loaded: LoadedScenario, dynamics: str | None = None) -> tuple[Any, Rejoi
 
 
 def family_run(
-    dynamics: str, speed: float, offset: float, seed: int, weave: bool, strategy: str
+    dynamics: str,
+    speed: float,
+    offset: float,
+    seed: int,
+    weave: bool,
+    strategy: str,
+    duration_s: float | None = None,
 ) -> tuple[Any, RejoinWatch]:
     text = TEXT.format(
         dynamics=dynamics,
@@ -134,7 +140,7 @@ def family_run(
         seed=seed,
         weave="true" if weave else "false",
         strategy=strategy,
-        duration=1500.0 / speed + 30.0,
+        duration=1500.0 / speed + 30.0 if duration_s is None else duration_s,
     )
     return fly(LoadedScenario(parse_scenario(text, source="r.toml"), Path("r.toml"), text))
 
@@ -216,3 +222,16 @@ def test_the_baselines_rejoin_ends_on_the_path(strategy: str, speed: float) -> N
     result, watch = family_run("kinematic", speed, 0.0, 2, False, strategy)
     assert result.outcome is Outcome.REACHED_GOAL
     assert check_ends(result, watch)
+
+
+@pytest.mark.parametrize("dynamics", ["kinematic", "jsbsim"])
+def test_a_run_that_ends_while_rejoining_has_no_rejoin_error(dynamics: str) -> None:
+    """The run times out 2 s into the rejoin: the record is closed by the run's end, the
+    aircraft had not rejoined, and rejoin_error_m is null (before: the distance at the end)."""
+    result, watch = family_run(dynamics, 20.0, 0.0, 3, False, "adapted_path")
+    start = next(r.t_start_s for r, _ in watch.ends)
+    result, _ = family_run(dynamics, 20.0, 0.0, 3, False, "adapted_path", start + 2.0)
+    assert result.outcome is Outcome.TIMEOUT
+    last = result.manoeuvres[-1]
+    assert last["kind"] == "rejoin" and last["t_end_s"] == pytest.approx(result.sim_time_s)
+    assert result.to_json()["rejoin_error_m"] is None
