@@ -351,6 +351,8 @@ def rejoin_path(
     course_rad: float,
     original: BezierPath,
     rejoin_s_m: float,
+    curvature_1pm: float = 0.0,
+    speed_mps: float = 0.0,
 ) -> tuple[BezierPath, float]:
     """A path from ``position_en_m`` (tangent to ``course_rad``) back onto ``original`` at arc
     length ``rejoin_s_m``, ending tangent to it, continued by the original path's remainder.
@@ -358,6 +360,8 @@ def rejoin_path(
     The rejoin curve of :func:`sna.avoidance.rejoin.rejoin_head` (three cubic segments, zero
     curvature where it leaves the aircraft and where it meets the original at ``R``), then the
     remainder's control points (G1 at ``R``: both legs lie along the original tangent).
+    With ``curvature_1pm`` (the aircraft's turn, > 0 left) and ``speed_mps`` the curve starts
+    with the roll-out :func:`~sna.avoidance.rejoin.lead_in` (one more cubic segment first).
     Returns ``(path, junction_s_m)``: the arc length on the new path where it meets the original.
     Raises :class:`~sna.errors.InputError` when the curve would double back (a cusp).
     """
@@ -371,7 +375,7 @@ def rejoin_path(
     gap = float(np.hypot(*(r - p)))
     if gap < 1.0:
         raise InputError("rejoin point coincides with the aircraft")
-    head = rejoin_head(p, course_rad, r, tr)
+    head = rejoin_head(p, course_rad, r, tr, curvature_1pm, speed_mps)
     path = BezierPath(np.vstack((head[:-1], tail)))
     junction = float(path.s_at_parameter(float(head.shape[0] // 3)))
     return path, junction

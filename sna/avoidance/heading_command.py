@@ -41,6 +41,8 @@ from sna.avoidance.rejoin import (
     back_on_path,
     band_entry_s_m,
     flyable_turn_radius_m,
+    lead_in,
+    turn_curvature_1pm,
 )
 from sna.dynamics.interface import AircraftState
 from sna.errors import InputError
@@ -227,22 +229,24 @@ class HeadingCommander:
             bearing = math.atan2(end_e - aircraft.east_m, end_n - aircraft.north_m)
             return self._heading(aircraft, bearing)
         position, course = (aircraft.east_m, aircraft.north_m), _course(aircraft)
+        speed = aircraft.groundspeed_mps
         radius = flyable_turn_radius_m(
-            aircraft.airspeed_mps,
-            aircraft.groundspeed_mps,
-            cfg.bank_limit_rad,
-            cfg.min_turn_radius_m,
+            aircraft.airspeed_mps, speed, cfg.bank_limit_rad, cfg.min_turn_radius_m
         )
+        # the course paths may leave the aircraft banked into a turn: roll out of it first
+        turning = turn_curvature_1pm(aircraft.roll_rad, aircraft.airspeed_mps, speed)
+        lead = lead_in(np.array(position), course, turning, speed) is not None
         best: tuple[BezierPath, float] | None = None
         for factor in (1.0, 1.5, 2.25, 3.375, 5.0):
             try:
                 path, junction = rejoin_path(
-                    position, course, self.original, cp.s_m + ahead * factor
+                    position, course, self.original, cp.s_m + ahead * factor, turning, speed
                 )
             except InputError:
                 continue
             best = (path, junction)
-            s = np.linspace(0.0, junction, 64)
+            s_lead = float(path.s_at_parameter(1.0)) if lead else 0.0
+            s = np.linspace(s_lead, junction, 64)
             kappa = float(np.max(np.abs(path.curvature(s))))
             if kappa * radius <= 1.0:
                 break

@@ -47,6 +47,7 @@ from sna.paths.bezier import BezierPath, ClosestPoint, bspline_control_points
 __all__ = [
     "BAND_COURSE_RAD",
     "GRAVITY_MPS2",
+    "LEAD_IN_S",
     "REJOIN_BANK_FRACTION",
     "REJOIN_COURSE_TOLERANCE_RAD",
     "REJOIN_LEG_FRACTION",
@@ -56,11 +57,15 @@ __all__ = [
     "back_on_path",
     "band_entry_s_m",
     "flyable_turn_radius_m",
+    "lead_in",
     "rejoin_head",
     "splice_point",
+    "turn_curvature_1pm",
 ]
 
 GRAVITY_MPS2 = 9.80665
+LEAD_IN_S = 1.5
+"""Length of the roll-out lead-in, in seconds of flight (:func:`lead_in`)."""
 REJOIN_LEG_FRACTION = 0.25
 """The de Boor legs of the curve, as a fraction of the distance from the aircraft to ``R``."""
 REJOIN_BANK_FRACTION = 0.6
@@ -83,15 +88,56 @@ def rejoin_head(
     course_rad: float,
     rejoin_en_m: NDArray[np.float64],
     tangent_en: NDArray[np.float64],
+    curvature_1pm: float = 0.0,
+    speed_mps: float = 0.0,
 ) -> NDArray[np.float64]:
-    """Control points (10, 2) of the rejoin curve from ``position_en_m`` (tangent to
-    ``course_rad``, radians clockwise from north) to ``rejoin_en_m`` (tangent to the unit
-    ``tangent_en``), ENU metres; see the module docstring."""
+    """Control points of the rejoin curve from ``position_en_m`` (tangent to ``course_rad``,
+    radians clockwise from north) to ``rejoin_en_m`` (tangent to the unit ``tangent_en``), ENU
+    metres: (10, 2), or (13, 2) with the roll-out :func:`lead_in` of an aircraft turning at
+    ``curvature_1pm`` (> 0 left) at ``speed_mps`` first; see the module docstring."""
     p = np.asarray(position_en_m, dtype=np.float64).reshape(2)
     r = np.asarray(rejoin_en_m, dtype=np.float64).reshape(2)
+    lead = lead_in(p, course_rad, curvature_1pm, speed_mps)
+    if lead is not None:
+        p = lead[-1]
+        d = lead[-1] - lead[-2]
+        course_rad = math.atan2(float(d[0]), float(d[1]))
     leg = REJOIN_LEG_FRACTION * float(np.hypot(*(r - p)))
     t0 = np.array((math.sin(course_rad), math.cos(course_rad)))
-    return bspline_control_points(np.array([p, p + leg * t0, r - leg * tangent_en, r]))
+    curve = bspline_control_points(np.array([p, p + leg * t0, r - leg * tangent_en, r]))
+    return curve if lead is None else np.vstack((lead[:-1], curve))
+
+
+def lead_in(
+    position_en_m: NDArray[np.float64], course_rad: float, curvature_1pm: float, speed_mps: float
+) -> NDArray[np.float64] | None:
+    """The roll-out of an aircraft still turning at ``curvature_1pm`` (> 0 left; from its
+    bank, ``g tan(phi) / (Va Vg)``) when the rejoin starts: one cubic (4, 2) from the aircraft
+    tangent to its course, starting at that curvature and ending straight, ``LEAD_IN_S`` of
+    flight at ``speed_mps`` long (the entry construction of the drift path: ``b1 = p + a t0,
+    b2 = b1 + a t1, b3 = b2 + a t1``, start curvature ``2 sin(turn) / (3 a)``). None when the
+    aircraft flies (nearly) straight: the rejoin curve then starts at the aircraft. Without it
+    a curve starting straight asks an aircraft banked into a turn to level at once, and it
+    falls behind the curve (10-11 m for the baselines at 20 m/s)."""
+    length = speed_mps * LEAD_IN_S
+    if abs(curvature_1pm) * length < 0.02:  # less than about 1° of turn in the roll-out
+        return None
+    turn = math.asin(min(0.5, length * abs(curvature_1pm) / 2.0))
+    leg = 2.0 * math.sin(turn) / (3.0 * abs(curvature_1pm))
+    p = np.asarray(position_en_m, dtype=np.float64).reshape(2)
+    t0 = np.array((math.sin(course_rad), math.cos(course_rad)))
+    c1 = course_rad - math.copysign(turn, curvature_1pm)  # a left turn (> 0) lowers the course
+    t1 = np.array((math.sin(c1), math.cos(c1)))
+    b1 = p + leg * t0
+    b2 = b1 + leg * t1
+    return np.array([p, b1, b2, b2 + leg * t1])
+
+
+def turn_curvature_1pm(roll_rad: float, airspeed_mps: float, groundspeed_mps: float) -> float:
+    """The ground track's signed curvature (> 0 left) of a coordinated turn at bank
+    ``roll_rad`` (> 0 right): ``-g tan(phi) / (Va Vg)``."""
+    va, vg = max(airspeed_mps, 1.0), max(groundspeed_mps, 1.0)
+    return -GRAVITY_MPS2 * math.tan(roll_rad) / (va * vg)
 
 
 def flyable_turn_radius_m(

@@ -573,3 +573,25 @@ def test_manager_invariants_over_random_return_sequences(
     # the deviation is bounded (issue 14)
     for record in drifts:
         assert record.drift_deg <= math.degrees(CFG.max_drift_rad) + 1e-9
+
+
+@pytest.mark.parametrize("curvature_1pm", [-1.0 / 60.0, -1.0 / 300.0, 1.0 / 120.0])
+def test_rejoin_of_a_turning_aircraft_starts_with_its_turn_and_rolls_out(
+    curvature_1pm: float,
+) -> None:
+    """An aircraft still banked into a turn: the rejoin first continues that turn at its
+    curvature and rolls out over LEAD_IN_S (zero curvature, G2 into the rejoin curve)."""
+    from sna.avoidance.rejoin import LEAD_IN_S
+
+    p = S_CURVE.position(300.0) + 20.0 * S_CURVE.normal(300.0)
+    course = float(S_CURVE.heading(300.0))
+    path, junction = rejoin_path(
+        (float(p[0]), float(p[1])), course, S_CURVE, 600.0, curvature_1pm, 20.0
+    )
+    assert path.segment_count - S_CURVE.segment_count >= 3  # lead-in + curve (+ remainder)
+    assert float(path.curvature_at_parameter(0.0)) == pytest.approx(curvature_1pm, rel=1e-6)
+    assert float(path.s_at_parameter(1.0)) == pytest.approx(20.0 * LEAD_IN_S, rel=0.05)
+    for u in (1.0, 4.0):  # straight where the lead-in ends and where the curve meets the path
+        _, d1, d2 = path.derivatives_at_parameter(u, side="left")
+        assert abs(d1[0] * d2[1] - d1[1] * d2[0]) < 1e-9 * np.hypot(*d1) ** 3
+    assert path.position(junction) == pytest.approx(S_CURVE.position(600.0), abs=1e-6)

@@ -218,10 +218,14 @@ def test_the_paper_scenarios_rejoin_on_the_path(name: str, dynamics: str) -> Non
 
 @pytest.mark.parametrize(("strategy", "speed"), [("bands", 20.0), ("vfh", 25.0)])
 def test_the_baselines_rejoin_ends_on_the_path(strategy: str, speed: float) -> None:
-    """The outside baselines' rejoin (the course hand-over) ends within 5 m of the path too."""
+    """The outside baselines' rejoin (the course hand-over) ends within 5 m of the path too,
+    and the track follows its curve (which rolls out of the turn the course command left the
+    aircraft in; before: bands 11.8 m off, 18.6 m of lag; vfh at 25 m/s 8.5 m, 22.5 m)."""
     result, watch = family_run("kinematic", speed, 0.0, 2, False, strategy)
     assert result.outcome is Outcome.REACHED_GOAL
     assert check_ends(result, watch)
+    for record, _ in watch.ends:
+        assert watch.lag_m(record) <= LAG_BOUND_M, (record, watch.lag_m(record))
 
 
 @pytest.mark.parametrize("dynamics", ["kinematic", "jsbsim"])
