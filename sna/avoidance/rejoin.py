@@ -24,10 +24,12 @@ the curve, how tight it may turn, and when it is over.
   accepted 80 m at every speed, tighter than the 91 m the aircraft turns at 35° at 25 m/s.
 - **Where it leaves** (:func:`splice_point`, the adapted path): from the path being flown, so
   that a scan weave goes on about the new path (the baselines' rejoin leaves from the aircraft:
-  their course paths turn it until the command clears). Leaving from an aircraft still banked
-  into a turn, the curve first rolls out of it (:func:`lead_in`: one cubic from the turn's
-  curvature to straight over ``LEAD_IN_S`` of flight, G2 into the curve); without it the
-  baselines' track lagged the curve 11 m (vfh, 20 m/s) to 27 m (mvp, 25 m/s).
+  their course paths turn it until the command clears). The baselines' rejoin leaves an
+  aircraft still banked into a turn, so their curve first rolls out of it (:func:`lead_in`: one
+  cubic from the turn's curvature to straight over ``LEAD_IN_S`` of flight, G2 into the curve;
+  :func:`~sna.avoidance.adapted_path.rejoin_path` with ``curvature_1pm``); without it their
+  track lagged the curve 11 m (vfh, 20 m/s) to 27 m (mvp, 25 m/s). The adapted path's rejoin
+  leaves its straight drift line and needs none.
 - **Its end** (:func:`back_on_path`): a rejoin is over once the aircraft is back on the
   original path: within ``tolerance_m`` (5 m) of it and its course within
   ``course_tolerance_rad`` (10°) of the path's, and past the point of the curve from which the
