@@ -21,14 +21,20 @@ Lateral avoidance (Table 2, eq. (3), Fig. 5–7):
   recent hit points; a moving track's latest hit extrapolated with its velocity for at most
   ``memory_extrapolation_s``; a static track's hit box too) lies more than ``pass_behind_m``
   behind the aircraft along its course.
-- Rejoin (:func:`rejoin_path`): once passed, one cubic from the aircraft (tangent to its course)
-  onto the original path at ``max(rejoin_ahead_m, |cross-track| / tan(rejoin_angle_rad))`` ahead of
-  the closest point along the original path, ending tangent to it, followed by the original
-  path's remainder (split exactly by de Casteljau). It is taken only if its curve never turns
-  tighter than ``min_turn_radius_m`` and every point up to ``rejoin_ahead_m`` past the junction
-  keeps ``clearance_m`` from every remembered obstacle track (the lateral clearance margin);
+- Rejoin (:func:`rejoin_path`, :mod:`sna.avoidance.rejoin`): once passed, a curve from the path
+  being flown (the aircraft's closest point on it, tangent to it; from the aircraft along its
+  course when it does not track that path) onto the original path at ``max(rejoin_ahead_m,
+  |cross-track| / tan(rejoin_angle_rad))`` ahead of the closest point along the original path,
+  ending tangent to it, followed by the original path's remainder (split exactly by de
+  Casteljau). The curve has zero curvature at both ends. It is taken only if it never turns
+  tighter than ``min_turn_radius_m`` nor than the radius flown at 60 % of ``bank_limit_rad`` at
+  the aircraft's speed, and every point up to ``rejoin_ahead_m`` past the junction keeps
+  ``clearance_m`` from every remembered obstacle track (the lateral clearance margin);
   otherwise the rejoin point moves farther ahead (x1.5, x2.25, x3.375, x5), and if no candidate
-  passes, the drift continues and the rejoin is retried ``rejoin_retry_s`` later.
+  passes, the drift continues and the rejoin is retried ``rejoin_retry_s`` later. The rejoin
+  ends (phase NOMINAL, the record closed) once the aircraft is back on the original path:
+  within ``rejoin_tolerance_m`` of it, on its course (:func:`~sna.avoidance.rejoin.back_on_path`),
+  past the point from which the curve stays within that tolerance.
 - A closer return during the drift whose category is more severe escalates III → II → I: a new
   drift path with the larger angle from the original course (at least as far out as the current
   drift), the side kept. A return of an obstacle NOT yet remembered by the drift, or of a
@@ -86,6 +92,14 @@ from sna.avoidance.detection import (
     time_to_go_s,
     track_extent_m,
     track_velocity_en_mps,
+)
+from sna.avoidance.rejoin import (
+    REJOIN_TOLERANCE_M,
+    back_on_path,
+    band_entry_s_m,
+    flyable_turn_radius_m,
+    rejoin_head,
+    splice_point,
 )
 from sna.dynamics.interface import AircraftState
 from sna.errors import InputError
@@ -200,8 +214,13 @@ class AdaptedPathConfig:
     """How far ahead (in time, at the ground speed) the path still to be flown is checked for
     threats and drift candidates for clearance."""
     min_turn_radius_m: float = 80.0
-    """The rejoin curve's radius never drops below this (m); the P 200 at 20 m/s and 35° bank
-    turns on about 58 m."""
+    """The rejoin curve's radius never drops below this (m), nor below the radius flown at
+    ``REJOIN_BANK_FRACTION`` of ``bank_limit_rad`` (:func:`~.rejoin.flyable_turn_radius_m`)."""
+    bank_limit_rad: float = math.radians(35.0)
+    """The autopilot's bank limit (``[autopilot] bank_limit_deg``): how tight a rejoin may turn."""
+    rejoin_tolerance_m: float = REJOIN_TOLERANCE_M
+    """A rejoin ends past its junction once the aircraft is within this of the original path
+    (m) and flies its course (:func:`~.rejoin.back_on_path`)."""
     forget_behind_m: float = 400.0
     """Tracks passed and this far behind are forgotten."""
     pull_up_time_s: float = 15.0
@@ -232,6 +251,7 @@ class AdaptedPathConfig:
             "threat_horizon_s",
             "lost_after_s",
             "min_turn_radius_m",
+            "rejoin_tolerance_m",
             "forget_behind_m",
             "pull_up_time_s",
             "pull_up_step_m",
@@ -257,6 +277,8 @@ class AdaptedPathConfig:
         ):
             if getattr(self, name) <= 0.0:
                 raise InputError(f"{name}: must be > 0, got {getattr(self, name)!r}")
+        if not 0.0 < self.bank_limit_rad < math.radians(80.0):
+            raise InputError(f"bank_limit_rad: must be in (0, 80°), got {self.bank_limit_rad!r}")
         if not 0.0 < self.rejoin_angle_rad < math.pi / 2.0:
             raise InputError(f"rejoin_angle_rad: must be in (0, 90°), got {self.rejoin_angle_rad}")
 
@@ -330,14 +352,19 @@ def rejoin_path(
     course_rad: float,
     original: BezierPath,
     rejoin_s_m: float,
+    curvature_1pm: float = 0.0,
+    speed_mps: float = 0.0,
 ) -> tuple[BezierPath, float]:
     """A path from ``position_en_m`` (tangent to ``course_rad``) back onto ``original`` at arc
     length ``rejoin_s_m``, ending tangent to it, continued by the original path's remainder.
 
-    One cubic ``b0 = p``, ``b1 = p + L/3 t0``, ``b2 = R - L/3 tR``, ``b3 = R`` with ``L = |R - p|``,
-    then the remainder's control points (G1 at ``R``: both legs lie along the original tangent).
+    The rejoin curve of :func:`sna.avoidance.rejoin.rejoin_head` (three cubic segments, zero
+    curvature where it leaves the aircraft and where it meets the original at ``R``), then the
+    remainder's control points (G1 at ``R``: both legs lie along the original tangent).
+    With ``curvature_1pm`` (the aircraft's turn, > 0 left) and ``speed_mps`` the curve starts
+    with the roll-out :func:`~sna.avoidance.rejoin.lead_in` (one more cubic segment first).
     Returns ``(path, junction_s_m)``: the arc length on the new path where it meets the original.
-    Raises :class:`~sna.errors.InputError` when the cubic would double back (a cusp).
+    Raises :class:`~sna.errors.InputError` when the curve would double back (a cusp).
     """
     p = np.asarray(position_en_m, dtype=np.float64).reshape(2)
     s_r = min(max(float(rejoin_s_m), 0.0), original.length_m)
@@ -349,10 +376,9 @@ def rejoin_path(
     gap = float(np.hypot(*(r - p)))
     if gap < 1.0:
         raise InputError("rejoin point coincides with the aircraft")
-    leg = gap / 3.0
-    head = np.array([p, p + leg * _unit(course_rad), r - leg * tr])
-    path = BezierPath(np.vstack((head, tail)))
-    junction = float(path.s_at_parameter(1.0))
+    head = rejoin_head(p, course_rad, r, tr, curvature_1pm, speed_mps)
+    path = BezierPath(np.vstack((head[:-1], tail)))
+    junction = float(path.s_at_parameter(float(head.shape[0] // 3)))
     return path, junction
 
 
@@ -388,7 +414,8 @@ class AvoidanceState:
     record_start_s: float = math.nan
     """Start of the open drift/rejoin record (nan: none open)."""
     junction_s_m: float = math.nan
-    """Arc length on ``path`` where the rejoin curve meets the original."""
+    """Arc length on ``path`` from which the rejoin curve stays within ``rejoin_tolerance_m`` of
+    the original (:func:`~sna.avoidance.rejoin.band_entry_s_m`; at most where it meets it)."""
     next_rejoin_try_s: float = -math.inf
     original_hint: ClosestPoint | None = None
     path_hint: ClosestPoint | None = None
@@ -917,6 +944,8 @@ def _clear_of_tracks(
 
 
 _REJOIN_FACTORS = (1.0, 1.5, 2.25, 3.375, 5.0)
+_REJOIN_HEAD_U = np.linspace(0.0, 3.0, 3 * 128 + 1)
+"""Parameters of the rejoin curve's three segments where its curvature is checked."""
 _FORGET_INTERVAL_S = 1.0
 
 
@@ -927,15 +956,24 @@ def _try_rejoin(
     state, cp = _project_original(state, aircraft)
     base = max(config.rejoin_ahead_m, abs(cp.cross_track_m) / math.tan(config.rejoin_angle_rad))
     course = _course(aircraft)
+    start, start_course = splice_point(
+        state.path, (aircraft.east_m, aircraft.north_m), course, state.path_hint
+    )
+    radius = flyable_turn_radius_m(
+        aircraft.airspeed_mps,
+        math.hypot(aircraft.v_east_mps, aircraft.v_north_mps),
+        config.bank_limit_rad,
+        config.min_turn_radius_m,
+    )
     for factor in _REJOIN_FACTORS:
         try:
             path, junction = rejoin_path(
-                (aircraft.east_m, aircraft.north_m), course, state.original, cp.s_m + factor * base
+                start, start_course, state.original, cp.s_m + factor * base
             )
         except InputError:
             continue
-        head_kappa = np.abs(path.curvature_at_parameter(np.linspace(0.0, 1.0, 129)))
-        if float(head_kappa.max()) * config.min_turn_radius_m > 1.0:
+        head_kappa = np.abs(path.curvature_at_parameter(_REJOIN_HEAD_U))
+        if float(head_kappa.max()) * radius > 1.0:
             continue
         if _clear_of_tracks(path, junction + config.rejoin_ahead_m, state, aircraft.t_s, config):
             return path, junction
@@ -1046,7 +1084,9 @@ def _lateral_update(
                 phase=Phase.REJOIN,
                 path=path,
                 path_hint=None,
-                junction_s_m=junction,
+                junction_s_m=band_entry_s_m(
+                    path, junction, state.original, config.rejoin_tolerance_m
+                ),
                 record_start_s=t,
                 manoeuvre_tracks=frozenset(),
                 replan_requested=False,
@@ -1057,7 +1097,11 @@ def _lateral_update(
     if state.phase is Phase.REJOIN:
         cp = state.path.closest_point((aircraft.east_m, aircraft.north_m), state.path_hint)
         state = replace(state, path_hint=cp)
-        if cp.s_m >= state.junction_s_m:
+        back = False
+        if cp.s_m >= state.junction_s_m:  # the curve stays near the original: back on it yet?
+            state, on_original = _project_original(state, aircraft)
+            back = back_on_path(on_original, course_rad, config.rejoin_tolerance_m)
+        if back:
             events.extend(_close_record(state, t))
             state = replace(
                 state,

@@ -11,15 +11,18 @@ adapted path of section IV.A they hand the follower a path (``Decision.path``).
   the paths rebuilt as the aircraft turns. A path is rebuilt when the (limited) wanted course
   moves more than ``rebuild_rad`` from the one flown: the command's hysteresis.
 - **Clear** after a course command: a rejoin onto the planned path
-  (:func:`sna.avoidance.adapted_path.rejoin_path`: one cubic tangent to the aircraft's course
-  onto the planned path at ``max(rejoin_ahead_m, |cross-track| / tan 20°)`` ahead, then the
-  planned path's remainder); the rejoin point moves farther ahead (x1.5 ... x5) until the
-  cubic turns no tighter than ``min_turn_radius_m``.
+  (:func:`sna.avoidance.adapted_path.rejoin_path`: the curve of :mod:`sna.avoidance.rejoin`
+  from the aircraft, tangent to its course, onto the planned path at ``max(rejoin_ahead_m,
+  |cross-track| / tan 20°)`` ahead, then the planned path's remainder); the rejoin point moves
+  farther ahead (x1.5 ... x5) until the curve turns no tighter than ``min_turn_radius_m`` nor
+  than the radius flown at 60 % of ``bank_limit_rad``
+  (:func:`~sna.avoidance.rejoin.flyable_turn_radius_m`).
 - Clear with no room left before the planned path's end (the rejoin point would lie beyond
   it): the course direct to the path's end (the goal) instead, rebuilt like any course.
 - Records: a ``heading`` manoeuvre from the first command to the rejoin (direction: the side of
   the planned course the largest deviation went to; ``drift_deg``: that deviation), then a
-  ``rejoin`` until the aircraft passes the junction.
+  ``rejoin`` until the aircraft is back on the planned path (within ``rejoin_tolerance_m``, on
+  its course: :func:`~sna.avoidance.rejoin.back_on_path`).
 """
 
 from __future__ import annotations
@@ -33,6 +36,14 @@ import numpy as np
 from sna.avoidance.adapted_path import Event, Manoeuvre, ManoeuvreKind, rejoin_path
 from sna.avoidance.baseline_sections import HeadingCommandFields
 from sna.avoidance.categories import Direction
+from sna.avoidance.rejoin import (
+    REJOIN_TOLERANCE_M,
+    back_on_path,
+    band_entry_s_m,
+    flyable_turn_radius_m,
+    lead_in,
+    turn_curvature_1pm,
+)
 from sna.dynamics.interface import AircraftState
 from sna.errors import InputError
 from sna.paths.bezier import BezierPath, ClosestPoint
@@ -55,9 +66,21 @@ class HeadingCommandConfig:
     rejoin_angle_rad: float = math.radians(20.0)
     leg_m: float = 1000.0
     max_turn_rad: float = math.radians(75.0)
+    bank_limit_rad: float = math.radians(35.0)
+    """The autopilot's bank limit: the rejoin turns no tighter than
+    :func:`~sna.avoidance.rejoin.flyable_turn_radius_m` at it."""
+    rejoin_tolerance_m: float = REJOIN_TOLERANCE_M
+    """A rejoin ends past its junction within this of the planned path, on its course."""
 
     def __post_init__(self) -> None:
-        for name in ("rebuild_rad", "min_turn_radius_m", "rejoin_ahead_m", "leg_m"):
+        for name in (
+            "rebuild_rad",
+            "min_turn_radius_m",
+            "rejoin_ahead_m",
+            "leg_m",
+            "bank_limit_rad",
+            "rejoin_tolerance_m",
+        ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise InputError(f"{name}: must be finite and > 0, got {value!r}")
@@ -152,7 +175,9 @@ class HeadingCommander:
         if self.mode is CommandMode.REJOIN:
             cp = self._path.closest_point((aircraft.east_m, aircraft.north_m), self._path_hint)
             self._path_hint = cp
-            if cp.s_m >= self.junction_s_m:
+            if cp.s_m >= self.junction_s_m and back_on_path(
+                self.planned(aircraft), _course(aircraft), self.config.rejoin_tolerance_m
+            ):
                 return None, self._close(aircraft.t_s, ManoeuvreKind.REJOIN, CommandMode.NOMINAL)
         return None, ()
 
@@ -204,23 +229,34 @@ class HeadingCommander:
             bearing = math.atan2(end_e - aircraft.east_m, end_n - aircraft.north_m)
             return self._heading(aircraft, bearing)
         position, course = (aircraft.east_m, aircraft.north_m), _course(aircraft)
+        speed = aircraft.groundspeed_mps
+        radius = flyable_turn_radius_m(
+            aircraft.airspeed_mps, speed, cfg.bank_limit_rad, cfg.min_turn_radius_m
+        )
+        # the course paths may leave the aircraft banked into a turn: roll out of it first
+        turning = turn_curvature_1pm(aircraft.roll_rad, aircraft.airspeed_mps, speed)
+        lead = lead_in(np.array(position), course, turning, speed) is not None
         best: tuple[BezierPath, float] | None = None
         for factor in (1.0, 1.5, 2.25, 3.375, 5.0):
             try:
                 path, junction = rejoin_path(
-                    position, course, self.original, cp.s_m + ahead * factor
+                    position, course, self.original, cp.s_m + ahead * factor, turning, speed
                 )
             except InputError:
                 continue
             best = (path, junction)
-            s = np.linspace(0.0, junction, 64)
+            s_lead = float(path.s_at_parameter(1.0)) if lead else 0.0
+            s = np.linspace(s_lead, junction, 64)
             kappa = float(np.max(np.abs(path.curvature(s))))
-            if kappa * cfg.min_turn_radius_m <= 1.0:
+            if kappa * radius <= 1.0:
                 break
         events = self._close(aircraft.t_s, ManoeuvreKind.HEADING, CommandMode.REJOIN)
         if best is None:  # at the planned path's end: fly the rest of it
             best = (self.original, cp.s_m)
-        self._path, self.junction_s_m = best
+        self._path = best[0]
+        self.junction_s_m = band_entry_s_m(
+            best[0], best[1], self.original, self.config.rejoin_tolerance_m
+        )
         self._path_hint = None
         self.record_start_s = aircraft.t_s
         self.target_rad = math.nan
@@ -244,11 +280,15 @@ class HeadingCommander:
         return ()
 
     @staticmethod
-    def from_section(section: HeadingCommandFields) -> HeadingCommandConfig:
+    def from_section(
+        section: HeadingCommandFields, bank_limit_rad: float = math.radians(35.0)
+    ) -> HeadingCommandConfig:
         """The config from a scenario section with the fields of
-        :class:`~sna.avoidance.baseline_sections.HeadingCommandFields`."""
+        :class:`~sna.avoidance.baseline_sections.HeadingCommandFields` and the autopilot's
+        ``bank_limit_rad``."""
         return HeadingCommandConfig(
             rebuild_rad=section.rebuild_rad,
             min_turn_radius_m=section.min_turn_radius_m,
             rejoin_ahead_m=section.rejoin_ahead_m,
+            bank_limit_rad=bank_limit_rad,
         )
