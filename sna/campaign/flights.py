@@ -73,6 +73,7 @@ _KERNEL_MODULES = (
     "sna.mapping.occupancy",
     "sna.mapping.incremental",
     "sna.avoidance.grid_search",
+    "sna.encounters.cpa_kernel",
 )
 
 

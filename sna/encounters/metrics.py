@@ -34,6 +34,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from sna.avoidance.adapted_path import Advisory
+from sna.encounters.cpa_kernel import measure_chunk
 from sna.encounters.model import DaaConfig, daa_config, draw_encounter, encounter_model
 from sna.world.shapes import Box, ConstantVelocity, Static, VerticalCylinder
 
@@ -165,6 +166,10 @@ class EncounterObserver:
             elif not isinstance(o.motion, Static):
                 self.tracks.append(k)
         self.moving = np.array([not isinstance(o.motion, Static) for o in self.obstacles], bool)
+        self.static = ~self.moving
+        self.slot = np.full(n, -1, np.int64)
+        self.slot[self.tracks] = np.arange(len(self.tracks))
+        self.movers = np.flatnonzero(self.moving).astype(np.int64)
         self.best_h = np.full(n, np.inf)
         self.t_cpa = np.full(n, np.nan)
         self.dz_cpa = np.full(n, np.nan)
@@ -178,15 +183,14 @@ class EncounterObserver:
         ]
         self._mark(flight)
 
-    def _positions(self, times_s: np.ndarray) -> np.ndarray:
-        """Every obstacle's position at each of ``times_s``: shape (times, obstacles, 3)."""
-        positions = (
-            self.base[None] + self.vel[None] * (times_s[:, None] - self.t_ref[None])[:, :, None]
-        )
-        for k in self.tracks:
+    def _track_positions(self, times_s: np.ndarray) -> np.ndarray:
+        """The positions of the obstacles on tracks (neither static nor at constant velocity)
+        at each of ``times_s``: shape (times, tracks, 3)."""
+        positions = np.empty((len(times_s), len(self.tracks), 3))
+        for s, k in enumerate(self.tracks):
             motion = self.obstacles[k].motion
             for i, t_s in enumerate(times_s.tolist()):
-                positions[i, k] = self.base[k] + motion.displacement_enu_m(t_s)
+                positions[i, s] = self.base[k] + motion.displacement_enu_m(t_s)
         return positions
 
     def _mark(self, flight: Flight) -> None:
@@ -226,44 +230,42 @@ class EncounterObserver:
     def _measure(self) -> None:
         """The closed-form minimum and volume entries of every straight step recorded since the
         last measurement (the ownship between control steps, each obstacle on its motion): the
-        horizontal minima of all steps and obstacles at once (:func:`segment_horizontal_min` on
-        arrays; the first smallest one counts), the movers' volume entries one by
-        one where they come within reach. The last point is kept for the next chunk."""
+        horizontal minima of all steps and obstacles (:func:`segment_horizontal_min`'s formula
+        in :func:`sna.encounters.cpa_kernel.measure_chunk`; the first smallest one counts), the
+        movers' volume entries one by one where they come within reach. The last point is kept
+        for the next chunk."""
         if len(self.times) < 2:
             return
         times = np.array(self.times)
-        rel = self._positions(times) - np.array(self.own)[:, None, :]
-        r0, d = rel[:-1], rel[1:] - rel[:-1]
-        t0, dt = times[:-1, None], (times[1:] - times[:-1])[:, None]
-        u, h = segment_horizontal_min(r0, d)
-        cols = np.arange(h.shape[1])
-        first = np.argmin(h, axis=0)
-        h_min = h[first, cols]
-        better = h_min < self.best_h
-        if better.any():
-            i, k = first[better], cols[better]
-            self.best_h[k] = h_min[better]
-            self.t_cpa[k] = t0[i, 0] + u[i, k] * dt[i, 0]
-            self.dz_cpa[k] = r0[i, k, 2] + u[i, k] * d[i, k, 2]
-        self._entries(h, r0, d, t0[:, 0], dt[:, 0])
+        h, r0, d = measure_chunk(
+            times,
+            np.array(self.own),
+            (self.base, self.vel, self.t_ref),
+            (self._track_positions(times), self.slot),
+            self.static,
+            (self.best_h, self.t_cpa, self.dz_cpa),
+            self.movers,
+        )
+        self._entries(h, r0, d, times[:-1], times[1:] - times[:-1])
         self.times, self.own = self.times[-1:], self.own[-1:]
 
     def _entries(
         self, h: np.ndarray, r0: np.ndarray, d: np.ndarray, t0: np.ndarray, dt: np.ndarray
     ) -> None:
-        """The first NMAC and LoWC entries of the movers, in time order."""
+        """The first NMAC and LoWC entries of the movers (column ``m`` of the arrays is the
+        obstacle ``self.movers[m]``), in time order."""
         cfg = self.config
         reach = max(cfg.well_clear_horizontal_m, cfg.nmac_horizontal_m)
         volumes = (
             (self.first_nmac, cfg.nmac_horizontal_m, cfg.nmac_vertical_m),
             (self.first_lowc, cfg.well_clear_horizontal_m, cfg.well_clear_vertical_m),
         )
-        for k in np.flatnonzero(self.moving).tolist():
-            steps = np.flatnonzero(h[:, k] <= reach).tolist()
+        for m, k in enumerate(self.movers.tolist()):
+            steps = np.flatnonzero(h[:, m] <= reach).tolist()
             for firsts, radius, half in volumes:
                 for i in steps if math.isnan(firsts[k]) else ():
                     entry = segment_entry(
-                        tuple(r0[i, k].tolist()), tuple(d[i, k].tolist()), radius, half
+                        tuple(r0[i, m].tolist()), tuple(d[i, m].tolist()), radius, half
                     )
                     if entry is not None:
                         firsts[k] = float(t0[i] + entry * dt[i])
