@@ -49,6 +49,7 @@ from sna.sim.build import (
 from sna.sim.observers import LogObserver, MetricsObserver, Observer
 from sna.sim.result import Outcome, RunResult, versions
 from sna.world.separation import Separation
+from sna.world.separation_watch import SeparationWatch
 
 if TYPE_CHECKING:
     from sna.sensing.base import Sensor
@@ -136,7 +137,10 @@ class Flight:
         self.observers: tuple[Observer, ...] = ()
         self.alt_offset_m = 0.0
         self.control_step = False
-        self.separation_m = self.clearance_m = math.inf
+        self.clearance_m = math.inf
+        self.separation_floor_m = math.inf
+        self._separation_m: float | None = math.inf  # see separation_m
+        self._truth_point = (0.0, 0.0, 0.0, 0.0)
         self.scan_coverage = math.nan
         self.coverage_updated = False
         self.outcome: Outcome | None = None
@@ -150,7 +154,7 @@ class Flight:
             self.follower.swap(initial)
         world = self.context.world
         separation = Separation(world)
-        self._min_separation = separation.min_separation if world.obstacles else None
+        self._watch = SeparationWatch(separation) if world.obstacles else None
         self._clearance = separation.height_above_ground_m
         self._goal = self.context.scenario.path.waypoints_m[-1]
         self._goal_radius_m = self.context.scenario.path.goal_radius_m
@@ -253,11 +257,17 @@ class Flight:
         """Contact with the truth world, the goal and the battery decide the outcome."""
         state = self.state
         position = (state.east_m, state.north_m, state.up_m)
-        sep = self._min_separation
-        self.separation_m = sep(position, state.t_s)[0] if sep is not None else math.inf
+        watch = self._watch
+        if watch is not None:  # the exact separation only where its floor does not decide
+            self._truth_point = (*position, state.t_s)
+            self._separation_m = None
+            self.separation_floor_m = watch.floor_m(*self._truth_point)
         self.clearance_m = self._clearance(position)
         goal_e, goal_n = self._goal
-        if self.separation_m <= AIRCRAFT_RADIUS_M:
+        if (
+            not self.separation_floor_m > AIRCRAFT_RADIUS_M
+            and self.separation_m <= AIRCRAFT_RADIUS_M
+        ):
             self.outcome = Outcome.COLLISION
         elif self.clearance_m <= GROUND_CONTACT_HEIGHT_M:
             self.outcome = Outcome.GROUND_IMPACT
@@ -267,6 +277,17 @@ class Flight:
             self.outcome = Outcome.REACHED_GOAL
         elif state.battery_soc <= 0.0:
             self.outcome = Outcome.BATTERY_EMPTY
+
+    @property
+    def separation_m(self) -> float:
+        """The truth separation of the step (m; :meth:`Separation.min_separation`, inf without
+        obstacles), computed when first read: :attr:`separation_floor_m` is a lower bound of it
+        (:class:`~sna.world.separation_watch.SeparationWatch`), enough to decide most steps."""
+        s = self._separation_m
+        if s is None:
+            assert self._watch is not None  # None only when the watch is
+            s = self._separation_m = self._watch.exact_m(*self._truth_point)
+        return s
 
     def _path_flown(self, state: Any) -> bool:
         """The goal counts only once the path has been flown: the closest point on the planned

@@ -125,7 +125,8 @@ class MetricsObserver:
             self.sum_sq_m2 += xt * xt
             self.max_xt_m = max(self.max_xt_m, abs(xt))
             self.max_alt_m = max(self.max_alt_m, abs(guidance.alt_cmd_msl_m - state.alt_msl_m))
-        self.min_separation_m = min(self.min_separation_m, flight.separation_m)
+        if not flight.separation_floor_m >= self.min_separation_m:  # else it cannot be lower
+            self.min_separation_m = min(self.min_separation_m, flight.separation_m)
         self.min_clearance_m = min(self.min_clearance_m, flight.clearance_m)
         if flight.coverage_updated:
             self.coverage_n += 1

@@ -254,13 +254,15 @@ class Separation:
     """Distance queries against one :class:`World` (packed once, or share a raycaster's
     ``packed`` arrays)."""
 
-    __slots__ = ("_F", "_I", "world")
+    __slots__ = ("_F", "_I", "_flat", "_ground_up_m", "world")
 
     def __init__(self, world: World, *, packed: PackedWorld | None = None) -> None:
         self.world = world
         p = packed if packed is not None else pack_world(world)
         self._F = p.floats
         self._I = p.ints
+        self._flat = world.terrain is None
+        self._ground_up_m = None if world.ground is None else float(world.ground.height_m)
 
     def min_separation(
         self, point_enu_m: tuple[float, float, float], t_s: float
@@ -275,6 +277,9 @@ class Separation:
         """Vertical clearance above the ground plane and the terrain under the point, metres
         (negative below the surface; ``inf`` when there is neither)."""
         x, y, z = point_enu_m
+        if self._flat:  # the ground plane alone: the kernel's one subtraction, done here
+            g = self._ground_up_m
+            return _INF if g is None else float(z) - g
         return _clearance_kernel(self._F, self._I, float(x), float(y), float(z))
 
     def contact(

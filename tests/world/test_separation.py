@@ -110,3 +110,17 @@ def test_clearance_kernel_matches_the_shapes() -> None:
             ref = brute_force_height_above_ground_m(w, p)
             got = sep.height_above_ground_m(p)
             assert got == pytest.approx(ref, abs=1e-9) or got == ref == math.inf
+
+
+@pytest.mark.parametrize("ground_m", [None, 0.0, -12.5, 37.25])
+def test_the_clearance_without_terrain_is_the_kernels_bit_for_bit(ground_m) -> None:
+    from sna.world.separation import _clearance_kernel
+
+    ground = None if ground_m is None else GroundPlane(ground_m)
+    world = World((Sphere(1, (0.0, 0.0, 0.0), 1.0),), None, ground)
+    sep = Separation(world)
+    rng = np.random.default_rng(7)
+    for x, y, z in rng.uniform(-1e4, 1e4, (500, 3)).tolist():
+        fast = sep.height_above_ground_m((x, y, z))
+        assert fast == _clearance_kernel(sep._F, sep._I, x, y, z)
+        assert fast == brute_force_height_above_ground_m(world, (x, y, z))
