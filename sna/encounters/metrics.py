@@ -195,16 +195,18 @@ class EncounterObserver:
 
     def _mark(self, flight: Flight) -> None:
         state = flight.state
-        self.times: list[float] = [state.t_s]
-        self.own: list[tuple[float, float, float]] = [(state.east_m, state.north_m, state.up_m)]
+        self.last_t_s = state.t_s
+        # (t, east, north, up) of every recorded step, flat (one list, one conversion a chunk)
+        self.track: list[float] = [state.t_s, state.east_m, state.north_m, state.up_m]
 
     def _record(self, state: Any) -> None:
         """The ownship at a control step; a full chunk is measured at once."""
-        if state.t_s <= self.times[-1]:
+        t_s = state.t_s
+        if t_s <= self.last_t_s:
             return
-        self.times.append(state.t_s)
-        self.own.append((state.east_m, state.north_m, state.up_m))
-        if len(self.times) > _CHUNK:
+        self.last_t_s = t_s
+        self.track += (t_s, state.east_m, state.north_m, state.up_m)
+        if len(self.track) > 4 * _CHUNK:
             self._measure()
 
     def on_path(self, flight: Flight, path: Any) -> None:
@@ -234,12 +236,13 @@ class EncounterObserver:
         in :func:`sna.encounters.cpa_kernel.measure_chunk`; the first smallest one counts), the
         movers' volume entries one by one where they come within reach. The last point is kept
         for the next chunk."""
-        if len(self.times) < 2:
+        if len(self.track) < 8:
             return
-        times = np.array(self.times)
+        rows = np.array(self.track).reshape(-1, 4)
+        times = np.ascontiguousarray(rows[:, 0])
         h, r0, d = measure_chunk(
             times,
-            np.array(self.own),
+            np.ascontiguousarray(rows[:, 1:]),
             (self.base, self.vel, self.t_ref),
             (self._track_positions(times), self.slot),
             self.static,
@@ -247,7 +250,7 @@ class EncounterObserver:
             self.movers,
         )
         self._entries(h, r0, d, times[:-1], times[1:] - times[:-1])
-        self.times, self.own = self.times[-1:], self.own[-1:]
+        self.track = self.track[-4:]
 
     def _entries(
         self, h: np.ndarray, r0: np.ndarray, d: np.ndarray, t0: np.ndarray, dt: np.ndarray

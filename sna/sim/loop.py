@@ -104,6 +104,11 @@ class RateTable:
         """The tasks of dynamics step ``k`` (1 is the first step after t = 0)."""
         return self._phases[k % self.cycle]
 
+    @property
+    def phases(self) -> tuple[tuple[Callable[[], None], ...], ...]:
+        """The tasks of each step phase: ``phases[k % cycle]`` is :meth:`due` of step ``k``."""
+        return self._phases
+
     def rows(self) -> list[tuple[str, int]]:
         """(name, every) per task, for documentation and tests."""
         return [(t.name, t.every) for t in self.tasks]
@@ -118,6 +123,7 @@ class Flight:
         self.path = context.path
         self.flight_up_m = scenario.path.alt_msl_m - scenario.origin.alt_msl_m
         self.backend, self.pilot = backend, pilot
+        self._backend_step = backend.step
         self.divider = control_divider(context)
         self.control_dt_s = (
             1.0 / scenario.sim.kinematic_rate_hz
@@ -149,6 +155,7 @@ class Flight:
     def start(self, sensors: tuple[Sensor, ...], observers: tuple[Observer, ...]) -> None:
         """Engage the pilot on the first guidance command and build the truth checks."""
         self.sensors, self.observers = sensors, observers
+        self._on_steps = tuple(observer.on_step for observer in observers)
         initial = self.strategy.initial_path  # an offline plan, if any
         if initial is not None and initial is not self.path:
             self.follower.swap(initial)
@@ -187,7 +194,7 @@ class Flight:
     def advance(self) -> None:
         """The dynamics task: one step of the backend under the current command."""
         self.previous = self.state
-        self.state = self.perceived = self.backend.step(self.command)
+        self.state = self.perceived = self._backend_step(self.command)
         self.control_step = False
         self.coverage_updated = False
 
@@ -256,24 +263,21 @@ class Flight:
     def truth(self) -> None:
         """Contact with the truth world, the goal and the battery decide the outcome."""
         state = self.state
-        position = (state.east_m, state.north_m, state.up_m)
+        x, y, z = position = (state.east_m, state.north_m, state.up_m)
+        floor = self.separation_floor_m
         watch = self._watch
         if watch is not None:  # the exact separation only where its floor does not decide
-            self._truth_point = (*position, state.t_s)
+            t_s = state.t_s
+            self._truth_point = (x, y, z, t_s)
             self._separation_m = None
-            self.separation_floor_m = watch.floor_m(*self._truth_point)
-        self.clearance_m = self._clearance(position)
+            floor = self.separation_floor_m = watch.floor_m(x, y, z, t_s)
+        clearance = self.clearance_m = self._clearance(position)
         goal_e, goal_n = self._goal
-        if (
-            not self.separation_floor_m > AIRCRAFT_RADIUS_M
-            and self.separation_m <= AIRCRAFT_RADIUS_M
-        ):
+        if not floor > AIRCRAFT_RADIUS_M and self.separation_m <= AIRCRAFT_RADIUS_M:
             self.outcome = Outcome.COLLISION
-        elif self.clearance_m <= GROUND_CONTACT_HEIGHT_M:
+        elif clearance <= GROUND_CONTACT_HEIGHT_M:
             self.outcome = Outcome.GROUND_IMPACT
-        elif math.hypot(
-            state.east_m - goal_e, state.north_m - goal_n
-        ) <= self._goal_radius_m and self._path_flown(state):
+        elif math.hypot(x - goal_e, y - goal_n) <= self._goal_radius_m and self._path_flown(state):
             self.outcome = Outcome.REACHED_GOAL
         elif state.battery_soc <= 0.0:
             self.outcome = Outcome.BATTERY_EMPTY
@@ -297,8 +301,8 @@ class Flight:
         return s_m >= GOAL_PROGRESS * self.path.length_m
 
     def observe(self) -> None:
-        for observer in self.observers:
-            observer.on_step(self)
+        for on_step in self._on_steps:
+            on_step(self)
 
     def _events(self, events: tuple[Any, ...]) -> None:
         for observer in self.observers:
@@ -402,11 +406,11 @@ def run_scenario(
         chain.append(NavigationObserver(flight.navigation))
     flight.start(build_sensors(context), (*chain, *observers))
     table = flight.rate_table()
-    advance = flight.advance
+    advance, phases, cycle = flight.advance, table.phases, table.cycle
     try:
         for k in range(1, round(duration_s / flight.backend.dt_s) + 1):
             advance()
-            for task in table.due(k):
+            for task in phases[k % cycle]:  # table.due(k), without its call
                 task()
             if flight.outcome is not None:
                 break

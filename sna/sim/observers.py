@@ -114,9 +114,11 @@ class MetricsObserver:
     def on_step(self, flight: Flight) -> None:
         """Path length, tracking (on control steps), separation and clearance, coverage."""
         previous, state = flight.previous, flight.state
-        self.path_length_m += math.dist(
-            (previous.east_m, previous.north_m, previous.up_m),
-            (state.east_m, state.north_m, state.up_m),
+        # math.dist of the two points, as hypot of the differences (the same vector norm)
+        self.path_length_m += math.hypot(
+            previous.east_m - state.east_m,
+            previous.north_m - state.north_m,
+            previous.up_m - state.up_m,
         )
         if flight.control_step and state.t_s >= TRACKING_SETTLE_S - 1e-9:
             guidance = flight.guidance
@@ -127,7 +129,9 @@ class MetricsObserver:
             self.max_alt_m = max(self.max_alt_m, abs(guidance.alt_cmd_msl_m - state.alt_msl_m))
         if not flight.separation_floor_m >= self.min_separation_m:  # else it cannot be lower
             self.min_separation_m = min(self.min_separation_m, flight.separation_m)
-        self.min_clearance_m = min(self.min_clearance_m, flight.clearance_m)
+        clearance_m = flight.clearance_m
+        if clearance_m < self.min_clearance_m:  # min(), without its call
+            self.min_clearance_m = clearance_m
         if flight.coverage_updated:
             self.coverage_n += 1
             self.coverage_sum += flight.scan_coverage
