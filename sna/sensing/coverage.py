@@ -85,15 +85,15 @@ class CoverageTracker:
         self._b = np.zeros((cap, 2))
         self._n = 0
         self._next = 0
-        self._pending: list[tuple[float, float, float, float, float]] = []
+        self._pending: list[float] = []  # (t, start east, north, end east, north) per sample
 
     def add(self, sample: LaserSample | PerceivedSample) -> None:
         """Record one sample's horizontal beam segment (the oldest falls out when full).
-        Segments wait in a list until the ring buffer is read (one array write per
+        Segments wait in a flat list until the ring buffer is read (one array write per
         evaluation instead of five scalar writes per sample: the same numbers)."""
         o, d = sample.origin_enu_m, sample.direction_enu
         r = self.max_range_m if sample.range_m is None else sample.range_m
-        self._pending.append((sample.t_s, o[0], o[1], o[0] + r * d[0], o[1] + r * d[1]))
+        self._pending += (sample.t_s, o[0], o[1], o[0] + r * d[0], o[1] + r * d[1])
 
     def _flush(self) -> None:
         """Write the waiting segments into the ring buffer, in order (the last ``capacity``
@@ -102,8 +102,8 @@ class CoverageTracker:
         if not pending:
             return
         cap = self._t.shape[0]
-        count = len(pending)
-        rows = np.array(pending[-cap:], dtype=float)
+        count = len(pending) // 5
+        rows = np.array(pending[-5 * cap :], dtype=float).reshape(-1, 5)
         idx = (self._next + (count - len(rows)) + np.arange(len(rows))) % cap
         self._t[idx] = rows[:, 0]
         self._a[idx] = rows[:, 1:3]
@@ -298,26 +298,50 @@ def corridor_coverage(
     for segments running exactly along a cell edge or through a corner."""
     _check(window_s, width_m, near_m, far_m, n_along, n_across)
     ts = np.asarray(sample_t_s, dtype=np.float64).reshape(-1)
-    keep = (ts > t_s - window_s) & (ts <= t_s)
-    if not keep.any():
-        return 0.0
-    a = np.asarray(start_en_m, dtype=np.float64).reshape(-1, 2)[keep]
-    b = np.asarray(end_en_m, dtype=np.float64).reshape(-1, 2)[keep]
-    ex, ey = math.sin(heading_rad), math.cos(heading_rad)
-    px, py = position_en_m
-    ds = (far_m - near_m) / n_along
-    dl = width_m / n_across
-
-    def grid(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        s = (p[:, 0] - px) * ex + (p[:, 1] - py) * ey
-        lat = (p[:, 0] - px) * ey - (p[:, 1] - py) * ex
-        return (s - near_m) / ds, (lat + 0.5 * width_m) / dl
-
-    gx0, gy0 = grid(a)
-    gx1, gy1 = grid(b)
+    a = np.asarray(start_en_m, dtype=np.float64).reshape(-1, 2)
+    b = np.asarray(end_en_m, dtype=np.float64).reshape(-1, 2)
+    corridor = (
+        float(position_en_m[0]),
+        float(position_en_m[1]),
+        math.sin(heading_rad),
+        math.cos(heading_rad),
+        float(near_m),
+        (far_m - near_m) / n_along,
+        0.5 * width_m,
+        width_m / n_across,
+    )
     swept = np.zeros((n_along, n_across), dtype=np.bool_)
-    _sweep(gx0, gy0, gx1, gy1, n_along, n_across, swept)
+    _window_sweep(ts, a, b, float(t_s - window_s), float(t_s), corridor, swept)
     return float(swept.mean())
+
+
+@njit(nogil=True)
+def _grid(x, y, corridor):
+    """A point in grid units of the corridor: the numpy expressions ``(s - near) / ds`` and
+    ``(lat + width / 2) / dl`` of the corridor frame, operation for operation."""
+    px, py, ex, ey, near, ds, half_w, dl = corridor
+    s = (x - px) * ex + (y - py) * ey
+    lat = (x - px) * ey - (y - py) * ex
+    return (s - near) / ds, (lat + half_w) / dl
+
+
+@njit(nogil=True)
+def _window_sweep(ts, a, b, t_lo, t_hi, corridor, swept):
+    """The segments of ``t_lo < t <= t_hi``, in grid units of the ``corridor`` (position,
+    heading's sine and cosine, near edge, cell length, half width, cell width), swept into
+    ``swept`` (:func:`_sweep`)."""
+    n = 0
+    for k in range(ts.shape[0]):
+        if ts[k] > t_lo and ts[k] <= t_hi:
+            n += 1
+    gx0, gy0, gx1, gy1 = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    q = 0
+    for k in range(ts.shape[0]):
+        if ts[k] > t_lo and ts[k] <= t_hi:
+            gx0[q], gy0[q] = _grid(a[k, 0], a[k, 1], corridor)
+            gx1[q], gy1[q] = _grid(b[k, 0], b[k, 1], corridor)
+            q += 1
+    _sweep(gx0, gy0, gx1, gy1, swept.shape[0], swept.shape[1], swept)
 
 
 def compile_kernels() -> None:

@@ -170,3 +170,68 @@ def test_tracker_equals_the_pure_function_and_forgets(pose) -> None:
     assert tracker.coverage(t_now, (0.0, 0.0), 0.0) == ref
     assert 0.5 < ref < 1.0
     assert tracker.coverage(t_now + 5.0, (0.0, 0.0), 0.0) == 0.0
+
+
+def _numpy_sweep_coverage(t_s, position_en_m, heading_rad, ts, a, b, *, window_s, width_m,
+                          near_m=150.0, far_m=360.0, n_along=21, n_across=20):  # fmt: skip
+    """:func:`corridor_coverage` as it was before its window and grid moved into the kernel
+    (numpy selection and corridor frame, then the same cell walk)."""
+    from sna.sensing.coverage import _sweep
+
+    keep = (ts > t_s - window_s) & (ts <= t_s)
+    if not keep.any():
+        return 0.0
+    a, b = a[keep], b[keep]
+    ex, ey = math.sin(heading_rad), math.cos(heading_rad)
+    px, py = position_en_m
+    ds, dl = (far_m - near_m) / n_along, width_m / n_across
+
+    def grid(p):  # type: ignore[no-untyped-def]
+        s = (p[:, 0] - px) * ex + (p[:, 1] - py) * ey
+        lat = (p[:, 0] - px) * ey - (p[:, 1] - py) * ex
+        return (s - near_m) / ds, (lat + 0.5 * width_m) / dl
+
+    gx0, gy0 = grid(a)
+    gx1, gy1 = grid(b)
+    swept = np.zeros((n_along, n_across), dtype=np.bool_)
+    _sweep(gx0, gy0, gx1, gy1, n_along, n_across, swept)
+    return float(swept.mean())
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_the_kernel_window_equals_the_numpy_one_exactly(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 3000))
+    ts = np.where(rng.uniform(size=n) < 0.1, -np.inf, rng.uniform(0.0, 30.0, n))
+    origin = rng.uniform(-2000.0, 2000.0, 2)
+    a = origin + rng.normal(0.0, 50.0, (n, 2))
+    ang = rng.uniform(0.0, 2.0 * np.pi) + rng.normal(0.0, 0.4, n)
+    r = rng.uniform(0.0, 400.0, n)
+    b = a + r[:, None] * np.stack([np.sin(ang), np.cos(ang)], axis=1)
+    for _ in range(20):
+        t_s = float(rng.uniform(0.0, 35.0))
+        kw = {"window_s": float(rng.uniform(0.5, 12.0)), "width_m": float(rng.uniform(10, 120))}
+        kw["near_m"] = float(rng.choice([0.0, 150.0]))
+        kw["far_m"] = kw["near_m"] + float(rng.uniform(50.0, 400.0))
+        pose = ((origin + rng.normal(0.0, 30.0, 2)).tolist(), float(rng.uniform(-7.0, 7.0)))
+        fast = corridor_coverage(t_s, *pose, ts, a, b, **kw)
+        assert fast == _numpy_sweep_coverage(t_s, *pose, ts, a, b, **kw)
+
+
+def test_the_kernels_grid_units_are_the_numpy_ones_bit_for_bit() -> None:
+    from sna.sensing.coverage import _grid
+
+    rng = np.random.default_rng(3)
+    p = rng.uniform(-5000.0, 5000.0, (4000, 2))
+    for _ in range(5):
+        px, py = rng.uniform(-5000.0, 5000.0, 2).tolist()
+        heading = float(rng.uniform(-7.0, 7.0))
+        ex, ey = math.sin(heading), math.cos(heading)
+        near, far, width = 150.0, float(rng.uniform(200.0, 500.0)), float(rng.uniform(10, 120))
+        ds, dl = (far - near) / 21, width / 20
+        s = (p[:, 0] - px) * ex + (p[:, 1] - py) * ey
+        lat = (p[:, 0] - px) * ey - (p[:, 1] - py) * ex
+        want = np.stack([(s - near) / ds, (lat + 0.5 * width) / dl], axis=1)
+        corridor = (px, py, ex, ey, near, ds, 0.5 * width, dl)
+        got = np.array([_grid(x, y, corridor) for x, y in p.tolist()])
+        assert np.array_equal(got.view(np.uint64), want.view(np.uint64))
