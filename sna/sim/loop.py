@@ -49,6 +49,7 @@ from sna.sim.build import (
 from sna.sim.observers import LogObserver, MetricsObserver, Observer
 from sna.sim.result import Outcome, RunResult, versions
 from sna.world.separation import Separation
+from sna.world.separation_watch import SeparationWatch
 
 if TYPE_CHECKING:
     from sna.sensing.base import Sensor
@@ -103,6 +104,11 @@ class RateTable:
         """The tasks of dynamics step ``k`` (1 is the first step after t = 0)."""
         return self._phases[k % self.cycle]
 
+    @property
+    def phases(self) -> tuple[tuple[Callable[[], None], ...], ...]:
+        """The tasks of each step phase: ``phases[k % cycle]`` is :meth:`due` of step ``k``."""
+        return self._phases
+
     def rows(self) -> list[tuple[str, int]]:
         """(name, every) per task, for documentation and tests."""
         return [(t.name, t.every) for t in self.tasks]
@@ -117,6 +123,7 @@ class Flight:
         self.path = context.path
         self.flight_up_m = scenario.path.alt_msl_m - scenario.origin.alt_msl_m
         self.backend, self.pilot = backend, pilot
+        self._backend_step = backend.step
         self.divider = control_divider(context)
         self.control_dt_s = (
             1.0 / scenario.sim.kinematic_rate_hz
@@ -136,7 +143,10 @@ class Flight:
         self.observers: tuple[Observer, ...] = ()
         self.alt_offset_m = 0.0
         self.control_step = False
-        self.separation_m = self.clearance_m = math.inf
+        self.clearance_m = math.inf
+        self.separation_floor_m = math.inf
+        self._separation_m: float | None = math.inf  # see separation_m
+        self._truth_point = (0.0, 0.0, 0.0, 0.0)
         self.scan_coverage = math.nan
         self.coverage_updated = False
         self.outcome: Outcome | None = None
@@ -145,12 +155,13 @@ class Flight:
     def start(self, sensors: tuple[Sensor, ...], observers: tuple[Observer, ...]) -> None:
         """Engage the pilot on the first guidance command and build the truth checks."""
         self.sensors, self.observers = sensors, observers
+        self._on_steps = tuple(observer.on_step for observer in observers)
         initial = self.strategy.initial_path  # an offline plan, if any
         if initial is not None and initial is not self.path:
             self.follower.swap(initial)
         world = self.context.world
         separation = Separation(world)
-        self._min_separation = separation.min_separation if world.obstacles else None
+        self._watch = SeparationWatch(separation) if world.obstacles else None
         self._clearance = separation.height_above_ground_m
         self._goal = self.context.scenario.path.waypoints_m[-1]
         self._goal_radius_m = self.context.scenario.path.goal_radius_m
@@ -183,7 +194,7 @@ class Flight:
     def advance(self) -> None:
         """The dynamics task: one step of the backend under the current command."""
         self.previous = self.state
-        self.state = self.perceived = self.backend.step(self.command)
+        self.state = self.perceived = self._backend_step(self.command)
         self.control_step = False
         self.coverage_updated = False
 
@@ -252,21 +263,35 @@ class Flight:
     def truth(self) -> None:
         """Contact with the truth world, the goal and the battery decide the outcome."""
         state = self.state
-        position = (state.east_m, state.north_m, state.up_m)
-        sep = self._min_separation
-        self.separation_m = sep(position, state.t_s)[0] if sep is not None else math.inf
-        self.clearance_m = self._clearance(position)
+        x, y, z = position = (state.east_m, state.north_m, state.up_m)
+        floor = self.separation_floor_m
+        watch = self._watch
+        if watch is not None:  # the exact separation only where its floor does not decide
+            t_s = state.t_s
+            self._truth_point = (x, y, z, t_s)
+            self._separation_m = None
+            floor = self.separation_floor_m = watch.floor_m(x, y, z, t_s)
+        clearance = self.clearance_m = self._clearance(position)
         goal_e, goal_n = self._goal
-        if self.separation_m <= AIRCRAFT_RADIUS_M:
+        if not floor > AIRCRAFT_RADIUS_M and self.separation_m <= AIRCRAFT_RADIUS_M:
             self.outcome = Outcome.COLLISION
-        elif self.clearance_m <= GROUND_CONTACT_HEIGHT_M:
+        elif clearance <= GROUND_CONTACT_HEIGHT_M:
             self.outcome = Outcome.GROUND_IMPACT
-        elif math.hypot(
-            state.east_m - goal_e, state.north_m - goal_n
-        ) <= self._goal_radius_m and self._path_flown(state):
+        elif math.hypot(x - goal_e, y - goal_n) <= self._goal_radius_m and self._path_flown(state):
             self.outcome = Outcome.REACHED_GOAL
         elif state.battery_soc <= 0.0:
             self.outcome = Outcome.BATTERY_EMPTY
+
+    @property
+    def separation_m(self) -> float:
+        """The truth separation of the step (m; :meth:`Separation.min_separation`, inf without
+        obstacles), computed when first read: :attr:`separation_floor_m` is a lower bound of it
+        (:class:`~sna.world.separation_watch.SeparationWatch`), enough to decide most steps."""
+        s = self._separation_m
+        if s is None:
+            assert self._watch is not None  # None only when the watch is
+            s = self._separation_m = self._watch.exact_m(*self._truth_point)
+        return s
 
     def _path_flown(self, state: Any) -> bool:
         """The goal counts only once the path has been flown: the closest point on the planned
@@ -276,8 +301,8 @@ class Flight:
         return s_m >= GOAL_PROGRESS * self.path.length_m
 
     def observe(self) -> None:
-        for observer in self.observers:
-            observer.on_step(self)
+        for on_step in self._on_steps:
+            on_step(self)
 
     def _events(self, events: tuple[Any, ...]) -> None:
         for observer in self.observers:
@@ -381,11 +406,11 @@ def run_scenario(
         chain.append(NavigationObserver(flight.navigation))
     flight.start(build_sensors(context), (*chain, *observers))
     table = flight.rate_table()
-    advance = flight.advance
+    advance, phases, cycle = flight.advance, table.phases, table.cycle
     try:
         for k in range(1, round(duration_s / flight.backend.dt_s) + 1):
             advance()
-            for task in table.due(k):
+            for task in phases[k % cycle]:  # table.due(k), without its call
                 task()
             if flight.outcome is not None:
                 break
