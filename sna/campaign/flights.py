@@ -69,6 +69,7 @@ _KERNEL_MODULES = (
     "sna.world.raycast",
     "sna.world.separation",
     "sna.sensing.coverage",
+    "sna.sensing.laser_batch",
     "sna.mapping.distance",
     "sna.mapping.occupancy",
     "sna.mapping.incremental",

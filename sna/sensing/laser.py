@@ -61,7 +61,7 @@ any truth field).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import TYPE_CHECKING, Any, Literal, NamedTuple
 
 import numpy as np
@@ -72,6 +72,7 @@ from sna.config import Vec3 as SpecVec3
 from sna.dynamics.interface import AircraftState
 from sna.errors import InputError
 from sna.randomness import stream
+from sna.sensing import laser_batch
 from sna.sensing.base import RangeMount, SampleBatch
 from sna.sensing.faults import Faults
 
@@ -104,6 +105,7 @@ RATE_MAX_HZ = 200.0
 Vec3 = tuple[float, float, float]
 _TIME_TOL_S = 1e-9
 _BLOCK = 256
+_ROWS = 16  # rows of the batched path's output buffers (samples per kernel call)
 
 
 class SensorConfigError(InputError):
@@ -411,7 +413,26 @@ class LaserRangeFinder:
     :meth:`samples_between` interpolate between two dynamics steps.
     """
 
-    __slots__ = ("_body", "_k", "_offset", "_pos", "_rng", "_u", "_z", "config", "raycaster")
+    __slots__ = (
+        "_body",
+        "_draws",
+        "_ids",
+        "_k",
+        "_last_raw",
+        "_last_state",
+        "_offset",
+        "_packed",
+        "_pos",
+        "_rate_hz",
+        "_rng",
+        "_rows",
+        "_t_first_s",
+        "_u",
+        "_world",
+        "_z",
+        "config",
+        "raycaster",
+    )
 
     def __init__(self, config: LaserConfig, raycaster: Raycaster, rng: np.random.Generator) -> None:
         self.config = config
@@ -421,21 +442,38 @@ class LaserRangeFinder:
         self._pos = _BLOCK
         self._u: list[float] = []
         self._z: list[float] = []
+        self._draws = np.empty((2, 0))
         self._body = _beam_body(config)
         off = config.mount_offset_body_m
         self._offset = None if off == (0.0, 0.0, 0.0) else off
+        # the batched path (samples_in_step): packed config, world arrays, output buffers
+        self._packed = laser_batch.pack_config(config, self._body, self._offset)
+        self._world = raycaster.packed
+        self._rows = np.empty((_ROWS, laser_batch.ROW_SIZE))
+        self._ids = np.empty(_ROWS, dtype=np.int64)
+        self._t_first_s, self._rate_hz = config.t_first_s, config.rate_hz
+        self._last_state: AircraftState | None = None
+        self._last_raw = b""
 
     @property
     def next_sample_time_s(self) -> float:
         """Sim time of the next sample, ``t_first_s + k / rate_hz`` (no accumulated drift)."""
         return self.config.t_first_s + self._k / self.config.rate_hz
 
+    def _refill(self) -> None:
+        """The next block of draws: its uniforms, then its normals, as arrays (``_draws``, for
+        :mod:`sna.sensing.laser_batch`) and as Python floats (``_u``, ``_z``: the same values
+        as float() of each element)."""
+        u = self._rng.random(_BLOCK)
+        z = self._rng.standard_normal(_BLOCK)
+        self._draws = np.stack((u, z))
+        self._u = u.tolist()
+        self._z = z.tolist()
+        self._pos = 0
+
     def _draw(self) -> tuple[float, float]:
         if self._pos >= _BLOCK:
-            # the block as Python floats (the same values as float() of each element)
-            self._u = self._rng.random(_BLOCK).tolist()
-            self._z = self._rng.standard_normal(_BLOCK).tolist()
-            self._pos = 0
+            self._refill()
         p = self._pos
         self._pos += 1
         return self._u[p], self._z[p]
@@ -473,6 +511,40 @@ class LaserRangeFinder:
         measured = min(max(r + noise, 0.0), rng_max)
         return LaserSample(due, origin, d, measured, r, int(oid), False)
 
+    def samples_in_step(
+        self, before: AircraftState, after: AircraftState
+    ) -> tuple[list[LaserSample], list[AircraftState]]:
+        """As :meth:`samples_with_poses_between` (the same samples and poses, bit for bit),
+        the samples and their poses as two lists, every sample of the step taken in one call of
+        :func:`sna.sensing.laser_batch.step_kernel` (the draws and the noise included)."""
+        t_first, rate = self._t_first_s, self._rate_hz
+        t_end = after.t_s + _TIME_TOL_S
+        t = t_first + self._k / rate
+        if t > t_end:
+            return [], []
+        if t < before.t_s - _TIME_TOL_S:
+            raise ValueError(
+                f"laser sample due at t = {t!r} s was missed (states from {before.t_s!r} s)"
+            )
+        a = self._last_raw if before is self._last_state else laser_batch.pack_state(*before)
+        b = self._last_raw = laser_batch.pack_state(*after)
+        self._last_state = after  # the next step's before, packed already
+        fa, ia = self._world
+        rows, ids = self._rows, self._ids
+        samples: list[LaserSample] = []
+        poses: list[AircraftState] = []
+        while t <= t_end:
+            if self._pos >= _BLOCK:
+                self._refill()
+            n = laser_batch.step_kernel(
+                fa, ia, a, b, self._k, t_end, self._packed, self._draws, self._pos, rows, ids
+            )
+            self._k += n
+            self._pos += n
+            _append_samples(samples, poses, rows[:n].tolist(), ids)
+            t = t_first + self._k / rate
+        return samples, poses
+
     def samples_between(self, before: AircraftState, after: AircraftState) -> list[LaserSample]:
         """Every sample due in ``(before.t_s, after.t_s]`` (and at ``before.t_s`` if it is
         still due), each at its exact time from poses interpolated between the two states."""
@@ -493,6 +565,57 @@ class LaserRangeFinder:
             pose = interpolate_pose(before, after, t)
             out.append((self.sample(pose), pose))
         return out
+
+
+_NO_RETURN, _DROPPED = laser_batch.KIND_NO_RETURN, laser_batch.KIND_DROPPED
+assert laser_batch.R_ORIGIN == len(AircraftState._fields)  # the row unpacked in _append_samples
+assert laser_batch.ROW_SIZE == laser_batch.R_ORIGIN + 10
+_sample_setters = tuple(getattr(LaserSample, f.name).__set__ for f in fields(LaserSample))
+_new_object = object.__new__
+
+
+def _new_sample(
+    t_s: float,
+    origin: Vec3,
+    direction: Vec3,
+    range_m: float | None,
+    truth_range_m: float | None,
+    truth_obstacle_id: int | None,
+    dropped: bool,
+) -> LaserSample:
+    """``LaserSample(...)`` without the frozen dataclass's ``__init__``, which sets each field
+    through ``object.__setattr__`` (0.8 -> 0.4 us): the same object, its slots set directly."""
+    s = _new_object(LaserSample)
+    set_t, set_o, set_d, set_r, set_tr, set_id, set_dropped = _sample_setters
+    set_t(s, t_s)
+    set_o(s, origin)
+    set_d(s, direction)
+    set_r(s, range_m)
+    set_tr(s, truth_range_m)
+    set_id(s, truth_obstacle_id)
+    set_dropped(s, dropped)
+    return s
+
+
+def _append_samples(
+    samples: list[LaserSample],
+    poses: list[AircraftState],
+    rows: list[list[float]],
+    ids: np.ndarray,
+) -> None:
+    """The kernel's rows (:func:`sna.sensing.laser_batch.step_kernel`) as samples and poses;
+    ``ids`` (its obstacle ids) is read for the samples with a return only."""
+    new = _new_sample
+    for j, (*pose, ox, oy, oz, dx, dy, dz, due, true_m, measured_m, kind) in enumerate(rows):
+        poses.append(_tuple_new(AircraftState, pose))
+        if kind == _NO_RETURN:
+            samples.append(new(due, (ox, oy, oz), (dx, dy, dz), None, None, None, False))
+        elif kind == _DROPPED:
+            oid = int(ids[j])
+            samples.append(new(due, (ox, oy, oz), (dx, dy, dz), None, true_m, oid, True))
+        else:
+            oid = int(ids[j])
+            samples.append(new(due, (ox, oy, oz), (dx, dy, dz), measured_m, true_m, oid, False))
 
 
 # ------------------------------------------------------------------- the scenario's [[sensors]]
@@ -561,11 +684,12 @@ class LaserSensor:
     """A :class:`~sna.sensing.base.Sensor` around :class:`LaserRangeFinder`."""
 
     kind = "laser"
-    __slots__ = ("finder", "id", "mount")
+    __slots__ = ("_empty", "finder", "id", "mount")
 
     def __init__(self, sensor_id: str, finder: LaserRangeFinder) -> None:
         self.id = sensor_id
         self.finder = finder
+        self._empty = SampleBatch(sensor_id, (), ())
         c = finder.config
         self.mount = RangeMount(
             c.mount_offset_body_m,
@@ -585,25 +709,7 @@ class LaserSensor:
         return cls(spec.id, finder)
 
     def samples_between(self, before: AircraftState, after: AircraftState) -> SampleBatch:
-        """Every sample due in the step, each with its interpolated pose."""
-        finder = self.finder
-        cfg = finder.config
-        t_first, rate = cfg.t_first_s, cfg.rate_hz
-        t = t_first + finder._k / rate
-        t_end = after.t_s + _TIME_TOL_S
-        if t > t_end:
-            return SampleBatch(self.id, (), ())
-        samples: list[LaserSample] = []
-        poses: list[AircraftState] = []
-        t_before = before.t_s - _TIME_TOL_S
-        sample = finder.sample
-        while t <= t_end:
-            if t < t_before:
-                raise ValueError(
-                    f"laser sample due at t = {t!r} s was missed (states from {before.t_s!r} s)"
-                )
-            pose = interpolate_pose(before, after, t)
-            samples.append(sample(pose))
-            poses.append(pose)
-            t = t_first + finder._k / rate
-        return SampleBatch(self.id, samples, poses)
+        """Every sample due in the step, each with its interpolated pose (all of them in one
+        kernel call: :meth:`LaserRangeFinder.samples_in_step`)."""
+        samples, poses = self.finder.samples_in_step(before, after)
+        return SampleBatch(self.id, samples, poses) if samples else self._empty
