@@ -426,6 +426,7 @@ class LaserRangeFinder:
         "_rate_hz",
         "_rng",
         "_rows",
+        "_step",
         "_t_first_s",
         "_u",
         "_world",
@@ -451,6 +452,9 @@ class LaserRangeFinder:
         self._world = raycaster.packed
         self._rows = np.empty((_ROWS, laser_batch.ROW_SIZE))
         self._ids = np.empty(_ROWS, dtype=np.int64)
+        self._step = laser_batch.compiled_step(
+            *self._world, self._packed, self._draws, self._rows, self._ids
+        )
         self._t_first_s, self._rate_hz = config.t_first_s, config.rate_hz
         self._last_state: AircraftState | None = None
         self._last_raw = b""
@@ -516,7 +520,9 @@ class LaserRangeFinder:
     ) -> tuple[list[LaserSample], list[AircraftState]]:
         """As :meth:`samples_with_poses_between` (the same samples and poses, bit for bit),
         the samples and their poses as two lists, every sample of the step taken in one call of
-        :func:`sna.sensing.laser_batch.step_kernel` (the draws and the noise included)."""
+        :func:`sna.sensing.laser_batch.step_kernel` (the draws and the noise included), through
+        its compiled entry for this finder's argument types
+        (:func:`~sna.sensing.laser_batch.compiled_step`)."""
         t_first, rate = self._t_first_s, self._rate_hz
         t_end = after.t_s + _TIME_TOL_S
         t = t_first + self._k / rate
@@ -536,7 +542,7 @@ class LaserRangeFinder:
         while t <= t_end:
             if self._pos >= _BLOCK:
                 self._refill()
-            n = laser_batch.step_kernel(
+            n = self._step(
                 fa, ia, a, b, self._k, t_end, self._packed, self._draws, self._pos, rows, ids
             )
             self._k += n

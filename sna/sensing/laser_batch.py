@@ -24,9 +24,11 @@ from __future__ import annotations
 
 import math
 import struct
+from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numba import typeof
 
 from sna.kernel_cache import njit
 from sna.world.raycast import _cast_kernel
@@ -41,6 +43,7 @@ __all__ = [
     "KIND_NO_RETURN",
     "ROW_SIZE",
     "compile_kernels",
+    "compiled_step",
     "ieee_remainder",
     "pack_config",
     "pack_state",
@@ -266,21 +269,38 @@ def step_kernel(fa, ia, a_raw, b_raw, k0, t_end, cfg, draws, pos, out, out_id):
     return j
 
 
+def compiled_step(
+    fa: np.ndarray,
+    ia: np.ndarray,
+    cfg: np.ndarray,
+    draws: np.ndarray,
+    out: np.ndarray,
+    out_id: np.ndarray,
+) -> Callable[..., int]:
+    """:func:`step_kernel` compiled (or loaded from the disk cache) for the types of these
+    arrays, bytes for the states, an int for ``k0`` and ``pos`` and a float for ``t_end``: its
+    compiled entry point, which takes the same arguments. Calling it skips numba's dispatch,
+    which resolves the types of all eleven arguments on every call (about 1.3 of the call's
+    2 us); the caller must keep passing arguments of exactly these types."""
+    state = typeof(pack_state(*(0.0,) * _N_FIELDS))
+    count, time = typeof(0), typeof(0.0)
+    world, buffers = (typeof(fa), typeof(ia)), (typeof(out), typeof(out_id))
+    sig = (*world, state, state, count, time, typeof(cfg), typeof(draws), count, *buffers)
+    entry: Callable[..., int] = step_kernel.compile(sig)
+    return entry
+
+
 def compile_kernels() -> None:
-    """Compile :func:`step_kernel` now (or load it from the on-disk cache) instead of at the
-    first sample (see :func:`sna.world.raycast.compile_kernels`)."""
+    """Compile :func:`step_kernel` now (or load it from the on-disk cache) for the types a
+    laser passes, instead of at the first sample (see
+    :func:`sna.world.raycast.compile_kernels`); and :func:`ieee_remainder` alone."""
+    from sna.dynamics.interface import AircraftState
+    from sna.sensing.laser import LaserConfig, LaserRangeFinder
     from sna.world.raycast import Raycaster
     from sna.world.shapes import Sphere, World
 
     rc = Raycaster(World((Sphere(0, (0.0, 10.0, 0.0), 1.0),), None))
-    fa, ia = rc.packed
-    state = pack_state(*(0.0,) * _N_FIELDS)
-    later = pack_state(0.01, *(0.0,) * (_N_FIELDS - 1))
-    cfg = np.zeros(CFG_SIZE)
-    cfg[C_RATE] = 100.0
-    cfg[C_BODY] = 1.0
-    cfg[C_MAX_RANGE] = 360.0
-    out = np.empty((2, ROW_SIZE))
-    out_id = np.empty(2, dtype=np.int64)
-    step_kernel(fa, ia, state, later, 0, 0.01, cfg, np.zeros((2, 4)), 0, out, out_id)
+    finder = LaserRangeFinder(LaserConfig(rate_hz=100.0), rc, np.random.default_rng(0))
+    state = AircraftState(*(0.0,) * _N_FIELDS)
+    finder.samples_in_step(state, state._replace(t_s=0.01))
     ieee_remainder(1.0, _TWO_PI)

@@ -16,7 +16,7 @@ from sna.sensing.base import SampleBatch
 from sna.sensing.faults import FaultSpec, FaultySensor
 from sna.sensing.laser import LaserConfig, LaserRangeFinder, LaserSample, LaserSensor
 from sna.sensing.laser_batch import ieee_remainder
-from sna.world.raycast import Raycaster
+from sna.world.raycast import PackedWorld, Raycaster
 from sna.world.shapes import (
     Box,
     ConstantVelocity,
@@ -248,3 +248,15 @@ def test_the_sensor_and_its_faults_hand_on_the_same_batches(seed: int) -> None:
             assert got.sensor_id == ref.sensor_id
             assert exact(list(got.samples)) == exact(list(ref.samples))
             assert exact(list(got.poses)) == exact(list(ref.poses))
+
+
+def test_a_ray_caster_with_writable_arrays_gets_its_own_compiled_entry() -> None:
+    # the compiled entry is chosen by the argument types: writable world arrays are another type
+    world = forest(4)
+    packed = Raycaster(world).packed
+    writable = PackedWorld(packed.floats.copy(), packed.ints.copy())
+    cfg = LaserConfig(rate_hz=200.0, divergence_rad=5e-4)
+    fast = LaserRangeFinder(cfg, Raycaster(world, packed=writable), stream(4, "laser"))
+    slow = LaserRangeFinder(cfg, Raycaster(world), stream(4, "laser"))
+    for a, b in pairwise(random_flight(4, 200, (1 / 120,))):
+        assert exact(fast.samples_in_step(a, b)) == exact(per_sample(slow, a, b))
