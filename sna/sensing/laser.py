@@ -50,7 +50,9 @@ Timing: samples are taken at exact sensor times ``t_first_s + k / rate_hz`` what
 dynamics rate. The loop asks :attr:`LaserRangeFinder.next_sample_time_s`, builds the pose at that
 time (:func:`interpolate_pose` between two dynamics steps) and calls
 :meth:`LaserRangeFinder.sample`; or it calls :meth:`LaserRangeFinder.samples_between` with the
-states before and after a dynamics step, which does both.
+states before and after a dynamics step, which does both. :meth:`LaserRangeFinder.samples_in_step`
+(what :class:`LaserSensor` hands the loop) takes the same samples, bit for bit, all those of a
+step in one numba call (:mod:`sna.sensing.laser_batch`).
 
 Truth and perception stay apart: :class:`LaserSample` carries ``truth_obstacle_id``,
 ``truth_range_m`` and ``dropped`` for metrics and evaluation ONLY. Mapping and avoidance must
@@ -234,7 +236,10 @@ class LaserSample:
     @property
     def perceived(self) -> PerceivedSample:
         """The sample without its truth fields: what mapping and avoidance may read."""
-        return PerceivedSample(self.t_s, self.origin_enu_m, self.direction_enu, self.range_m)
+        # tuple.__new__: the NamedTuple without its Python-level __new__ (called per sample)
+        return _tuple_new(
+            PerceivedSample, (self.t_s, self.origin_enu_m, self.direction_enu, self.range_m)
+        )
 
 
 # ------------------------------------------------------------------------------------ geometry
@@ -718,4 +723,4 @@ class LaserSensor:
         """Every sample due in the step, each with its interpolated pose (all of them in one
         kernel call: :meth:`LaserRangeFinder.samples_in_step`)."""
         samples, poses = self.finder.samples_in_step(before, after)
-        return SampleBatch(self.id, samples, poses) if samples else self._empty
+        return _tuple_new(SampleBatch, (self.id, samples, poses)) if samples else self._empty
