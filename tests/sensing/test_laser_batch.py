@@ -260,3 +260,13 @@ def test_a_ray_caster_with_writable_arrays_gets_its_own_compiled_entry() -> None
     slow = LaserRangeFinder(cfg, Raycaster(world), stream(4, "laser"))
     for a, b in pairwise(random_flight(4, 200, (1 / 120,))):
         assert exact(fast.samples_in_step(a, b)) == exact(per_sample(slow, a, b))
+
+
+def test_compile_kernels_compiles_the_signature_a_laser_uses() -> None:
+    from sna.sensing import laser_batch
+
+    laser_batch.compile_kernels()
+    before = set(laser_batch.step_kernel.signatures)
+    assert before  # the warm-up left the kernel compiled
+    LaserRangeFinder(LaserConfig(rate_hz=200.0), Raycaster(forest(0)), stream(0, "laser"))
+    assert set(laser_batch.step_kernel.signatures) == before  # a real laser needs no other
