@@ -34,6 +34,7 @@ __all__ = [
     "DEFAULT_USABLE_CAPACITY_WH",
     "NOMINAL_CELL_V",
     "BatteryPack",
+    "Discharge",
     "cell_ocv_v",
 ]
 
@@ -50,7 +51,7 @@ currents, see :meth:`BatteryPack.endurance_s`)."""
 def cell_ocv_v(z: float) -> float:
     """Open-circuit voltage of one cell (V) at absolute state of charge ``z`` in [0, 1]
     (Chen & Rincón-Mora 2006, eq. 1)."""
-    z = min(max(z, 0.0), 1.0)
+    z = 0.0 if z < 0.0 else (1.0 if z > 1.0 else z)  # min(max(z, 0), 1), NaN kept, fewer calls
     return -1.031 * math.exp(-35.0 * z) + 3.685 + 0.2156 * z - 0.1178 * z * z + 0.3201 * z**3
 
 
@@ -186,3 +187,75 @@ class BatteryPack:
             return socs[i] + (energy_wh - e0) * (socs[i + 1] - socs[i]) / (energies[i + 1] - e0)
 
         return soc_of
+
+
+class Discharge:
+    """A pack's discharge stepped at a constant power per step (the JSBSim adapter's battery,
+    once per dynamics step): :meth:`step` gives the same numbers as :meth:`BatteryPack.drain`
+    followed by :meth:`BatteryPack.terminal_voltage_v` and :meth:`BatteryPack.soc` at the new
+    charge, bit for bit, in fewer calls, and computes the open-circuit voltage of a charge once:
+    the voltage a step leaves under its power is computed at the charge the next step drains
+    from, so that step reuses its open-circuit voltage."""
+
+    __slots__ = (
+        "_available_ah",
+        "_capacity_ah",
+        "_cells",
+        "_floor",
+        "_four_r",
+        "_ocv_q",
+        "_ocv_v",
+        "_r_zero",
+        "_usable_ah",
+    )
+
+    def __init__(self, pack: BatteryPack) -> None:
+        self._cells = pack.cells
+        self._floor = pack._floor
+        self._available_ah = pack._available_ah
+        self._capacity_ah = pack.capacity_ah
+        self._usable_ah = pack._usable_ah
+        # 4.0 * R * P in terminal_voltage_v multiplies left to right: (4.0 * R) first
+        self._four_r = 4.0 * pack.internal_resistance_ohm
+        self._r_zero = pack.internal_resistance_ohm == 0.0
+        self._ocv_q = math.nan  # the charge whose open-circuit voltage is _ocv_v (none yet)
+        self._ocv_v = math.nan
+
+    def _ocv(self, charge_used_ah: float) -> float:
+        """:meth:`BatteryPack.open_circuit_v`, remembered for the last charge asked."""
+        if charge_used_ah == self._ocv_q:
+            return self._ocv_v
+        ocv = self._cells * cell_ocv_v(
+            self._floor + (self._available_ah - charge_used_ah) / self._capacity_ah
+        )
+        self._ocv_q, self._ocv_v = charge_used_ah, ocv
+        return ocv
+
+    def step(
+        self, charge_used_ah: float, power_w: float, dt_s: float
+    ) -> tuple[float, float, float]:
+        """One step at ``power_w`` (W) for ``dt_s`` (s) from ``charge_used_ah`` (Ah): the new
+        charge used (:meth:`BatteryPack.drain`), the terminal voltage at it under ``power_w``
+        (:meth:`BatteryPack.terminal_voltage_v`) and the reported state of charge there
+        (:meth:`BatteryPack.soc`)."""
+        # the arithmetic and the tests of drain and terminal_voltage_v (NaN power included)
+        open_circuit = power_w <= 0.0 or self._r_zero
+        if not power_w <= 0.0:
+            # the charge the last step ended at: its open-circuit voltage is known
+            ocv = self._ocv_v if charge_used_ah == self._ocv_q else self._ocv(charge_used_ah)
+            if open_circuit:
+                volts = ocv
+            else:
+                disc = ocv * ocv - self._four_r * power_w
+                volts = 0.5 * (ocv + math.sqrt(disc)) if disc > 0.0 else 0.5 * ocv
+            charge_used_ah += power_w / volts * dt_s / 3600.0
+            if charge_used_ah > self._available_ah:
+                charge_used_ah = self._available_ah
+        ocv = self._ocv(charge_used_ah)
+        if open_circuit:
+            volts = ocv
+        else:
+            disc = ocv * ocv - self._four_r * power_w
+            volts = 0.5 * (ocv + math.sqrt(disc)) if disc > 0.0 else 0.5 * ocv
+        left = self._available_ah - charge_used_ah
+        return charge_used_ah, volts, (left if left > 0.0 else 0.0) / self._usable_ah

@@ -40,7 +40,7 @@ from xml.etree import ElementTree
 
 import numpy as np
 
-from sna.dynamics.battery import DEFAULT_USABLE_CAPACITY_WH, BatteryPack
+from sna.dynamics.battery import DEFAULT_USABLE_CAPACITY_WH, BatteryPack, Discharge
 from sna.dynamics.interface import (
     SERVO_LAG_S,
     SERVO_RATE_NORM_PER_S,
@@ -355,6 +355,7 @@ class JSBSimFDM:
         self._battery = BatteryPack.with_usable_wh(
             config.battery_capacity_wh, config.battery_initial_soc
         )
+        self._discharge = Discharge(self._battery)  # its per-step arithmetic
         self._sandbox = Path(tempfile.mkdtemp(prefix="sna-jsbsim-"))
         self._finalizer = weakref.finalize(self, shutil.rmtree, self._sandbox, ignore_errors=True)
         fdm = self._load_model(root)
@@ -389,6 +390,8 @@ class JSBSimFDM:
         self._payload_w = config.payload_power_w
         self._nominal_v = self._battery.nominal_voltage_v
         self._voltage_ratio = math.nan  # written before the first step
+        self._available_ah = self._battery.available_ah
+        self._soc = self._battery.soc(0.0)  # the reported state of charge after the last step
         fdm["ic/h-sl-ft"] = (self._h0_m + 100.0) / FT_M
         fdm["ic/vt-fps"] = 20.0 / FT_M
         try:  # brings the mass model (payload) and the derived properties up to date
@@ -459,7 +462,6 @@ class JSBSimFDM:
         self._set_elevator = node("fcs/elevator-cmd-norm").set_double_value
         self._set_rudder = node("fcs/rudder-cmd-norm").set_double_value
         self._set_throttle = node("fcs/throttle-cmd-norm").set_double_value
-        self._servo_writers = (self._set_aileron, self._set_elevator, self._set_rudder)
         _thrust, power, motor = self.config.propulsion_properties
         self._set_motor = node(motor).set_double_value
         voltage = self.config.voltage_ratio_property
@@ -606,14 +608,20 @@ class JSBSimFDM:
 
     def _drain(self, power_w: float) -> None:
         """The battery after a step at ``power_w``: charge and energy drawn, the motor cut
-        when it is empty, and the terminal voltage the motor sees in the next step."""
-        pack = self._battery
-        self._charge_used_ah = pack.drain(self._charge_used_ah, power_w, self._dt)
+        when it is empty, and the terminal voltage the motor sees in the next step (the
+        arithmetic of :meth:`BatteryPack.drain`, ``terminal_voltage_v`` and ``soc`` in one
+        :meth:`Discharge.step`)."""
+        charge, volts, self._soc = self._discharge.step(self._charge_used_ah, power_w, self._dt)
+        self._charge_used_ah = charge
         if power_w > 0.0:
             self._energy_used_wh += power_w * self._h_per_step
-        if pack.is_empty(self._charge_used_ah):
+        if charge >= self._available_ah:  # BatteryPack.is_empty
             self._cut_motor()
-        self._write_voltage(power_w)
+        if self._set_voltage is not None:  # _write_voltage with the voltage known
+            ratio = volts / self._nominal_v
+            if not abs(ratio - self._voltage_ratio) <= 1e-6:
+                self._voltage_ratio = ratio
+                self._set_voltage(ratio)
 
     def _write_voltage(self, power_w: float) -> None:
         """The pack's terminal voltage at ``power_w`` to the thrust map, as a ratio to the
@@ -687,29 +695,37 @@ class JSBSimFDM:
                 e,
                 r,
                 t if self._motor_on else 0.0,
-                self._battery.soc(self._charge_used_ah),
+                self._soc,
                 power_w,
                 used_wh,
             ),
         )
 
     def _move_servos(self, a: float, e: float, r: float) -> tuple[float, float, float]:
-        """One step of the three servos toward (a, e, r); their new positions."""
+        """One step of the three servos toward (a, e, r); their new positions (each: the lag's
+        step, rate-limited, snapped to the target within 1e-12, written when it moved)."""
         k, step = self._servo_k, self._servo_step
-        moved = []
-        for target, position, write in zip(
-            (a, e, r), self._servo, self._servo_writers, strict=True
-        ):
-            delta = (target - position) * k
-            delta = -step if delta < -step else (step if delta > step else delta)
-            if abs(target - position) <= 1e-12:
-                delta = target - position
-            new = position + delta
-            if new != position:
-                write(new)
-            moved.append(new)
-        self._servo = (moved[0], moved[1], moved[2])
-        return self._servo
+        pa, pe, pr = self._servo
+        d = a - pa
+        delta = d * k
+        delta = -step if delta < -step else (step if delta > step else delta)
+        na = pa + (d if abs(d) <= 1e-12 else delta)
+        if na != pa:
+            self._set_aileron(na)
+        d = e - pe
+        delta = d * k
+        delta = -step if delta < -step else (step if delta > step else delta)
+        ne = pe + (d if abs(d) <= 1e-12 else delta)
+        if ne != pe:
+            self._set_elevator(ne)
+        d = r - pr
+        delta = d * k
+        delta = -step if delta < -step else (step if delta > step else delta)
+        nr = pr + (d if abs(d) <= 1e-12 else delta)
+        if nr != pr:
+            self._set_rudder(nr)
+        self._servo = servo = (na, ne, nr)
+        return servo
 
     def _cut_motor(self) -> None:
         """The battery is empty: motor off for good."""

@@ -141,3 +141,53 @@ def test_soc_stays_in_range_and_never_rises(soc0: float, draws: list[tuple[float
         assert soc <= last + 1e-15
         last = soc
     assert used <= pack.available_ah
+
+
+def _same(a: float, b: float) -> bool:
+    """Bit for bit (NaN equal to NaN)."""
+    return a == b or (math.isnan(a) and math.isnan(b))
+
+
+@pytest.mark.parametrize(
+    "pack",
+    [
+        BatteryPack(),
+        BatteryPack(capacity_ah=1.0, initial_soc=0.5),
+        BatteryPack(internal_resistance_ohm=0.0),
+        BatteryPack(internal_resistance_ohm=0.5, cells=3),
+    ],
+)
+@pytest.mark.parametrize("dt_s", [1.0 / 120.0, 1.0 / 240.0, 30.0])
+def test_discharge_steps_bit_identical_to_the_pack_methods(pack: BatteryPack, dt_s: float) -> None:
+    """:class:`Discharge` is the adapter's per-step arithmetic: the same numbers as drain, then
+    terminal_voltage_v and soc at the new charge, over a flight of varying power (idle,
+    negative, beyond the pack's maximum, NaN) down to empty."""
+    from sna.dynamics.battery import Discharge
+
+    discharge = Discharge(pack)
+    rng = __import__("random").Random(7)
+    charge = ref = 0.0
+    powers = [0.0, -5.0, math.nan, 1e6] + [rng.uniform(-20.0, 400.0) for _ in range(2000)]
+    steps = [(p, dt_s) for p in powers] + [(2000.0, 60.0)] * 40  # then to empty and beyond
+    for k, (power, dt) in enumerate(steps):
+        if k == 3:
+            charge = ref = 0.0  # after the NaN: start over from a finite charge
+        charge, volts, soc = discharge.step(charge, power, dt)
+        ref = pack.drain(ref, power, dt)
+        assert _same(charge, ref)
+        assert _same(volts, pack.terminal_voltage_v(ref, power))
+        assert _same(soc, pack.soc(ref))
+    assert pack.is_empty(charge)  # the long full-power tail emptied it
+
+
+@given(st.floats(min_value=-0.5, max_value=1.5) | st.just(math.nan) | st.just(-0.0))
+def test_cell_ocv_clips_the_charge_like_min_max(z: float) -> None:
+    clipped = min(max(z, 0.0), 1.0)
+    expected = (
+        -1.031 * math.exp(-35.0 * clipped)
+        + 3.685
+        + 0.2156 * clipped
+        - 0.1178 * clipped * clipped
+        + 0.3201 * clipped**3
+    )
+    assert _same(cell_ocv_v(z), expected)
