@@ -54,7 +54,6 @@ Terrain returns never cause a lateral drift.
 from __future__ import annotations
 
 import math
-import operator
 from dataclasses import dataclass, field, fields
 from dataclasses import replace as _dataclass_replace
 from enum import StrEnum
@@ -408,24 +407,37 @@ class AvoidanceState:
 
 
 _STATE_FIELDS = tuple(f.name for f in fields(AvoidanceState))
-_STATE_INDEX = {name: i for i, name in enumerate(_STATE_FIELDS)}
-_state_values = operator.attrgetter(*_STATE_FIELDS)
-_set_field = object.__setattr__
+_KEEP: Any = object()  # a field of :func:`replace` not given: copied
+
+
+def _state_copier() -> Any:
+    """The body of :func:`replace` for :class:`AvoidanceState`, generated once (as
+    :mod:`dataclasses` generates ``__init__``): one keyword-only parameter per field defaulting
+    to "keep", and the fields set straight through their slots' descriptors, without a loop, a
+    list or ``object.__setattr__``'s lookup (2 µs instead of 5.5 for 25 fields). An unknown
+    field is a ``TypeError``, as for :func:`dataclasses.replace`."""
+    env: dict[str, Any] = {"_new": object.__new__, "_cls": AvoidanceState, "_KEEP": _KEEP}
+    lines = []
+    for name in _STATE_FIELDS:
+        env[f"_set_{name}"] = getattr(AvoidanceState, name).__set__
+        lines.append(f"    _set_{name}(new, obj.{name} if {name} is _KEEP else {name})")
+    params = ", ".join(f"{name}=_KEEP" for name in _STATE_FIELDS)
+    source = f"def copy_state(obj, /, *, {params}):\n    new = _new(_cls)\n"
+    source += "\n".join(lines) + "\n    return new\n"
+    exec(source, env)  # the source above: field names only
+    return env["copy_state"]
+
+
+_copy_state = _state_copier()
 
 
 def replace(obj: Any, /, **changes: Any) -> Any:
-    """:func:`dataclasses.replace`, about 4x cheaper for :class:`AvoidanceState` (the manager
-    replaces its state several times per control tick): every field copied, the changed ones
+    """:func:`dataclasses.replace`, about 3x cheaper for :class:`AvoidanceState` (the manager
+    replaces its state at least once per control tick): every field copied, the changed ones
     set, no ``__init__`` (the class has no ``__post_init__`` and no computed fields)."""
     if type(obj) is not AvoidanceState:
         return _dataclass_replace(obj, **changes)
-    values = list(_state_values(obj))
-    for name, value in changes.items():
-        values[_STATE_INDEX[name]] = value  # an unknown name raises KeyError
-    new = object.__new__(AvoidanceState)
-    for name, value in zip(_STATE_FIELDS, values, strict=True):
-        _set_field(new, name, value)
-    return new
+    return _copy_state(obj, **changes)
 
 
 def avoidance_start(original: BezierPath) -> AvoidanceState:
