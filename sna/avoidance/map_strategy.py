@@ -892,7 +892,7 @@ class CombinedStrategy(BaseStrategy):
                 # the replanned detour is passed: the adapted manager flies the rest
                 self.mode = _Mode.ADAPTED
         events = out.events + m.take_events()
-        return Decision(path, out.altitude_offset_m, events)
+        return tuple.__new__(Decision, (path, out.altitude_offset_m, events))  # no keyword handling
 
     def finish(self, t_s: float) -> tuple[Event, ...]:
         """Close the open records of both parts at ``t_s``."""

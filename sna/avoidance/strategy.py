@@ -80,6 +80,7 @@ class Decision(NamedTuple):
 
 
 _NO_DECISION = Decision(None, 0.0, ())
+_new_tuple = tuple.__new__
 
 
 @runtime_checkable
@@ -164,7 +165,9 @@ class AdaptedPathStrategy(BaseStrategy):
     def update(self, aircraft: AircraftState) -> Decision:
         """Hand out the queued decisions; rejoin / climb bookkeeping."""
         self.state, out = avoidance_update(self.state, aircraft, self.config)
-        return Decision(out.path, out.altitude_offset_m, out.events)
+        # AvoidanceOutput's fields are Decision's (path, offset, events): tuple.__new__ skips
+        # the NamedTuple's keyword handling (once per control tick)
+        return _new_tuple(Decision, out)
 
     def finish(self, t_s: float) -> tuple[Event, ...]:
         """Close the open records at ``t_s``."""
