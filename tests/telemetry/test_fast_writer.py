@@ -1,5 +1,5 @@
 """FastWriter writes the same bytes as mcap's stock Writer, for any mix of channels, sizes,
-times (out of order too), sequences and chunk sizes, with flushes in between."""
+times (out of order too), sequences, chunk sizes and compressions, with flushes in between."""
 
 from __future__ import annotations
 
@@ -43,7 +43,8 @@ def _write(cls: type[Writer], seed: int, chunk_size: int, compression: Compressi
 @pytest.mark.parametrize("seed", range(8))
 @pytest.mark.parametrize("chunk_size", [64, 4096, 1024 * 1024])
 def test_same_bytes_as_the_stock_writer(seed: int, chunk_size: int) -> None:
-    compression = CompressionType.ZSTD if seed % 2 else CompressionType.NONE
+    # zstd: the fast chunk path with its reused compressor; lz4: the stock chunk path
+    compression = (CompressionType.NONE, CompressionType.ZSTD, CompressionType.LZ4)[seed % 3]
     fast = _write(FastWriter, seed, chunk_size, compression)
     assert fast == _write(Writer, seed, chunk_size, compression)
     messages = list(make_reader(io.BytesIO(fast)).iter_messages())
@@ -61,3 +62,18 @@ def test_falls_back_without_chunking() -> None:
     writer.finish()
     ((_, _, message),) = list(make_reader(io.BytesIO(out.getvalue())).iter_messages())
     assert message.data == b"abc" and message.log_time == 5
+
+
+@pytest.mark.parametrize("compression", [CompressionType.ZSTD, CompressionType.NONE])
+def test_chunks_closed_without_the_stock_path(
+    compression: CompressionType, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """zstd and uncompressed chunks go through FastWriter's own chunk closing (the equality
+    above then holds for it), not through the stock writer's."""
+    fast = _write(FastWriter, 3, 4096, compression)
+
+    def refuse(self: Writer) -> None:
+        raise AssertionError("the stock Writer.__finalize_chunk was called")
+
+    monkeypatch.setattr(Writer, "_Writer__finalize_chunk", refuse)
+    assert _write(FastWriter, 3, 4096, compression) == fast
