@@ -1,34 +1,37 @@
 """A cheaper ``add_message`` for ``mcap``'s :class:`~mcap.writer.Writer`, byte for byte the same.
 
 The stock ``Writer.add_message`` builds a ``Message`` record object and writes it field by field
-through ``RecordBuilder`` (six ``struct.pack`` calls, two seeks to patch the record length):
-about 5 µs per message on the 2-core machines, most of a log message's cost. :class:`FastWriter`
-writes the same record (opcode, length, channel id, sequence, log time, publish time, data:
-``<BQHIQQ`` + data) into the current chunk with one ``pack`` and keeps the same statistics, chunk
-times and message index that ``Writer.add_message`` and ``ChunkBuilder.add_message`` keep. It reads
-the writer's private fields, so it works only with the ``mcap`` release it was written against
-(1.6, pinned in constraints.txt); with any other release, or without chunking, it falls back to
-the stock method. ``tests/telemetry/test_fast_writer.py`` holds the two writers' files equal.
+through ``RecordBuilder`` (six ``struct.pack`` calls, two seeks to patch the record length),
+then updates the file's statistics, the chunk's times and its message index, about 5 µs per
+message on the 2-core machines. :class:`FastWriter` writes the same record (opcode, length,
+channel id, sequence, log time, publish time, data: ``<BQHIQQ`` + data) into the current chunk
+with one ``pack`` and notes only its time and offset in a flat per-channel list; the chunk's
+start and end times, the statistics (message counts per channel in order of first message,
+first and last times) and the message indices are derived from those lists when the chunk is
+closed, which is exactly what the stock writer's message-by-message updates add up to.
 
-It also closes chunks more cheaply (the writer's private ``__finalize_chunk``, overridden with
-the same records in the same order): one zstd compressor made once and reused (the stock writer
-makes a new one per chunk through ``zstandard.compress``, whose documentation states that it is
+It closes chunks itself too (the writer's private ``__finalize_chunk``, overridden with the
+same records in the same order): one zstd compressor made once and reused (the stock writer
+makes a new one per chunk through ``zstandard.compress``, which its documentation states is
 ``ZstdCompressor(level=3).compress``; a compressor's output does not depend on what it
-compressed before) and each message index written with one ``pack`` instead of two per
-message.
+compressed before) and each message index written with one ``pack``.
+
+It reads and overrides the writer's private fields, so it works only with the ``mcap`` release
+it was written against (1.6, pinned in constraints.txt); with any other release, without
+chunking, or with lz4 chunks it falls back to the stock methods.
+``tests/telemetry/test_fast_writer.py`` holds the two writers' files equal.
 """
 
 from __future__ import annotations
 
 import struct
 import zlib
-from itertools import chain
 from typing import Any
 
 import mcap
 import zstandard
 from mcap.opcode import Opcode
-from mcap.records import Chunk, ChunkIndex, MessageIndex
+from mcap.records import Chunk, ChunkIndex
 from mcap.writer import CompressionType, IndexType, Writer
 
 __all__ = ["SUPPORTED_MCAP", "FastWriter"]
@@ -49,9 +52,18 @@ class FastWriter(Writer):
     def __init__(self, output: Any, **kwargs: Any) -> None:
         super().__init__(output, **kwargs)
         version = getattr(mcap, "__version__", "")
-        chunk = getattr(self, "_Writer__chunk_builder", None)
-        self._fast = chunk is not None and version.startswith(SUPPORTED_MCAP)
+        builder: Any = getattr(self, "_Writer__chunk_builder", None)
+        compression = getattr(self, "_Writer__compression", None)
+        self._fast = (
+            builder is not None
+            and version.startswith(SUPPORTED_MCAP)
+            and compression in (CompressionType.ZSTD, CompressionType.NONE)
+        )
+        # the open chunk: per channel (in order of its first message there) the flat list
+        # log time, offset, log time, offset, ... of its messages
+        self._pending: dict[int, list[int]] = {}
         if self._fast:
+            self._builder = builder
             self._stats = self._Writer__statistics  # type: ignore[attr-defined]
             self._chunk_size = self._Writer__chunk_size  # type: ignore[attr-defined]
             self._zstd = zstandard.ZstdCompressor(level=_ZSTD_LEVEL)
@@ -63,48 +75,47 @@ class FastWriter(Writer):
         if not self._fast:
             super().add_message(channel_id, log_time, data, publish_time, sequence)
             return
-        stats = self._stats
-        if stats.message_count == 0 or log_time < stats.message_start_time:
-            stats.message_start_time = log_time
-        if log_time > stats.message_end_time:
-            stats.message_end_time = log_time
-        stats.channel_message_counts[channel_id] += 1
-        stats.message_count += 1
-        chunk = self._Writer__chunk_builder  # type: ignore[attr-defined]  # a new one per chunk
-        if chunk.num_messages == 0 or log_time < chunk.message_start_time:
-            chunk.message_start_time = log_time
-        if log_time > chunk.message_end_time:
-            chunk.message_end_time = log_time
-        index = chunk.message_indices.get(channel_id)
-        if not index:
-            index = chunk.message_indices[channel_id] = MessageIndex(
-                channel_id=channel_id, records=[]
-            )
-        buffer = chunk.record_writer._buffer
+        buffer = self._builder.record_writer._buffer  # a new one per chunk
         offset = buffer.tell()
-        index.records.append((log_time, offset))
-        chunk.num_messages += 1
+        pending = self._pending.get(channel_id)
+        if pending is None:
+            pending = self._pending[channel_id] = []
+        pending += (log_time, offset)
         buffer.write(
             _HEAD.pack(_MESSAGE, _FIXED + len(data), channel_id, sequence, log_time, publish_time)
         )
         buffer.write(data)
-        if offset + _HEAD.size + len(data) > self._chunk_size:
+        if buffer.tell() > self._chunk_size:
             self._Writer__finalize_chunk()
+
+    def _book_chunk(self) -> tuple[int, int]:
+        """Add the open chunk's messages to the statistics; its first and last log time."""
+        stats = self._stats
+        counts = stats.channel_message_counts
+        start = min(min(p[0::2]) for p in self._pending.values())
+        end = max(max(p[0::2]) for p in self._pending.values())
+        for channel_id, pending in self._pending.items():
+            counts[channel_id] += len(pending) // 2
+        if stats.message_count == 0 or start < stats.message_start_time:
+            stats.message_start_time = start
+        stats.message_end_time = max(stats.message_end_time, end)
+        stats.message_count += sum(len(p) for p in self._pending.values()) // 2
+        return start, max(end, 0)
 
     def _Writer__finalize_chunk(self) -> None:
         """As ``Writer.__finalize_chunk`` of mcap 1.6 (which ``flush``, ``finish`` and the size
-        check call under this mangled name): the chunk record, its index entry and the message
-        indices, the same bytes, with the reused compressor and one ``pack`` per index."""
-        compression = getattr(self, "_Writer__compression", None)
-        if not self._fast or compression not in (CompressionType.ZSTD, CompressionType.NONE):
+        checks call under this mangled name): the chunk record, its index entry and the
+        message indices, the same bytes, with the reused compressor and one ``pack`` per
+        index."""
+        if not self._fast:
             Writer._Writer__finalize_chunk(self)  # type: ignore[attr-defined]
             return
-        builder = self._Writer__chunk_builder  # type: ignore[attr-defined]
-        if builder.num_messages == 0:
+        if not self._pending:
             return
         self._stats.chunk_count += 1
-        chunk_data = builder.end()
-        if compression == CompressionType.ZSTD:
+        start, end = self._book_chunk()
+        chunk_data = self._builder.end()
+        if self._Writer__compression == CompressionType.ZSTD:  # type: ignore[attr-defined]
             name, compressed = "zstd", self._zstd.compress(chunk_data)
         else:
             name, compressed = "", chunk_data
@@ -112,45 +123,38 @@ class FastWriter(Writer):
         chunk = Chunk(
             compression=name,
             data=compressed,
-            message_start_time=builder.message_start_time,
-            message_end_time=builder.message_end_time,
+            message_start_time=start,
+            message_end_time=end,
             uncompressed_crc=zlib.crc32(chunk_data) if crcs else 0,
             uncompressed_size=len(chunk_data),
         )
         records = self._Writer__record_builder  # type: ignore[attr-defined]
         stream = self._Writer__stream  # type: ignore[attr-defined]
         self._Writer__flush()  # type: ignore[attr-defined]
-        chunk_start_offset = stream.tell()
-        chunk.write(records)
         chunk_index = ChunkIndex(
-            message_start_time=chunk.message_start_time,
-            message_end_time=chunk.message_end_time,
-            chunk_start_offset=chunk_start_offset,
-            chunk_length=records.count,
+            message_start_time=start,
+            message_end_time=end,
+            chunk_start_offset=stream.tell(),
+            chunk_length=0,
             message_index_offsets={},
             message_index_length=0,
-            compression=chunk.compression,
+            compression=name,
             compressed_size=len(compressed),
-            uncompressed_size=chunk.uncompressed_size,
+            uncompressed_size=len(chunk_data),
         )
+        chunk.write(records)
+        chunk_index.chunk_length = records.count
         self._Writer__flush()  # type: ignore[attr-defined]
         index_start = stream.tell()
         if self._Writer__index_types & IndexType.MESSAGE:  # type: ignore[attr-defined]
             buffer = records._buffer
-            for channel_id, index in builder.message_indices.items():
+            for channel_id, pending in self._pending.items():
                 chunk_index.message_index_offsets[channel_id] = index_start + buffer.tell()
-                n = len(index.records)
-                buffer.write(
-                    struct.pack(
-                        f"<BQHI{2 * n}Q",
-                        _INDEX,
-                        6 + 16 * n,
-                        channel_id,
-                        16 * n,
-                        *chain.from_iterable(index.records),
-                    )
-                )
+                n = len(pending)
+                head = (_INDEX, 6 + 8 * n, channel_id, 8 * n)
+                buffer.write(struct.pack(f"<BQHI{n}Q", *head, *pending))
         chunk_index.message_index_length = records.count
         self._Writer__flush()  # type: ignore[attr-defined]
         self._Writer__chunk_indices.append(chunk_index)  # type: ignore[attr-defined]
-        builder.reset()
+        self._pending = {}
+        self._builder.reset()

@@ -19,16 +19,19 @@ def _write(cls: type[Writer], seed: int, chunk_size: int, compression: Compressi
     writer = cls(out, chunk_size=chunk_size, compression=compression)
     writer.start(profile="sna", library="test")
     schema = writer.register_schema(name="s", encoding="protobuf", data=b"\x01\x02")
-    channels = [
-        writer.register_channel(topic=f"/t{k}", message_encoding="protobuf", schema_id=schema)
-        for k in range(int(rng.integers(1, 6)))
-    ]
+    channels: dict[int, int] = {}  # registered on first use, as the run log does: mid-chunk
     t_ns = int(rng.integers(0, 10**12))
+    topics = int(rng.integers(1, 6))
     for n in range(int(rng.integers(1, 3000))):
         t_ns += int(rng.integers(-1000, 10**7))  # now and then earlier than the last one
         data = rng.bytes(int(rng.choice([0, 1, 7, 60, 300, 5000])))
+        k = int(rng.integers(topics))
+        if k not in channels:
+            channels[k] = writer.register_channel(
+                topic=f"/t{k}", message_encoding="protobuf", schema_id=schema
+            )
         writer.add_message(
-            channel_id=channels[int(rng.integers(len(channels)))],
+            channel_id=channels[k],
             log_time=max(t_ns, 0),
             data=data,
             publish_time=max(t_ns, 0) + int(rng.integers(0, 5)),
