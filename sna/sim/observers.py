@@ -299,6 +299,11 @@ class LogObserver:
             logger.log_obstacles(0.0, scene_obstacles(world.obstacles, 0.0))
         self._moving = any(o.motion is not STATIC for o in world.obstacles)
         self.logger = logger
+        # the next slots of the step's rate-limited topics, kept here: a step with nothing due
+        # (most of them) costs a few comparisons (only on_step writes these topics)
+        self._epoch_ns = logger.epoch_ns
+        self._grid_ns = logger.next_slot_ns("grid")
+        self._moving_ns = logger.next_slot_ns("moving")
 
     def on_path(self, flight: Flight, path: BezierPath) -> None:
         from sna.telemetry import PathKind
@@ -314,13 +319,7 @@ class LogObserver:
     def on_samples(self, flight: Flight, batch: SampleBatch) -> None:
         logger = self.logger
         if batch.sensor_id == self._primary:
-            log_laser = logger.log_laser
-            for sample in batch.samples:
-                r = sample.range_m
-                if r is None:
-                    log_laser(sample.t_s, math.nan, False, None)
-                else:
-                    log_laser(sample.t_s, r, True, sample.point_enu_m)
+            logger.log_laser_samples(batch.samples)
         elif batch.sensor_id in self._batched:
             logger.log_range_batch(batch.sensor_id, batch.samples, self._batched[batch.sensor_id])
         elif batch.sensor_id in self._extra:
@@ -332,22 +331,30 @@ class LogObserver:
     def on_step(self, flight: Flight) -> None:
         """The danger map at its log rate when it changed, the state, the moving obstacles."""
         logger = self.logger
-        strategy = flight.strategy
-        t_s = flight.state.t_s
-        version = strategy.map_updates
-        if version != self._logged_map_version and logger.due("grid", t_s):
-            self._logged_map_version = version
-            danger = strategy.danger_map()
-            if danger is not None:
-                # the strategy's map is Fig. 9's normalized one (1 free); the log shows danger
-                logger.log_danger_map(t_s, 1.0 - danger[0], danger[1], danger[2])
-        _log_state(logger, flight)
+        state = flight.state
+        t_s = state.t_s
+        t_ns = self._epoch_ns + round(t_s * 1e9)  # as the logger's due checks convert it
+        if t_ns >= self._grid_ns:
+            strategy = flight.strategy
+            version = strategy.map_updates
+            if version != self._logged_map_version:
+                self._logged_map_version = version
+                danger = strategy.danger_map()
+                if danger is not None:
+                    # the strategy's map is Fig. 9's normalized one (1 free); the log shows danger
+                    logger.log_normalized_map(t_s, danger[0], danger[1], danger[2])
+                    self._grid_ns = logger.next_slot_ns("grid")
+        if t_ns >= logger.state_gate_ns:
+            _log_state(logger, flight)
+        else:
+            logger.last_state = state  # nothing due: only where a detection is marked from
         if self._faults:
             _log_faults(logger, flight, self._faults)
-        if self._moving and logger.due("moving", t_s):
+        if self._moving and t_ns >= self._moving_ns:
             from sna.telemetry import scene_obstacles
 
             logger.log_obstacles(t_s, scene_obstacles(flight.context.world.obstacles, t_s))
+            self._moving_ns = logger.next_slot_ns("moving")
 
     def on_finish(self, flight: Flight, result: RunResult) -> RunResult:
         """The outcome and the result's scalar fields, then close the log."""
@@ -383,25 +390,25 @@ class LogObserver:
 
 
 def _log_state(logger: Any, flight: Flight) -> None:
+    """The state topics due now, with the extras in ``topics.STATE_EXTRA_FIELDS``' order."""
     state = flight.state
-    if not logger.state_due(state):
-        return  # nothing due at this step (most steps): skip building the extras
     guidance = flight.guidance
-    logger.log_state(
-        state,
-        cmd_roll_rad=flight.pilot.bank_cmd_rad,
-        cmd_pitch_rad=flight.pilot.pitch_cmd_rad,
-        cmd_course_rad=guidance.course_cmd_rad,
-        cmd_alt_msl_m=guidance.alt_cmd_msl_m,
-        cmd_airspeed_mps=guidance.airspeed_cmd_mps,
-        cross_track_m=guidance.cross_track_m,
-        alt_error_m=state.alt_msl_m - guidance.alt_cmd_msl_m,
-        airspeed_error_mps=state.airspeed_mps - guidance.airspeed_cmd_mps,
-        along_track_m=guidance.along_track_m,
-        course_offset_rad=flight.weave.offset_rad,
-        alt_offset_m=flight.alt_offset_m,
-        scan_coverage=flight.scan_coverage,
+    pilot = flight.pilot
+    extras = (
+        pilot.bank_cmd_rad,
+        pilot.pitch_cmd_rad,
+        guidance.course_cmd_rad,
+        guidance.alt_cmd_msl_m,
+        guidance.airspeed_cmd_mps,
+        guidance.cross_track_m,
+        state.alt_msl_m - guidance.alt_cmd_msl_m,
+        state.airspeed_mps - guidance.airspeed_cmd_mps,
+        guidance.along_track_m,
+        flight.weave.offset_rad,
+        flight.alt_offset_m,
+        flight.scan_coverage,
     )
+    logger.log_state_values(state, [float(v) for v in extras])
 
 
 def _log_faults(logger: Any, flight: Flight, logged: dict[str, int]) -> None:

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import functools
 import importlib.metadata
 import logging
 import math
@@ -51,7 +52,9 @@ from sna.dynamics.interface import AircraftState
 from sna.errors import LogFileError
 from sna.outputs import create_exclusive
 from sna.telemetry import topics as tp
+from sna.telemetry import wire
 from sna.telemetry.fast_writer import FastWriter
+from sna.telemetry.frames import enu_to_geodetic
 
 __all__ = [
     "LIBRARY",
@@ -83,14 +86,32 @@ _NEVER = 2**63  # the next slot of a topic that is switched off
 _HIT_VOXEL_M = 1.0  # /laser/hits keeps one return per 1 m voxel
 _HIT_MAX_POINTS = 20_000  # ... and coarsens its voxels past this many
 _HISTORY_MAX = 200  # newest events kept in /events/history
+_EXTRA_NAMES = frozenset(tp.STATE_EXTRA_FIELDS)
 _VERSIONED = ("sna", "numpy", "jsbsim", "mcap", "protobuf", "foxglove-schemas-protobuf")
 
 
+@functools.cache
 def _version(dist: str) -> str:
+    """The installed version of ``dist`` (looked up once per process: the modules imported
+    do not change while it runs)."""
     try:
         return importlib.metadata.version(dist)
     except importlib.metadata.PackageNotFoundError:
         return "absent"
+
+
+_DESCRIPTOR_SETS: dict[type[Message], bytes] = {}
+
+
+def _descriptor_set(message_type: type[Message]) -> bytes:
+    """The serialized ``FileDescriptorSet`` of a message type (its schema record's data),
+    built once per process."""
+    data = _DESCRIPTOR_SETS.get(message_type)
+    if data is None:
+        data = _DESCRIPTOR_SETS[message_type] = build_file_descriptor_set(
+            message_type
+        ).SerializeToString()
+    return data
 
 
 class LiveSink(Protocol):
@@ -136,6 +157,29 @@ class _VoxelPoints:
 
     def points(self) -> np.ndarray:
         return self._buf[: self._n]
+
+
+def _block_danger(values: np.ndarray, factor: int, normalized: bool) -> np.ndarray | None:
+    """The greatest danger of each ``factor`` x ``factor`` block of a map of danger (or of
+    the normalized map, danger = 1 - value), the last blocks short where the map ends; None
+    if a value is NaN. The Grid quantizes it to the same cells as the block maxima of the
+    map with NaN as 0 and zeros as padding (``_write_grid``'s written-out reduction): both
+    end clipped to [0, 1], and clipping commutes with the maximum (so a padding zero or an
+    infinity changes nothing), and 1 - x falls as x rises (so the maximum of 1 - x is 1 - the
+    minimum, exactly, in floating point). Two passes (rows first, then columns), no copy of
+    the map when its sides are multiples of ``factor``."""
+    n_rows, n_cols = values.shape
+    rows, cols = -(-n_rows // factor) * factor, -(-n_cols // factor) * factor
+    if (rows, cols) != (n_rows, n_cols):
+        padded = np.full((rows, cols), math.inf if normalized else -math.inf)
+        padded[:n_rows, :n_cols] = values
+        values = padded
+    reduce = np.min if normalized else np.max
+    strips = reduce(values.reshape(rows // factor, factor, cols), axis=1)
+    blocks = reduce(strips.reshape(rows // factor, cols // factor, factor), axis=2)
+    if np.isnan(blocks).any():
+        return None
+    return 1.0 - blocks if normalized else blocks
 
 
 class RunLogger:
@@ -210,20 +254,24 @@ class RunLogger:
         qx, qy, qz, qw = (float(v) / norm for v in laser_quat_flu)
         self.laser_quat_flu = (qx, qy, qz, qw)
         self.laser_max_range_m = float(laser_max_range_m)
+        # the frequent topics written straight in the wire format (sna.telemetry.wire)
+        self._tf_wire = wire.FrameTransformsEncoder(self.laser_offset_flu_m, self.laser_quat_flu)
+        self._beam_wire = wire.BeamEncoder()
+        self._trail_wire = wire.TrailEncoder()
 
         self._stream: IO[bytes] | None = None
         self._writer: Writer | None = None
         self._closed = False
         self._schema_ids: dict[str, int] = {}
-        self._channel_ids: dict[str, int] = {}
-        self._sequence: dict[str, int] = {}
+        self._channels: dict[str, list[int]] = {}  # per topic key: [channel id, next sequence]
         # Next free slot per rate-limited topic (_NEVER when switched off).
         self._next_ns: dict[str, int] = {
             key: (_NEVER if period == 0 else self.epoch_ns)
             for key, period in self._period_ns.items()
             if period is not None
         }
-        self._state_gate_ns = self.epoch_ns  # earliest slot of any topic log_state feeds
+        self.state_gate_ns = self.epoch_ns
+        """The earliest time (ns) at which :meth:`log_state` writes anything (read-only)."""
         self._laser_gate_ns = self.epoch_ns  # earliest slot of range / beam
         self._next_flush_ns = self.epoch_ns + self._flush_period_ns
         self._trail: list[tuple[float, float, float]] = []
@@ -239,10 +287,11 @@ class RunLogger:
         self._adsb_latest: dict[str, dict[int, tuple[int, Any, Any, float]]] = {}
         self._extra_last: dict[str, collections.deque[Any]] = {}
         self._outcome: dict[str, str] | None = None
-        self._reuse: dict[str, Any] = {}  # per-topic messages refilled in place
         self._all_hits = _VoxelPoints(_HIT_VOXEL_M)  # every return so far, for /laser/hits
         self._last_return: tuple[float, float, float] | None = None
-        self._last_state: AircraftState | None = None
+        self.last_state: AircraftState | None = None
+        """The latest aircraft state seen (a detection is marked from it); the loop may set it
+        on a step where it calls nothing else."""
         self._detections: list[tp.DetectionMark] = []
         self._history: list[tp.EventRecord] = []
         self._live = live
@@ -341,6 +390,11 @@ class RunLogger:
         next_ns = self._next_ns.get(key)
         return next_ns is None or tp.time_ns(t_s, self.epoch_ns) >= next_ns
 
+    def next_slot_ns(self, key: str) -> int:
+        """The earliest time (ns on the epoch) at which the rate-limited topic ``key`` would be
+        written (``2**63`` when it is switched off); it moves only when the topic is written."""
+        return self._next_ns[key]
+
     def _take(self, key: str, t_ns: int) -> bool:
         """Due check that also books the next slot (slots on a fixed grid from the epoch)."""
         next_ns = self._next_ns.get(key)
@@ -354,6 +408,10 @@ class RunLogger:
         return True
 
     def _write(self, key: str, msg: Message, t_ns: int) -> None:
+        self._write_data(key, msg.SerializeToString(), t_ns)
+
+    def _write_data(self, key: str, data: bytes, t_ns: int) -> None:
+        """Write the serialized message ``data`` of topic ``key`` at ``t_ns``."""
         writer = self._writer
         if writer is None or self._closed:
             raise RuntimeError("RunLogger is not open")
@@ -361,42 +419,33 @@ class RunLogger:
             writer.flush()
             k = (t_ns - self.epoch_ns) // self._flush_period_ns + 1
             self._next_flush_ns = self.epoch_ns + k * self._flush_period_ns
-        channel_id = self._channel_ids.get(key)
-        if channel_id is None:
-            topic = self._topics[key]
-            type_name = topic.message_type.DESCRIPTOR.full_name
-            schema_id = self._schema_ids.get(type_name)
-            if schema_id is None:
-                schema_id = writer.register_schema(
-                    name=type_name,
-                    encoding=SchemaEncoding.Protobuf,
-                    data=build_file_descriptor_set(topic.message_type).SerializeToString(),
-                )
-                self._schema_ids[type_name] = schema_id
-            channel_id = writer.register_channel(
-                topic=topic.name, message_encoding=MessageEncoding.Protobuf, schema_id=schema_id
-            )
-            self._channel_ids[key] = channel_id
-            if self._live is not None:
-                self._live.add_channel(
-                    key,
-                    topic.name,
-                    type_name,
-                    build_file_descriptor_set(topic.message_type).SerializeToString(),
-                )
-        sequence = self._sequence.get(key, 0)
-        self._sequence[key] = sequence + 1
-        data = msg.SerializeToString()
-        writer.add_message(
-            channel_id=channel_id,
-            log_time=t_ns,
-            publish_time=t_ns,
-            data=data,
-            sequence=sequence,
-        )
+        channel = self._channels.get(key)
+        if channel is None:
+            channel = self._channels[key] = [self._register(writer, key), 0]
+        sequence = channel[1]
+        channel[1] = sequence + 1
+        writer.add_message(channel[0], t_ns, data, t_ns, sequence)
         self.message_count += 1
         if self._live is not None:
             self._live.publish(key, data, t_ns)
+
+    def _register(self, writer: Writer, key: str) -> int:
+        """Register the channel of topic ``key`` (and its schema, the first time); its id."""
+        topic = self._topics[key]
+        type_name = topic.message_type.DESCRIPTOR.full_name
+        schema_data = _descriptor_set(topic.message_type)
+        schema_id = self._schema_ids.get(type_name)
+        if schema_id is None:
+            schema_id = writer.register_schema(
+                name=type_name, encoding=SchemaEncoding.Protobuf, data=schema_data
+            )
+            self._schema_ids[type_name] = schema_id
+        channel_id = writer.register_channel(
+            topic=topic.name, message_encoding=MessageEncoding.Protobuf, schema_id=schema_id
+        )
+        if self._live is not None:
+            self._live.add_channel(key, topic.name, type_name, schema_data)
+        return channel_id
 
     # --- the aircraft ---------------------------------------------------------------------------
 
@@ -404,41 +453,59 @@ class RunLogger:
         """Would :meth:`log_state` write anything for ``state``? Remembers it as the aircraft's
         last state either way (where a detection is marked from), so a caller may skip
         building the extras of :meth:`log_state` when this is False."""
-        self._last_state = state
-        return self.epoch_ns + round(state.t_s * 1e9) >= self._state_gate_ns
+        self.last_state = state
+        return self.epoch_ns + round(state.t_s * 1e9) >= self.state_gate_ns
 
     def log_state(self, state: AircraftState, **extras: float) -> None:
         """Transforms, telemetry, location fix and trail from one aircraft state (call every
         step). ``extras``: guidance values named in ``topics.STATE_EXTRA_FIELDS``
         (``cmd_roll_rad``, ``cmd_alt_msl_m``, ``cross_track_m``, ``alt_error_m``, ...)."""
+        if not _EXTRA_NAMES.issuperset(extras):
+            unknown = set(extras) - _EXTRA_NAMES
+            raise ValueError(f"unknown state extras {sorted(unknown)}")
+        nan = math.nan
+        self.log_state_values(
+            state, [float(extras.get(name, nan)) for name in tp.STATE_EXTRA_FIELDS]
+        )
+
+    def log_state_values(self, state: AircraftState, extras: Sequence[float]) -> None:
+        """:meth:`log_state` with the extras as floats in the order of
+        ``topics.STATE_EXTRA_FIELDS`` (NaN for one not given), as the loop hands them over."""
         t_ns = self.epoch_ns + round(state.t_s * 1e9)
-        self._last_state = state  # where a detection is marked from
-        if t_ns < self._state_gate_ns:
+        self.last_state = state  # where a detection is marked from
+        if t_ns < self.state_gate_ns:
             return  # the common case when called every dynamics step: nothing due
         if self._take("tf", t_ns):
-            msg = tp.frame_transforms(
-                state, t_ns, self.laser_offset_flu_m, self.laser_quat_flu, self._reuse.get("tf")
-            )
-            self._reuse["tf"] = msg
-            self._write("tf", msg, t_ns)
+            data = self._tf_wire.encode(state, t_ns)
+            if data is None:  # a value the wire encoder leaves to protobuf
+                offset, quat = self.laser_offset_flu_m, self.laser_quat_flu
+                data = tp.frame_transforms(state, t_ns, offset, quat).SerializeToString()
+            self._write_data("tf", data, t_ns)
         if self._take("state", t_ns):
-            unknown = set(extras) - set(tp.STATE_EXTRA_FIELDS)
-            if unknown:
-                raise ValueError(f"unknown state extras {sorted(unknown)}")
-            msg = tp.telemetry(state, extras, t_ns, self._reuse.get("state"))
-            self._reuse["state"] = msg
-            self._write("state", msg, t_ns)
+            data = wire.telemetry(state, extras, t_ns)
+            if data is None:
+                named = dict(zip(tp.STATE_EXTRA_FIELDS, extras, strict=True))
+                data = tp.telemetry(state, named, t_ns).SerializeToString()
+            self._write_data("state", data, t_ns)
         if self._take("fix", t_ns):
-            msg = tp.location_fix(state, self.origin, t_ns, self._reuse.get("fix"))
-            self._reuse["fix"] = msg
-            self._write("fix", msg, t_ns)
+            o = self.origin
+            lat_deg, lon_deg, _ = enu_to_geodetic(
+                state.east_m, state.north_m, state.up_m, o.lat_deg, o.lon_deg, o.alt_m
+            )
+            data = wire.location_fix(lat_deg, lon_deg, state.alt_msl_m, t_ns)
+            if data is None:
+                data = tp.location_fix(state, o, t_ns).SerializeToString()
+            self._write_data("fix", data, t_ns)
         if t_ns >= self._next_trail_sample_ns:
             self._sample_trail(state, t_ns)
         if self._take("trail", t_ns):
             points = np.array([*self._trail, (state.east_m, state.north_m, state.up_m)])
-            self._write("trail", tp.trail_scene(points, t_ns), t_ns)
+            data = self._trail_wire.encode(points, t_ns)
+            if data is None:
+                data = tp.trail_scene(points, t_ns).SerializeToString()
+            self._write_data("trail", data, t_ns)
         nx = self._next_ns
-        self._state_gate_ns = min(
+        self.state_gate_ns = min(
             nx["tf"], nx["state"], nx["fix"], nx["trail"], self._next_trail_sample_ns
         )
 
@@ -518,14 +585,43 @@ class RunLogger:
             self._last_return = (x, y, z)
         if t_ns < self._laser_gate_ns and (not self._hits or t_ns < self._next_ns["hits"]):
             return  # nothing due
+        self._laser_topics(t_s, t_ns, range_m, has_return)
+
+    def log_laser_samples(self, samples: Sequence[Any]) -> None:
+        """:meth:`log_laser` for each sample of a batch in turn (samples with ``t_s``,
+        ``range_m``, ``None`` without a return, and ``point_enu_m``): one call per batch."""
+        epoch_ns = self.epoch_ns
+        hits = self._hits
+        nan = math.nan
+        for sample in samples:
+            range_m = sample.range_m
+            t_ns = epoch_ns + round(sample.t_s * 1e9)
+            if range_m is not None:
+                p = sample.point_enu_m
+                x, y, z = float(p[0]), float(p[1]), float(p[2])
+                hits.append((x, y, z))
+                self._last_return = (x, y, z)
+            if t_ns < self._laser_gate_ns and (not hits or t_ns < self._next_ns["hits"]):
+                continue  # nothing due: the common case
+            if range_m is None:
+                self._laser_topics(sample.t_s, t_ns, nan, False)
+            else:
+                self._laser_topics(sample.t_s, t_ns, range_m, True)
+
+    def _laser_topics(self, t_s: float, t_ns: int, range_m: float, has_return: bool) -> None:
+        """The laser's topics due at ``t_ns``: range, beam, the returns so far."""
         if self._take("range", t_ns):
-            msg = tp.laser_range(t_s, range_m, has_return, t_ns, self.laser_max_range_m)
-            self._write("range", msg, t_ns)
+            far = self.laser_max_range_m
+            data = wire.laser_range(t_s, range_m, has_return, t_ns, far)
+            if data is None:
+                data = tp.laser_range(t_s, range_m, has_return, t_ns, far).SerializeToString()
+            self._write_data("range", data, t_ns)
         if self._take("beam", t_ns):
             length = range_m if has_return else self.laser_max_range_m
-            msg = tp.beam_scene(length, has_return, t_ns, self._reuse.get("beam"))
-            self._reuse["beam"] = msg
-            self._write("beam", msg, t_ns)
+            data = self._beam_wire.encode(length, has_return, t_ns)
+            if data is None:
+                data = tp.beam_scene(length, has_return, t_ns).SerializeToString()
+            self._write_data("beam", data, t_ns)
         if self._hits and self._take("hits", t_ns):
             self._all_hits.extend(self._hits)
             self._write("hits", tp.hits_cloud(self._all_hits.points(), t_ns), t_ns)
@@ -670,16 +766,46 @@ class RunLogger:
         cell (0, 0)'s south-west corner at ``origin_enu_m``) as a Grid at its rate. Maps
         larger than 200 cells a side are reduced by block maxima (danger is never hidden)."""
         t_ns = tp.time_ns(t_s, self.epoch_ns)
-        if not self._take("grid", t_ns):
-            return
-        values = np.asarray(danger, dtype=float)
+        if self._take("grid", t_ns):
+            values = np.asarray(danger, dtype=float)
+            self._write_grid(t_ns, values, False, origin_enu_m, cell_size_m, up_m)
+
+    def log_normalized_map(
+        self,
+        t_s: float,
+        normalized: np.ndarray,
+        origin_enu_m: tuple[float, float],
+        cell_size_m: float,
+        up_m: float = 0.0,
+    ) -> None:
+        """:meth:`log_danger_map` of ``1 - normalized``: the normalized map of Fig. 9 (1 free,
+        0 an obstacle) as the strategies keep it, the same Grid without building the danger
+        map at full size (a block's greatest danger is one minus its least value)."""
+        t_ns = tp.time_ns(t_s, self.epoch_ns)
+        if self._take("grid", t_ns):
+            values = np.asarray(normalized, dtype=float)
+            self._write_grid(t_ns, values, True, origin_enu_m, cell_size_m, up_m)
+
+    def _write_grid(
+        self,
+        t_ns: int,
+        values: np.ndarray,
+        normalized: bool,
+        origin_enu_m: tuple[float, float],
+        cell_size_m: float,
+        up_m: float,
+    ) -> None:
         factor = max(1, math.ceil(max(values.shape) / _GRID_MAX_CELLS))
-        if factor > 1:
-            rows, cols = (-(-n // factor) * factor for n in values.shape)
-            padded = np.zeros((rows, cols))
-            padded[: values.shape[0], : values.shape[1]] = np.nan_to_num(values, nan=0.0)
-            values = padded.reshape(rows // factor, factor, cols // factor, factor).max(axis=(1, 3))
-        grid = tp.danger_grid(values, origin_enu_m, cell_size_m * factor, up_m, t_ns)
+        reduced = _block_danger(values, factor, normalized) if factor > 1 else None
+        if reduced is None:  # not reduced, or a NaN in the map: the reduction written out
+            reduced = 1.0 - values if normalized else values
+            if factor > 1:
+                rows, cols = (-(-n // factor) * factor for n in reduced.shape)
+                padded = np.zeros((rows, cols))
+                padded[: reduced.shape[0], : reduced.shape[1]] = np.nan_to_num(reduced, nan=0.0)
+                blocks = padded.reshape(rows // factor, factor, cols // factor, factor)
+                reduced = blocks.max(axis=(1, 3))
+        grid = tp.danger_grid(reduced, origin_enu_m, cell_size_m * factor, up_m, t_ns)
         self._write("grid", grid, t_ns)
 
     # --- events -------------------------------------------------------------------------------
@@ -723,7 +849,7 @@ class RunLogger:
     def _mark_detection(self, t_s: float, category: str, range_m: float) -> None:
         """Add the detection to ``/scene/detections`` (all detections so far), drawn at the
         latest return and from the latest aircraft position the logger has seen."""
-        state = self._last_state
+        state = self.last_state
         if self._last_return is None or state is None:
             return  # no return or no state seen yet: nothing to draw it at
         n = len(self._detections) + 1
