@@ -125,77 +125,79 @@ class Scalars:
     """Encoder of a run of implicit-presence double and float fields, in the order given
     (which must be the field-number order of the message).
 
-    ``fields``: ``(number, is_float)`` pairs; the floats must be one contiguous run. One
-    ``pack`` writes every field when none is +0.0; a field that is (after rounding, for a
-    float) is left out through a format made for that set of left-out fields, kept.
+    ``fields``: ``(number, is_float)`` pairs; the floats must be one contiguous run, after
+    the doubles. One ``pack`` writes every field; the fields whose bits are all zero (+0.0,
+    for a float after rounding to single precision, which ``pack`` does as protobuf does) are
+    then cut out of it. They are found by searching the packed bytes: every value lies
+    between two tags, and a tag has no zero byte, so eight zero bytes in a row among the
+    doubles (four among the floats) are exactly a zero value.
     """
 
     def __init__(self, fields: Sequence[tuple[int, bool]]) -> None:
         tags = [_tag(number, 5 if is_float else 1) for number, is_float in fields]
-        self._tags = [int.from_bytes(t, "little") for t in tags]
-        self._codes = [
-            ("B" if len(t) == 1 else "H" if len(t) == 2 else f"{len(t)}s") + ("f" if f else "d")
-            for t, (_, f) in zip(tags, fields, strict=True)
-        ]
         if any(len(t) > 2 for t in tags):
             raise ValueError("field numbers up to 2047 only")
-        floats = [i for i, (_, is_float) in enumerate(fields) if is_float]
-        if floats and floats != list(range(floats[0], floats[-1] + 1)):
-            raise ValueError("the float fields must be one contiguous run")
-        self._floats = slice(floats[0], floats[-1] + 1) if floats else None
-        self._round = struct.Struct(f"<{len(floats)}f")
-        self._all = self._format(())
-        self._formats: dict[tuple[int, ...], tuple[struct.Struct, list[Any]]] = {}
+        kinds = [is_float for _, is_float in fields]
+        if kinds != sorted(kinds):
+            raise ValueError("the float fields must be one contiguous run after the doubles")
+        codes = [
+            ("B" if len(t) == 1 else "H") + ("f" if f else "d")
+            for t, f in zip(tags, kinds, strict=True)
+        ]
+        self._fmt = struct.Struct("<" + "".join(codes))
+        self._template: list[Any] = []
+        self._value_at: dict[int, int] = {}  # the offset of each value: the length of its tag
+        offset = 0
+        for tag, is_float in zip(tags, kinds, strict=True):
+            self._template += (int.from_bytes(tag, "little"), None)
+            offset += len(tag)
+            self._value_at[offset] = len(tag)
+            offset += 4 if is_float else 8
+        doubles = kinds.count(False)
+        self._floats_at = sum(len(t) + 8 for t in tags[:doubles])  # where the floats begin
 
-    def _format(self, dropped: tuple[int, ...]) -> tuple[struct.Struct, list[Any]]:
-        kept = [i for i in range(len(self._tags)) if i not in dropped]
-        args: list[Any] = []
-        for i in kept:
-            args += (self._tags[i], None)
-        return struct.Struct("<" + "".join(self._codes[i] for i in kept)), args
-
-    def encode(self, values: list[Any]) -> bytes | None:
-        """The fields' bytes for ``values`` (a list, one value per field; changed in place:
-        the floats are rounded to single precision), or ``None`` if a float is out of range
-        or a value is not a number."""
+    def encode(self, values: Sequence[Any]) -> bytes | None:
+        """The fields' bytes for ``values`` (one per field), or ``None`` if a float is beyond
+        single precision's range (protobuf writes infinity) or a value is not a number."""
+        args = self._template.copy()
+        args[1::2] = values
         try:
-            if self._floats is not None:
-                values[self._floats] = self._round.unpack(self._round.pack(*values[self._floats]))
-            if 0.0 in values:
-                return self._sparse(values)
-            fmt, template = self._all
-            args = template.copy()
-            args[1::2] = values
-            return fmt.pack(*args)
+            data = self._fmt.pack(*args)
         except _NOT_A_DOUBLE:
             return None
+        floats_at = self._floats_at
+        zero = data.find(_ZERO8, 0, floats_at)
+        if zero < 0:
+            zero = data.find(_ZERO4, floats_at)
+            if zero < 0:
+                return data  # the common case: nothing left out
+        return self._cut(data, zero)
 
-    def _sparse(self, values: list[Any]) -> bytes:
-        dropped = []
-        i = -1
-        while True:
-            try:
-                i = values.index(0.0, i + 1)
-            except ValueError:
-                break
-            if math.copysign(1.0, values[i]) > 0.0:  # -0.0 has a bit set: it is written
-                dropped.append(i)
-        key = tuple(dropped)
-        known = self._formats.get(key)
-        if known is None:
-            known = self._formats[key] = self._format(key)
-        fmt, template = known
-        kept = values.copy()
-        for i in reversed(dropped):
-            del kept[i]
-        args = template.copy()
-        args[1::2] = kept
-        return fmt.pack(*args)
+    def _cut(self, data: bytes, zero: int) -> bytes:
+        """``data`` without the zero fields, the first of whose values is at ``zero``."""
+        floats_at = self._floats_at
+        value_at = self._value_at
+        pieces = []
+        kept = 0
+        while zero >= 0:
+            tag_length = value_at[zero]
+            pieces.append(data[kept : zero - tag_length])
+            kept = zero + (8 if zero < floats_at else 4)
+            if kept < floats_at:
+                zero = data.find(_ZERO8, kept, floats_at)
+                if zero >= 0:
+                    continue
+            zero = data.find(_ZERO4, max(kept, floats_at))
+        pieces.append(data[kept:])
+        return b"".join(pieces)
 
 
+_ZERO8 = bytes(8)
+_ZERO4 = bytes(4)
 _XYZ = Scalars([(1, False), (2, False), (3, False)])
 _XYZW = Scalars([(1, False), (2, False), (3, False), (4, False)])
 _XYZ_ALL = struct.Struct("<BdBdBd")
+_X = struct.Struct("<Bd")
 _XYZW_ALL = struct.Struct("<BdBdBdBd")
 
 
@@ -206,7 +208,7 @@ def _xyz(x: float, y: float, z: float) -> bytes | None:
             return _XYZ_ALL.pack(9, x, 17, y, 25, z)
         except _NOT_A_DOUBLE:
             return None
-    return _XYZ.encode([x, y, z])
+    return _XYZ.encode((x, y, z))
 
 
 def _xyzw(q: tuple[float, float, float, float]) -> bytes | None:
@@ -217,7 +219,7 @@ def _xyzw(q: tuple[float, float, float, float]) -> bytes | None:
             return _XYZW_ALL.pack(9, x, 17, y, 25, z, 33, w)
         except _NOT_A_DOUBLE:
             return None
-    return _XYZW.encode([x, y, z, w])
+    return _XYZW.encode(q)
 
 
 # --- /tf ----------------------------------------------------------------------------------
@@ -313,6 +315,8 @@ def telemetry(state: AircraftState, extras: Sequence[float], t_ns: int) -> bytes
 
 _RANGE = Scalars([(2, False), (3, False)])
 _RANGE_OR_MAX = Scalars([(5, False)])
+_RANGE_HIT = struct.Struct("<BdBdBBBd")  # t_s, range_m, has_return, range_or_max_m
+_RANGE_MISS = struct.Struct("<BdBdBd")  # t_s, range_m (NaN), range_or_max_m
 
 
 def laser_range(
@@ -322,8 +326,17 @@ def laser_range(
     stamp = timestamp(t_ns)
     if stamp is None:
         return None
-    head = _RANGE.encode([t_s, range_m if has_return else math.nan])
-    tail = _RANGE_OR_MAX.encode([range_m if has_return else max_range_m])
+    if t_s and range_m and max_range_m:  # no zero: every field written, in one pack
+        try:
+            if has_return:
+                fields = _RANGE_HIT.pack(0x11, t_s, 0x19, range_m, 0x20, 1, 0x29, range_m)
+            else:
+                fields = _RANGE_MISS.pack(0x11, t_s, 0x19, math.nan, 0x29, max_range_m)
+        except _NOT_A_DOUBLE:
+            return None
+        return b"\x0a" + _LENGTHS[len(stamp)] + stamp + fields
+    head = _RANGE.encode((t_s, range_m if has_return else math.nan))
+    tail = _RANGE_OR_MAX.encode((range_m if has_return else max_range_m,))
     if head is None or tail is None:
         return None
     return _field(b"\x0a", stamp) + head + (b"\x20\x01" + tail if has_return else tail)
@@ -352,7 +365,10 @@ class BeamEncoder:
 
     def encode(self, beam_length_m: float, has_return: bool, t_ns: int) -> bytes | None:
         stamp = timestamp(t_ns)
-        end = _xyz(beam_length_m, 0.0, 0.0)
+        try:  # the beam's end (length, 0, 0): x alone, unless it is zero
+            end = _X.pack(9, beam_length_m) if beam_length_m else _XYZ.encode((beam_length_m, 0, 0))
+        except _NOT_A_DOUBLE:
+            return None
         if stamp is None or end is None:
             return None
         line = self._line_head + _field(b"\x2a", end) + self._color[bool(has_return)]
@@ -369,7 +385,7 @@ def location_fix(lat_deg: float, lon_deg: float, alt_m: float, t_ns: int) -> byt
     """``/aircraft/fix`` (:func:`topics.location_fix`) from its latitude, longitude and
     altitude."""
     stamp = timestamp(t_ns)
-    fields = _FIX.encode([lat_deg, lon_deg, alt_m])
+    fields = _FIX.encode((lat_deg, lon_deg, alt_m))
     if stamp is None or fields is None:
         return None
     return fields + _FIX_COVARIANCE + _field(b"\x32", stamp) + _FIX_FRAME
@@ -414,19 +430,18 @@ def points_field(tag: bytes, points_m: np.ndarray) -> bytes | None:
     full["tag_x"], full["tag_y"], full["tag_z"] = 9, 17, 25
     full["x"], full["y"], full["z"] = points[:, 0], points[:, 1], points[:, 2]
     sparse = ((points == 0.0) & ~np.signbit(points)).any(axis=1)  # a coordinate left out
-    if not sparse.any():
-        return full.tobytes()
-    out = []
     rows = full.tobytes()
-    for i in range(len(points)):
-        if sparse[i]:
-            x, y, z = points[i].tolist()
-            body = _XYZ.encode([x, y, z])
-            if body is None:
-                return None
-            out.append(_field(tag, body))
-        else:
-            out.append(rows[29 * i : 29 * i + 29])
+    if not sparse.any():
+        return rows
+    out = []
+    kept = 0
+    for i in np.flatnonzero(sparse).tolist():  # the rows with a coordinate left out
+        body = _XYZ.encode(points[i].tolist())
+        if body is None:
+            return None
+        out += (rows[29 * kept : 29 * i], _field(tag, body))
+        kept = i + 1
+    out.append(rows[29 * kept :])
     return b"".join(out)
 
 

@@ -211,9 +211,9 @@ def test_trail(seed: int) -> None:
 
 
 def test_scalars_field_numbers_and_runs() -> None:
-    """Two-byte tags (fields 16 and up) and a float run between doubles, against a message
-    built at run time with those fields."""
-    fields = [(2, False), (15, False), (16, True), (17, True), (300, False), (2047, False)]
+    """Two-byte tags (fields 16 and up), doubles then floats, against a message built at
+    run time with those fields."""
+    fields = [(2, False), (15, False), (16, False), (300, False), (1999, True), (2047, True)]
     from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 
     pool = descriptor_pool.DescriptorPool()
@@ -229,13 +229,13 @@ def test_scalars_field_numbers_and_runs() -> None:
     for _ in range(CASES):
         values = [_value(rng, 0.4) for _ in fields]
         expected = cls(**{f"f{n}": v for (n, _), v in zip(fields, values, strict=True)})
-        got = scalars.encode(list(values))
+        got = scalars.encode(values)
         if _ordinary(values):
             assert got == expected.SerializeToString(), values
         else:
             assert got is None or got == expected.SerializeToString()
-    with pytest.raises(ValueError, match="contiguous"):
-        wire.Scalars([(1, True), (2, False), (3, True)])
+    with pytest.raises(ValueError, match="after the doubles"):
+        wire.Scalars([(1, True), (2, False)])
 
 
 def test_varints() -> None:
