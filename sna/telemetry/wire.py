@@ -433,7 +433,7 @@ def points_field(tag: bytes, points_m: np.ndarray) -> bytes | None:
     rows = full.tobytes()
     if not sparse.any():
         return rows
-    out = []
+    out: list[bytes] = []
     kept = 0
     for i in np.flatnonzero(sparse).tolist():  # the rows with a coordinate left out
         body = _XYZ.encode(points[i].tolist())
