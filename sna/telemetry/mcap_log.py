@@ -275,6 +275,8 @@ class RunLogger:
         self._laser_gate_ns = self.epoch_ns  # earliest slot of range / beam
         self._next_flush_ns = self.epoch_ns + self._flush_period_ns
         self._trail: list[tuple[float, float, float]] = []
+        # the trail's points as wire elements, encoded once each (None: left to protobuf)
+        self._trail_elements: list[bytes] | None = []
         self._trail_stride = 1
         self._trail_ticks = 0
         self._next_trail_sample_ns = self.epoch_ns
@@ -499,9 +501,13 @@ class RunLogger:
         if t_ns >= self._next_trail_sample_ns:
             self._sample_trail(state, t_ns)
         if self._take("trail", t_ns):
-            points = np.array([*self._trail, (state.east_m, state.north_m, state.up_m)])
-            data = self._trail_wire.encode(points, t_ns)
+            here = (state.east_m, state.north_m, state.up_m)
+            elements, data = self._trail_elements, None
+            last = None if elements is None else self._trail_wire.point(*here)
+            if elements is not None and last is not None:
+                data = self._trail_wire.encode_points(b"".join(elements) + last, t_ns)
             if data is None:
+                points = np.array([*self._trail, here])
                 data = tp.trail_scene(points, t_ns).SerializeToString()
             self._write_data("trail", data, t_ns)
         nx = self._next_ns
@@ -514,10 +520,19 @@ class RunLogger:
         k = (t_ns - self.epoch_ns) // period + 1
         self._next_trail_sample_ns = self.epoch_ns + k * period
         if self._trail_ticks % self._trail_stride == 0:
-            self._trail.append((state.east_m, state.north_m, state.up_m))
+            point = (state.east_m, state.north_m, state.up_m)
+            self._trail.append(point)
+            if self._trail_elements is not None:
+                element = self._trail_wire.point(*point)
+                if element is None:
+                    self._trail_elements = None
+                else:
+                    self._trail_elements.append(element)
             if len(self._trail) >= _TRAIL_MAX_POINTS:
                 # Halve the resolution of the whole trail: bounded size for any run length.
                 self._trail = self._trail[::2]
+                if self._trail_elements is not None:
+                    self._trail_elements = self._trail_elements[::2]
                 self._trail_stride *= 2
                 self._trail_ticks = 0
         self._trail_ticks += 1

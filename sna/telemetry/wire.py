@@ -105,11 +105,23 @@ def _varint_nanos(n: int) -> bytes:
 
 
 _last_seconds: tuple[int, bytes] = (0, b"")  # the seconds part of the latest timestamp
+_last_stamp: tuple[int, bytes | None] = (0, b"")  # the latest timestamp (several topics share it)
 
 
 def timestamp(t_ns: int) -> bytes | None:
     """The body of a ``google.protobuf.Timestamp`` of ``t_ns`` ns since the Unix epoch, as
     ``topics._stamp`` sets it (seconds, nanos in [0, 1e9)); ``None`` past ``int64``."""
+    global _last_stamp
+    last_ns, stamp = _last_stamp  # one tuple, read at once: safe across threads
+    if t_ns == last_ns:
+        return stamp
+    stamp = _timestamp(t_ns)
+    _last_stamp = (t_ns, stamp)
+    return stamp
+
+
+def _timestamp(t_ns: int) -> bytes | None:
+    """:func:`timestamp` computed (the seconds' varint kept from the last call)."""
     global _last_seconds
     seconds, nanos = divmod(t_ns, 1_000_000_000)
     known_seconds, head = _last_seconds  # one tuple, read at once: safe across threads
@@ -461,9 +473,21 @@ class TrailEncoder:
         self._entity_head = entity.SerializeToString()
 
     def encode(self, points_enu_m: np.ndarray, t_ns: int) -> bytes | None:
-        stamp = timestamp(t_ns)
+        """The trail of the points ``points_enu_m``, shape (N, 3)."""
         points = points_field(b"\x2a", points_enu_m)
-        if stamp is None or points is None:
+        return None if points is None else self.encode_points(points, t_ns)
+
+    @staticmethod
+    def point(x: float, y: float, z: float) -> bytes | None:
+        """One point of the trail as its element of the line's points, for
+        :meth:`encode_points` (a trail only grows, so its points are encoded once each)."""
+        body = _xyz(x, y, z)
+        return None if body is None else _field(b"\x2a", body)
+
+    def encode_points(self, points: bytes, t_ns: int) -> bytes | None:
+        """The trail from its points' elements (:meth:`point`, joined in order)."""
+        stamp = timestamp(t_ns)
+        if stamp is None:
             return None
         line = self._line_head + points + self._color
         entity = _field(b"\x0a", stamp) + self._entity_head + _field(b"\x5a", line)

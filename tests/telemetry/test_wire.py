@@ -78,6 +78,8 @@ def test_timestamp_edges(t_ns: int) -> None:
     expected = timestamp_pb2.Timestamp()
     tp._stamp(expected, t_ns)
     assert wire.timestamp(t_ns) == expected.SerializeToString()
+    assert wire.timestamp(t_ns) == expected.SerializeToString()  # the remembered one
+    assert wire.timestamp(t_ns + 1) != expected.SerializeToString()
 
 
 def test_timestamp_random_and_beyond_int64() -> None:
@@ -208,6 +210,9 @@ def test_trail(seed: int) -> None:
         t_ns = _time_ns(rng)
         expected = tp.trail_scene(points, t_ns).SerializeToString()
         assert encoder.encode(points, t_ns) == expected
+        elements = [encoder.point(*p) for p in points.tolist()]  # one at a time, as logged
+        assert None not in elements
+        assert encoder.encode_points(b"".join(elements), t_ns) == expected  # type: ignore[arg-type]
 
 
 def test_scalars_field_numbers_and_runs() -> None:
