@@ -197,7 +197,8 @@ def normalized_map(distance_cells: np.ndarray, cell_m: float, saturation_m: floa
     if not (saturation_m > 0.0 and math.isfinite(saturation_m)):
         raise ValueError(f"saturation_m must be finite and > 0, got {saturation_m}")
     d = np.asarray(distance_cells, dtype=np.float64)
-    return np.minimum(d * (cell_m / saturation_m), 1.0)
+    out = d * (cell_m / saturation_m)
+    return np.minimum(out, 1.0, out=out)  # in place: one map-sized array, not two
 
 
 def compile_kernels() -> None:

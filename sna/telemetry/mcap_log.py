@@ -607,6 +607,18 @@ class RunLogger:
         ``range_m``, ``None`` without a return, and ``point_enu_m``): one call per batch."""
         epoch_ns = self.epoch_ns
         hits = self._hits
+        if not samples:
+            return
+        last_ns = epoch_ns + round(samples[-1].t_s * 1e9)
+        if last_ns < self._laser_gate_ns and last_ns < self._next_ns["hits"]:
+            # nothing due at any sample (they are in time order): only the returns to keep
+            for sample in samples:
+                if sample.range_m is not None:
+                    p = sample.point_enu_m
+                    x, y, z = float(p[0]), float(p[1]), float(p[2])
+                    hits.append((x, y, z))
+                    self._last_return = (x, y, z)
+            return
         nan = math.nan
         for sample in samples:
             range_m = sample.range_m
