@@ -397,7 +397,13 @@ def location_fix(lat_deg: float, lon_deg: float, alt_m: float, t_ns: int) -> byt
     """``/aircraft/fix`` (:func:`topics.location_fix`) from its latitude, longitude and
     altitude."""
     stamp = timestamp(t_ns)
-    fields = _FIX.encode((lat_deg, lon_deg, alt_m))
+    if lat_deg and lon_deg and alt_m:  # no zero: all three written, in one pack
+        try:
+            fields: bytes | None = _XYZ_ALL.pack(9, lat_deg, 17, lon_deg, 25, alt_m)
+        except _NOT_A_DOUBLE:
+            return None
+    else:
+        fields = _FIX.encode((lat_deg, lon_deg, alt_m))
     if stamp is None or fields is None:
         return None
     return fields + _FIX_COVARIANCE + _field(b"\x32", stamp) + _FIX_FRAME
