@@ -285,7 +285,7 @@ def test_an_interrupted_run_keeps_its_part_for_recovery(
 ) -> None:
     from sna.telemetry.mcap_log import RunLogger
 
-    real = RunLogger.log_state
+    real = RunLogger.log_state_values  # what the loop calls with the state
     calls = []
 
     def interrupted(self: RunLogger, *args: object, **kwargs: object) -> None:
@@ -294,7 +294,7 @@ def test_an_interrupted_run_keeps_its_part_for_recovery(
             raise KeyboardInterrupt
         real(self, *args, **kwargs)
 
-    monkeypatch.setattr(RunLogger, "log_state", interrupted)
+    monkeypatch.setattr(RunLogger, "log_state_values", interrupted)
     out = tmp_path / "out"
     code, _, _ = run(scenario(tmp_path), out)
     assert code == 130

@@ -254,11 +254,8 @@ class RunLogger:
         qx, qy, qz, qw = (float(v) / norm for v in laser_quat_flu)
         self.laser_quat_flu = (qx, qy, qz, qw)
         self.laser_max_range_m = float(laser_max_range_m)
-        # the frequent topics written straight in the wire format (sna.telemetry.wire)
         self._tf_wire = wire.FrameTransformsEncoder(self.laser_offset_flu_m, self.laser_quat_flu)
-        self._beam_wire = wire.BeamEncoder()
-        self._trail_wire = wire.TrailEncoder()
-
+        self._beam_wire, self._trail_wire = wire.BeamEncoder(), wire.TrailEncoder()
         self._stream: IO[bytes] | None = None
         self._writer: Writer | None = None
         self._closed = False
@@ -270,13 +267,11 @@ class RunLogger:
             for key, period in self._period_ns.items()
             if period is not None
         }
-        self.state_gate_ns = self.epoch_ns
-        """The earliest time (ns) at which :meth:`log_state` writes anything (read-only)."""
+        self.state_gate_ns = self.epoch_ns  # (read-only) log_state writes nothing before it
         self._laser_gate_ns = self.epoch_ns  # earliest slot of range / beam
         self._next_flush_ns = self.epoch_ns + self._flush_period_ns
         self._trail: list[tuple[float, float, float]] = []
-        # the trail's points as wire elements, encoded once each (None: left to protobuf)
-        self._trail_elements: list[bytes] | None = []
+        self._trail_elements: list[bytes] | None = []  # its wire elements (None: protobuf's)
         self._trail_stride = 1
         self._trail_ticks = 0
         self._next_trail_sample_ns = self.epoch_ns
@@ -291,9 +286,7 @@ class RunLogger:
         self._outcome: dict[str, str] | None = None
         self._all_hits = _VoxelPoints(_HIT_VOXEL_M)  # every return so far, for /laser/hits
         self._last_return: tuple[float, float, float] | None = None
-        self.last_state: AircraftState | None = None
-        """The latest aircraft state seen (a detection is marked from it); the loop may set it
-        on a step where it calls nothing else."""
+        self.last_state: AircraftState | None = None  # where a detection is marked from
         self._detections: list[tp.DetectionMark] = []
         self._history: list[tp.EventRecord] = []
         self._live = live
