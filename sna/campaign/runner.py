@@ -186,18 +186,15 @@ def run_campaign(
 ) -> CampaignResult:
     """Run ``runs`` × ``strategies`` tasks of the campaign ``spec`` into ``out_dir``.
 
-    Every strategy of run ``i`` flies the same seed and sampled overrides (common random
-    numbers). Rows go to ``out_dir/results.jsonl`` as tasks finish; at the end
-    ``summary.json``, ``report.md`` and ``plots/`` are written from all rows. The scenario's
-    text identifies the campaign with the seed, ``runs``, ``strategies`` and the parameters;
-    ``resume`` continues a folder of the same campaign and refuses any other (``inputs_sha256``:
-    the digest of what else the runs depend on, see :class:`CampaignIdentity`). ``workers``
-    local processes (default: the cores) or the Dask ``scheduler``; a ``backend`` overrides both.
-    ``run_timeout_s`` (local workers): a longer run counts as a crash (retried once, then
-    ``error``, "timed out"). ``progress``: a bar on stderr when it is a terminal. Raises
-    :class:`CampaignError` for bad input, a foreign folder or an unreachable scheduler, before
-    writing anything.
-    """
+    Every strategy of run ``i`` flies the same seed and overrides (common random numbers). Rows
+    go to ``out_dir/results.jsonl`` as tasks finish, then ``summary.json``, ``report.md`` and
+    ``plots/`` from all rows. The scenario text, seed, ``runs``, ``strategies``, parameters and
+    ``inputs_sha256`` (:class:`CampaignIdentity`) identify the campaign; ``resume`` continues a
+    folder of the same campaign and refuses any other. ``workers`` local processes (default: the
+    cores) or the Dask ``scheduler``; a ``backend`` overrides both. ``run_timeout_s`` (local
+    workers): a longer run is a crash (retried once, then ``error``). ``progress``: a bar on a
+    terminal's stderr. Raises :class:`CampaignError` for bad input, a foreign folder or an
+    unreachable scheduler, before writing anything."""
     strategies = _check_inputs(runs, strategies, run_fn)
     out_dir = Path(out_dir)
     identity = identity_for(
