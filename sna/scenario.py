@@ -417,6 +417,12 @@ class AvoidanceSection(_Section):
         description="the terrain and ground are known on board (TAWS-like, "
         "sna/avoidance/terrain.py): terrain returns never drift, the climb follows the terrain",
     )
+    terrain_from_returns: Literal["auto", "on", "off"] = Field(
+        "auto",
+        description="without the database, terrain told from obstacles by the returns' geometry "
+        "(sna/avoidance/terrain_returns.py: an undecided surface is probed by a climb); auto: on "
+        "when the scenario has a [terrain] heightfield (the operator knows the area is not flat)",
+    )
 
     @pydantic.model_validator(mode="after")
     def _ordered(self) -> AvoidanceSection:

@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -59,8 +59,18 @@ __all__ = [
     "TerrainGuard",
     "TerrainGuardConfig",
     "TerrainGuardedStrategy",
+    "TerrainHeights",
     "turn_away_path",
 ]
+
+
+class TerrainHeights(Protocol):
+    """What the guard reads terrain from: a database, or the terrain remembered from returns
+    (:class:`sna.avoidance.terrain_returns.TerrainMemory`)."""
+
+    def heights_m(self, east_m: np.ndarray, north_m: np.ndarray) -> np.ndarray: ...
+
+    def height_m(self, east_m: float, north_m: float) -> float: ...
 
 
 class TerrainDatabase:
@@ -127,18 +137,31 @@ def turn_away_path(
 ) -> BezierPath:
     """A reversal to ``side`` starting at once: a semicircle of ``radius_m`` (it reaches
     ``radius_m`` ahead), then back along the reciprocal course for ``back_m`` (ENU metres,
-    course clockwise from north)."""
-    e0, n0 = position_en_m
+    course clockwise from north).
+
+    Built from its control points: two quarter-circle cubics (legs ``0.5523 radius``, radial
+    error below 0.03 %) and a straight; an interpolating spline through points on the circle
+    and one 3 km away looped back and forth near the end of the semicircle."""
     t = np.array((math.sin(course_rad), math.cos(course_rad)))
     right = np.array((t[1], -t[0])) * (1.0 if side is Direction.RIGHT else -1.0)
-    start = np.array((e0, n0))
+    start = np.array(position_en_m, dtype=np.float64)
     centre = start + radius_m * right  # the turn starts at once: it reaches radius_m ahead
-    points = [start]
-    for a in np.linspace(0.0, math.pi, 9)[1:]:
-        points.append(centre - radius_m * math.cos(a) * right + radius_m * math.sin(a) * t)
-    end = points[-1]
-    points.append(end - back_m * t)
-    return BezierPath.from_points(np.array(points), "interpolate")
+    top = centre + radius_m * t
+    end = centre + radius_m * right
+    leg = 4.0 / 3.0 * math.tan(math.pi / 8.0) * radius_m
+    rows = [
+        start,
+        start + leg * t,
+        top - leg * right,
+        top,
+        top + leg * right,
+        end + leg * t,
+        end,
+        end - (back_m / 3.0) * t,
+        end - (2.0 * back_m / 3.0) * t,
+        end - back_m * t,
+    ]
+    return BezierPath(np.array(rows))
 
 
 class TerrainGuard:
@@ -158,7 +181,7 @@ class TerrainGuard:
     )
 
     def __init__(
-        self, database: TerrainDatabase, mission_up_m: float, config: TerrainGuardConfig
+        self, database: TerrainHeights, mission_up_m: float, config: TerrainGuardConfig
     ) -> None:
         self.database = database
         self.mission_up_m = float(mission_up_m)

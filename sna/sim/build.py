@@ -164,30 +164,60 @@ def build_strategy(context: BuildContext) -> Strategy:
 def _terrain_guarded(strategy: Strategy, context: BuildContext) -> Strategy:
     scenario = context.scenario
     spec = scenario.avoidance
-    if not spec.terrain_database or spec.strategy == "none":
+    if spec.strategy == "none":
         return strategy
-    # the climb the autopilot flies: the TECS climb-rate limit (the twin is held below it too);
-    # the guard plans at 80 % of it, keeping the rest for the altitude loop's lag
-    from sna.autopilot.tecs import TecsLimits
-    from sna.avoidance.terrain import (
-        TerrainDatabase,
-        TerrainGuard,
-        TerrainGuardConfig,
-        TerrainGuardedStrategy,
-    )
+    if not spec.terrain_database:
+        return _terrain_from_returns(strategy, context)
+    from sna.avoidance.terrain import TerrainDatabase, TerrainGuard, TerrainGuardedStrategy
 
+    config = _terrain_guard_config(context)
+    mission_up_m = scenario.path.alt_msl_m - scenario.origin.alt_msl_m
+    guard = TerrainGuard(TerrainDatabase(context.world), mission_up_m, config)
+    return TerrainGuardedStrategy(strategy, guard, context.path)
+
+
+def _terrain_guard_config(context: BuildContext, plan_climb_rate_mps: float | None = None) -> Any:
+    """The terrain guard's tuning: the climb the autopilot flies (the TECS climb-rate limit; the
+    twin is held below it too) as the stated climb performance, planned at 80 % of it, the
+    clearance grown by the altitude loop's lag (``plan_climb_rate_mps`` overrides the plan)."""
+    from sna.autopilot.tecs import TecsLimits
+    from sna.avoidance.terrain import TerrainGuardConfig
+
+    spec = context.scenario.avoidance
     climb_mps = min(TecsLimits().climb_max_mps, context.gains_twin_climb_max_mps())
     tracking_m = 10.0  # the altitude loop's lag behind a climbing command (about 6 m at 2.4 m/s)
-    config = TerrainGuardConfig(
+    plan = min(spec.climb_rate_mps, 0.8 * climb_mps)
+    return TerrainGuardConfig(
         clearance_m=spec.clearance_m + tracking_m,
-        plan_climb_rate_mps=min(spec.climb_rate_mps, 0.8 * climb_mps),
+        plan_climb_rate_mps=plan if plan_climb_rate_mps is None else plan_climb_rate_mps,
         climb_performance_mps=climb_mps,
         # the need holds the tracking allowance already: a lag within it is no reason to turn
         feasibility_margin_m=tracking_m,
     )
+
+
+def _terrain_from_returns(strategy: Strategy, context: BuildContext) -> Strategy:
+    """Without the database: terrain told from obstacles by the returns' geometry
+    (``avoidance.terrain_from_returns``; auto: when the scenario has a terrain heightfield)."""
+    scenario = context.scenario
+    mode = scenario.avoidance.terrain_from_returns
+    if mode == "off" or (mode == "auto" and scenario.terrain is None):
+        return strategy
+    from sna.avoidance.terrain import TerrainGuard
+    from sna.avoidance.terrain_returns import (
+        ReturnsTerrainConfig,
+        TerrainFromReturnsStrategy,
+        TerrainMemory,
+    )
+
+    returns = ReturnsTerrainConfig()
+    # the memory is a lower bound of the terrain (its higher parts show only in a climb): climb
+    # to the highest return ahead at once instead of planning a late climb towards it
+    config = _terrain_guard_config(context, plan_climb_rate_mps=0.01)
+    memory = TerrainMemory(returns.cell_m)
     mission_up_m = scenario.path.alt_msl_m - scenario.origin.alt_msl_m
-    guard = TerrainGuard(TerrainDatabase(context.world), mission_up_m, config)
-    return TerrainGuardedStrategy(strategy, guard, context.path)
+    guard = TerrainGuard(memory, mission_up_m, config)
+    return TerrainFromReturnsStrategy(strategy, guard, context.path, memory, returns)
 
 
 def build_weave(context: BuildContext) -> WeaveFlight:
