@@ -10,6 +10,7 @@ refuse bad input before it writes anything.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from dataclasses import dataclass, field
@@ -214,6 +215,10 @@ def _terrain_from_returns(strategy: Strategy, context: BuildContext) -> Strategy
     # the memory is a lower bound of the terrain (its higher parts show only in a climb): climb
     # to the highest return ahead at once instead of planning a late climb towards it
     config = _terrain_guard_config(context, plan_climb_rate_mps=0.01)
+    # the tightest reversal the autopilot flies (V^2 / (g tan(bank limit))): without lateral
+    # sensing the turn's side is not chosen from the terrain, so it must reach as little as it can
+    radius_m = scenario.path.airspeed_mps**2 / (9.80665 * math.tan(scenario.autopilot.bank_limit_rad))
+    config = dataclasses.replace(config, turn_radius_m=radius_m)
     memory = TerrainMemory(returns.cell_m)
     mission_up_m = scenario.path.alt_msl_m - scenario.origin.alt_msl_m
     guard = TerrainGuard(memory, mission_up_m, config)
