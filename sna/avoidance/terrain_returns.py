@@ -101,6 +101,9 @@ class ReturnsTerrainConfig:
     depression_rad: float = math.radians(5.0)
     """A beam pointing down at least this much gives terrain returns (what lies below)."""
     forget_behind_m: float = 400.0
+    reversal_rad: float = math.radians(150.0)
+    """After a turn-away the climb offset is held (never lowered) until the course has turned
+    this far: the terrain seen lies off the reversal's corridor, not behind it."""
 
     def __post_init__(self) -> None:
         for name in self.__slots__:
@@ -229,6 +232,8 @@ class TerrainFromReturnsStrategy(TerrainGuardedStrategy):
         self.memory = memory
         self.config = config
         self._surfaces: list[_Surface] = []
+        self._turn: tuple[float, float] | None = None
+        """(course at the turn-away (rad), the offset held (m)) while the reversal is flown."""
 
     def on_sample(self, sample: PerceivedSample, aircraft: AircraftState) -> None:
         """Route one sample: to the terrain memory, to a surface being probed, or (an
@@ -277,7 +282,17 @@ class TerrainFromReturnsStrategy(TerrainGuardedStrategy):
         self.memory.forget_behind(
             aircraft.east_m, aircraft.north_m, aircraft.course_rad, c.forget_behind_m
         )
-        return super().update(aircraft)
+        turn = self._turn
+        if turn is not None:
+            if abs(math.remainder(aircraft.course_rad - turn[0], 2.0 * math.pi)) < c.reversal_rad:
+                self.guard.offset_m = max(self.guard.offset_m, turn[1])
+            else:
+                self._turn = None
+        was_turned = self.guard.turned_away
+        decision = super().update(aircraft)
+        if self.guard.turned_away and not was_turned:
+            self._turn = (aircraft.course_rad, self.guard.offset_m)
+        return decision
 
     def _nearest(self, east_m: float, north_m: float) -> _Surface | None:
         best, best_d = None, self.config.gate_m

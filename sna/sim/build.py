@@ -217,7 +217,8 @@ def _terrain_from_returns(strategy: Strategy, context: BuildContext) -> Strategy
     config = _terrain_guard_config(context, plan_climb_rate_mps=0.01)
     # the tightest reversal the autopilot flies (V^2 / (g tan(bank limit))): without lateral
     # sensing the turn's side is not chosen from the terrain, so it must reach as little as it can
-    radius_m = scenario.path.airspeed_mps**2 / (9.80665 * math.tan(scenario.autopilot.bank_limit_rad))
+    bank_rad = scenario.autopilot.bank_limit_rad
+    radius_m = scenario.path.airspeed_mps**2 / (9.80665 * math.tan(bank_rad))
     config = dataclasses.replace(config, turn_radius_m=radius_m)
     memory = TerrainMemory(returns.cell_m)
     mission_up_m = scenario.path.alt_msl_m - scenario.origin.alt_msl_m
