@@ -101,6 +101,15 @@ class ReturnsTerrainConfig:
     depression_rad: float = math.radians(5.0)
     """A beam pointing down at least this much gives terrain returns (what lies below)."""
     forget_behind_m: float = 400.0
+    unseen_rise_m: float = 15.0
+    """Added to the terrain guard's clearance: the rise of the terrain the returns do not show
+    yet (the hits stop below the crest: the beam runs out of range or climbs over it)."""
+    hold_behind_m: float = 360.0
+    """The climb is held until the highest return is this far behind (the laser's range: a
+    level beam never sees the terrain just below the flight level ahead)."""
+    feasibility_margin_m: float = 2.0
+    """The guard's feasibility margin: turn away as soon as the climb the aircraft can fly
+    leaves less than the clearance (plus the allowance) over a return."""
     reversal_rad: float = math.radians(150.0)
     """After a turn-away the climb offset is held (never lowered) until the course has turned
     this far: the terrain seen lies off the reversal's corridor, not behind it."""

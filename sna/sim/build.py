@@ -219,7 +219,18 @@ def _terrain_from_returns(strategy: Strategy, context: BuildContext) -> Strategy
     # sensing the turn's side is not chosen from the terrain, so it must reach as little as it can
     bank_rad = scenario.autopilot.bank_limit_rad
     radius_m = scenario.path.airspeed_mps**2 / (9.80665 * math.tan(bank_rad))
-    config = dataclasses.replace(config, turn_radius_m=radius_m)
+    config = dataclasses.replace(
+        config,
+        turn_radius_m=radius_m,
+        # the returns are a lower bound of the terrain: the crest lies beyond and above the
+        # highest return (37-49 m above it at the level-off in two ridges looked at), and a
+        # level beam never sees what lies just below the aircraft: the need holds an allowance
+        # for the unseen rise, the climb is held a laser range past the highest return, and
+        # the turn-away keeps almost no margin for the altitude loop's lag
+        clearance_m=config.clearance_m + returns.unseen_rise_m,
+        behind_m=returns.hold_behind_m,
+        feasibility_margin_m=returns.feasibility_margin_m,
+    )
     memory = TerrainMemory(returns.cell_m)
     mission_up_m = scenario.path.alt_msl_m - scenario.origin.alt_msl_m
     guard = TerrainGuard(memory, mission_up_m, config)
