@@ -305,7 +305,7 @@ def test_without_the_database_a_ridge_is_climbed_over_or_turned_away_from(
                 strict=True,
                 reason="starts 163 m before the slope at flight level, which rises to the right: "
                 "the reversal to the right (no lateral sight to choose the side; the database "
-                "turns left) keeps 2.2 m of clearance",
+                "turns left) keeps 4.7 m of clearance",
             ),
         ),
     ],
