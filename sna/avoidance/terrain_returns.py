@@ -34,6 +34,17 @@ terrain; turn away when it cannot be cleared). Here the guard plans with an imme
 (``plan_climb_rate_mps`` near zero): the memory is a lower bound of the terrain, whose higher
 parts the beam sees only while the aircraft climbs.
 
+The memory is a lower bound of the terrain: the hits stop below the crest (the beam runs out of
+range up the slope, or climbs over it), and a level beam never sees the terrain just below the
+flight level. So the guard is pessimistic here (:class:`ReturnsTerrainConfig`): its clearance
+holds an allowance for the unseen rise (``unseen_rise_m``), the climb is held until the highest
+return is a laser range behind (``hold_behind_m``), it turns away with almost no margin for the
+altitude loop's lag (``feasibility_margin_m``), on the tightest reversal the bank limit allows,
+and it holds the climb offset through the reversal (``reversal_rad``). With no lateral sight the
+reversal's side is the guard's tie (right): towards the nearer side of an oblique ridge it keeps
+less clearance (measured: 15.0 and 18.8 m for two ridges of the tested family, 4.7 m when
+starting 163 m from the slope).
+
 What physics allows (measured in ``tests/sim/test_terrain.py``): the 360 m laser first ranges a
 slope where it crosses the flight level, 360 m before that point; a crest ``H`` above the flight
 level lies ``w sqrt(ln(crest / flight level))`` behind it (Gaussian ridge of half-width ``w``).
