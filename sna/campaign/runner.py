@@ -193,8 +193,7 @@ def run_campaign(
     folder of the same campaign and refuses any other. ``workers`` local processes (default: the
     cores) or the Dask ``scheduler``; a ``backend`` overrides both. ``run_timeout_s`` (local
     workers): a longer run is a crash (retried once, then ``error``). ``progress``: a bar on a
-    terminal's stderr. Raises :class:`CampaignError` for bad input, a foreign folder or an
-    unreachable scheduler, before writing anything."""
+    terminal's stderr. Bad input, a foreign folder, an unreachable scheduler: CampaignError."""
     strategies = _check_inputs(runs, strategies, run_fn)
     out_dir = Path(out_dir)
     identity = identity_for(
