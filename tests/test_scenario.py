@@ -158,3 +158,12 @@ def test_cells_finer_than_any_sensor_are_refused(section: str, value: str) -> No
     bound = 50 if section == "map" else 20
     (problem,) = _problems(text)
     assert problem.startswith(f"x.toml: {section}.cell_m: must be between 0.1 and {bound}, got ")
+
+
+@pytest.mark.parametrize("value", ["2.2e-308", "1e-9", "0.25", "0.0"])
+def test_a_vfh_resolution_finer_than_half_a_degree_is_refused(value: str) -> None:
+    """The schema fuzzer's case (found when issue 14's terrain keys moved its derandomized
+    draws): ``vfh.sector_deg = 2.2e-308`` passed ``> 0`` and overflowed the divides-360 check
+    (360 / 2.2e-308 is inf) into an internal error."""
+    (problem,) = _problems(MINIMAL + f"[vfh]\nsector_deg = {value}\n")
+    assert problem.startswith("x.toml: vfh.sector_deg: must be between 0.5 and 30, got ")

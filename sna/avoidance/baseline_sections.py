@@ -109,7 +109,9 @@ class BandsSection(HeadingCommandFields):
 class VfhSection(HeadingCommandFields):
     """VFH+ (Ulrich & Borenstein 1998) over the occupancy map of the range returns."""
 
-    sector_deg: float = Field(5.0, gt=0.0, le=30.0, description="angular resolution alpha")
+    sector_deg: float = Field(
+        5.0, ge=0.5, le=30.0, description="angular resolution alpha (at most 720 sectors)"
+    )
     window_m: float = Field(
         200.0, gt=0.0, le=2000.0, description="radius of the active window around the aircraft"
     )
