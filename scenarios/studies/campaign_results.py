@@ -7,9 +7,8 @@ Run the two campaigns, then this script::
     python scenarios/studies/campaign_results.py > scenarios/studies/campaign_results.md
 
 It prints, per campaign, the collision and reached-goal rates with their 95 % Wilson intervals and
-the median minimum separation per strategy, beside the figures of the previous loop (issue 7's
-table) where the issue quotes them, and the paired McNemar p-values of each strategy against
-``none``.
+the median minimum separation per strategy, beside the collision rates of the previous round's
+loop, and the paired McNemar p-values of each strategy against ``none``.
 """
 
 from __future__ import annotations
@@ -24,8 +23,9 @@ CAMPAIGNS = {
     "forest": REPO / "logs" / "campaign_forest-campaign" / "summary.json",
     "intruder": REPO / "logs" / "campaign_intruder-campaign" / "summary.json",
 }
-PREVIOUS_COLLISION_PCT = {  # the loop before issue 14 (README, 300-run campaigns of issue 7)
-    "forest": {"none": 65.0, "adapted_path": 22.7, "distance_transform": 13.3, "combined": 14.3},
+PREVIOUS_COLLISION_PCT = {  # the previous round's loop (before issue 14's rejoin and tracker)
+    "forest": {"none": 65.7, "adapted_path": 15.7, "distance_transform": 6.3, "combined": 9.7},
+    "intruder": {"none": 2.7, "adapted_path": 1.0, "distance_transform": 1.7, "combined": 1.0},
 }
 
 
