@@ -46,6 +46,7 @@ from sna.avoidance.traffic import (
     TrafficStrategy,
     cylinder_interval,
     in_conflict,
+    params_from_section,
     relative_states,
     resolution_detection,
 )
@@ -188,7 +189,7 @@ def altitude_bands(
     return conflict
 
 
-class BandsStrategy(TrafficStrategy):
+class BandsStrategy(TrafficStrategy[BandsParams]):
     """Strategy ``bands`` (see the module docstring)."""
 
     def __init__(
@@ -197,13 +198,7 @@ class BandsStrategy(TrafficStrategy):
         params: BandsParams | None = None,
         command: HeadingCommandConfig | None = None,
     ) -> None:
-        self.params = BandsParams() if params is None else params
-        super().__init__(
-            original,
-            HeadingCommandConfig() if command is None else command,
-            memory_s=self.params.memory_s,
-            climb_rate_mps=self.params.climb_rate_mps,
-        )
+        super().__init__(original, BandsParams() if params is None else params, command)
         self.side: Direction | None = None
         self.course_rad: float | None = None
         self.clear_since_s = math.nan
@@ -274,8 +269,7 @@ class BandsStrategy(TrafficStrategy):
 
 def bands_params(section: object) -> BandsParams:
     """:class:`BandsParams` from the scenario's ``[bands]`` section (degrees converted)."""
-    names = BandsParams.__dataclass_fields__
-    return BandsParams(**{name: getattr(section, name) for name in names})
+    return params_from_section(BandsParams, section)
 
 
 def build_bands(context: BuildContext) -> BandsStrategy:

@@ -53,6 +53,7 @@ from sna.avoidance.traffic import (
     TrafficStrategy,
     cylinder_interval,
     in_conflict,
+    params_from_section,
     relative_states,
     resolution_detection,
     time_to_cpa_s,
@@ -132,7 +133,7 @@ def mvp_velocity_change(
     return np.array((-dv_h[0], -dv_h[1], away * max(i_v, 0.0) / t_solve))
 
 
-class MvpStrategy(TrafficStrategy):
+class MvpStrategy(TrafficStrategy[MvpParams]):
     """Strategy ``mvp`` (see the module docstring)."""
 
     def __init__(
@@ -141,13 +142,7 @@ class MvpStrategy(TrafficStrategy):
         params: MvpParams | None = None,
         command: HeadingCommandConfig | None = None,
     ) -> None:
-        self.params = MvpParams() if params is None else params
-        super().__init__(
-            original,
-            HeadingCommandConfig() if command is None else command,
-            memory_s=self.params.memory_s,
-            climb_rate_mps=self.params.climb_rate_mps,
-        )
+        super().__init__(original, MvpParams() if params is None else params, command)
         self.active: set[int] = set()
         """Track ids of the pairs in resolution (until past CPA and outside the zone)."""
         self.held_course_rad: float | None = None
@@ -230,8 +225,7 @@ class MvpStrategy(TrafficStrategy):
 
 def mvp_params(section: object) -> MvpParams:
     """:class:`MvpParams` from the scenario's ``[mvp]`` section."""
-    names = MvpParams.__dataclass_fields__
-    return MvpParams(**{name: getattr(section, name) for name in names})
+    return params_from_section(MvpParams, section)
 
 
 def build_mvp(context: BuildContext) -> MvpStrategy:

@@ -18,8 +18,9 @@ shape.
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from typing import NamedTuple
+from typing import Generic, NamedTuple, Protocol, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -209,25 +210,49 @@ def resolution_detection(
     )
 
 
-class TrafficStrategy(BaseStrategy):
+class TrafficParams(Protocol):
+    """What the shell reads of a baseline's parameters."""
+
+    @property
+    def memory_s(self) -> float: ...
+
+    @property
+    def climb_rate_mps(self) -> float: ...
+
+
+P = TypeVar("P", bound=TrafficParams)
+
+
+def params_from_section(params_type: type[P], section: object) -> P:
+    """A baseline's parameter dataclass from its scenario section (same field names, SI units:
+    the section converts its degrees)."""
+    # P is bound to a Protocol, which mypy cannot know to be a dataclass: the baselines' are
+    names = [f.name for f in dataclasses.fields(params_type)]  # type: ignore[arg-type]
+    return params_type(**{name: getattr(section, name) for name in names})
+
+
+class TrafficStrategy(BaseStrategy, Generic[P]):
     """The shell shared by the intruder baselines (:mod:`.mvp`, :mod:`.bands`): the traffic
-    picture from the perceived samples, a decision every ``decision_period_s`` by
-    :meth:`decide` (a course or None, and a climb target), handed to the follower by a
-    :class:`~sna.avoidance.heading_command.HeadingCommander`; the climb target is followed at
-    ``climb_rate_mps`` up and a third of it down."""
+    picture from the perceived samples (kept ``params.memory_s``), a decision every
+    ``decision_period_s`` by :meth:`decide` (a course or None, and a climb target), handed to
+    the follower by a :class:`~sna.avoidance.heading_command.HeadingCommander` (``command``,
+    default :class:`HeadingCommandConfig`); the climb target is followed at
+    ``params.climb_rate_mps`` up and a third of it down."""
 
     def __init__(
         self,
         original: BezierPath,
-        command: HeadingCommandConfig,
+        params: P,
+        command: HeadingCommandConfig | None = None,
         *,
-        memory_s: float,
-        climb_rate_mps: float,
         decision_period_s: float = 0.25,
     ) -> None:
-        self.traffic = TrafficPicture(DetectionConfig(ground_ref_up_m=0.0), memory_s)
-        self.commander = HeadingCommander(original, command)
-        self.climb_rate_mps = climb_rate_mps
+        self.params = params
+        self.traffic = TrafficPicture(DetectionConfig(ground_ref_up_m=0.0), params.memory_s)
+        self.commander = HeadingCommander(
+            original, HeadingCommandConfig() if command is None else command
+        )
+        self.climb_rate_mps = params.climb_rate_mps
         self.decision_period_s = decision_period_s
         self.altitude_offset_m = 0.0
         self.altitude_target_m = 0.0
