@@ -60,7 +60,7 @@ from sna.dynamics.interface import AircraftState
 from sna.randomness import stream
 from sna.sensing.base import SampleBatch
 from sna.sensing.faults import Faults
-from sna.sensing.laser import interpolate_pose
+from sna.sensing.laser import interpolate_pose, return_point_enu_m
 
 __all__ = [
     "ADDRESS_BASE",
@@ -161,10 +161,7 @@ class AdsbSample:
     @property
     def point_enu_m(self) -> Vec3 | None:
         """The reported position (ENU m)."""
-        if self.range_m is None:
-            return None
-        o, d, r = self.origin_enu_m, self.direction_enu, self.range_m
-        return (o[0] + r * d[0], o[1] + r * d[1], o[2] + r * d[2])
+        return return_point_enu_m(self.origin_enu_m, self.direction_enu, self.range_m)
 
     @property
     def perceived(self) -> AdsbReport:

@@ -97,6 +97,7 @@ __all__ = [
     "interpolate_pose",
     "measure_ranges",
     "noise_stream_name",
+    "return_point_enu_m",
 ]
 
 RATE_MIN_HZ = 10.0
@@ -205,6 +206,16 @@ class PerceivedSample(NamedTuple):
     range_m: float | None
 
 
+def return_point_enu_m(
+    origin_enu_m: Vec3, direction_enu: Vec3, range_m: float | None
+) -> Vec3 | None:
+    """The point ``origin + range * direction`` (ENU m) of a return, ``None`` without one."""
+    if range_m is None:
+        return None
+    o, d, r = origin_enu_m, direction_enu, range_m
+    return (o[0] + r * d[0], o[1] + r * d[1], o[2] + r * d[2])
+
+
 @dataclass(frozen=True, slots=True)
 class LaserSample:
     """One measurement at sim time ``t_s``: beam origin (ENU m), unit direction (ENU), the
@@ -228,10 +239,7 @@ class LaserSample:
     @property
     def point_enu_m(self) -> Vec3 | None:
         """The measured return point ``origin + range * direction`` (ENU m), or ``None``."""
-        if self.range_m is None:
-            return None
-        o, d, r = self.origin_enu_m, self.direction_enu, self.range_m
-        return (o[0] + r * d[0], o[1] + r * d[1], o[2] + r * d[2])
+        return return_point_enu_m(self.origin_enu_m, self.direction_enu, self.range_m)
 
     @property
     def perceived(self) -> PerceivedSample:
