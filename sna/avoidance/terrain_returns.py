@@ -222,10 +222,21 @@ class _Surface:
     """A surface being seen: its hits (t, east, north, up), the line of sight of its first
     return, its kind, and the returns buffered while it is undecided."""
 
-    __slots__ = ("buffered", "first_t_s", "hits", "kind", "last_azimuth_rad", "last_t_s", "los")
+    __slots__ = (
+        "buffered",
+        "first_t_s",
+        "hits",
+        "kind",
+        "last_azimuth_rad",
+        "last_t_s",
+        "los",
+        "on_track",
+    )
 
     def __init__(self, t_s: float, los: tuple[float, float]) -> None:
         self.hits: list[tuple[float, float, float]] = []
+        self.on_track: list[tuple[float, float]] = []
+        """Each hit moved onto the aircraft's course line at the same distance ahead."""
         self.buffered: list[tuple[PerceivedSample, AircraftState]] = []
         self.kind = SurfaceKind.PENDING
         self.los = los
@@ -266,9 +277,10 @@ class TerrainFromReturnsStrategy(TerrainGuardedStrategy):
             return
         ox, oy, oz = (float(c) for c in sample.origin_enu_m)
         e, n, u = ox + r * dx, oy + r * dy, oz + r * dz
+        track = _on_track(e, n, aircraft)
         c = self.config
         if u <= c.ground_height_m or -dz >= math.sin(c.depression_rad):
-            self.memory.add(e, n, u)
+            self._remember(e, n, u, track)
             return
         surface = self._nearest(e, n)
         if surface is None:
@@ -278,13 +290,14 @@ class TerrainFromReturnsStrategy(TerrainGuardedStrategy):
         surface.last_t_s = sample.t_s
         surface.last_azimuth_rad = math.atan2(dx, dy)
         surface.hits.append((e, n, u))
+        surface.on_track.append(track)
         if surface.kind is SurfaceKind.TERRAIN:
-            self.memory.add(e, n, u)
+            self._remember(e, n, u, track)
         elif surface.kind is SurfaceKind.OBSTACLE:
             self.inner.on_sample(sample, aircraft)
         else:
             surface.buffered.append((sample, aircraft))
-            self.memory.add(e, n, u, overlay=True)
+            self._remember(e, n, u, track, overlay=True)
             kind = surface_kind(np.array(surface.hits), surface.los, c)
             if kind is SurfaceKind.PENDING and sample.t_s - surface.first_t_s > c.max_pending_s:
                 kind = SurfaceKind.OBSTACLE
@@ -340,8 +353,8 @@ class TerrainFromReturnsStrategy(TerrainGuardedStrategy):
         surface.kind = kind
         buffered, surface.buffered = surface.buffered, []
         if kind is SurfaceKind.TERRAIN:
-            for e, n, u in surface.hits:
-                self.memory.add(e, n, u)
+            for (e, n, u), track in zip(surface.hits, surface.on_track, strict=True):
+                self._remember(e, n, u, track)
         else:
             for sample, aircraft in buffered:
                 self.inner.on_sample(sample, aircraft)
@@ -351,8 +364,28 @@ class TerrainFromReturnsStrategy(TerrainGuardedStrategy):
         self.memory.overlay = {}
         for s in self._surfaces:
             if s.kind is SurfaceKind.PENDING:
-                for e, n, u in s.hits:
-                    self.memory.add(e, n, u, overlay=True)
+                for (e, n, u), track in zip(s.hits, s.on_track, strict=True):
+                    self._remember(e, n, u, track, overlay=True)
+
+    def _remember(
+        self, e: float, n: float, u: float, track: tuple[float, float], overlay: bool = False
+    ) -> None:
+        """A terrain hit into the memory where it lies and where the aircraft's course meets
+        its distance ahead: the beam looks along the nose, which in a crosswind crabs off the
+        track (10° at 3 m/s across 19 m/s: 60 m off at 350 m), so the terrain the beam saw would
+        otherwise stand beside the path the guard checks, and the cells under the path stay
+        unseen. Terrain is extended, so what lies ahead on the beam is taken to lie ahead on the
+        track too (a hill beside the path then costs a climb, never a collision)."""
+        self.memory.add(e, n, u, overlay)
+        self.memory.add(track[0], track[1], u, overlay)
+
+
+def _on_track(east_m: float, north_m: float, aircraft: AircraftState) -> tuple[float, float]:
+    """The point of the aircraft's course line as far ahead as (``east_m``, ``north_m``)."""
+    c = aircraft.course_rad
+    te, tn = math.sin(c), math.cos(c)
+    ahead = (east_m - aircraft.east_m) * te + (north_m - aircraft.north_m) * tn
+    return aircraft.east_m + ahead * te, aircraft.north_m + ahead * tn
 
 
 def _ahead_m(hit: tuple[float, float, float], aircraft: AircraftState) -> float:

@@ -44,6 +44,7 @@ def ridge(
     seed: int = 1,
     duration_s: float | None = None,
     database: bool = True,
+    wind: tuple[float, float] | None = None,
 ) -> LoadedScenario:
     """The P 200 north along x = 0 at 100 m; a ridge whose crest is ``above_m`` over that,
     crossing the path at ``crossing_deg`` at ``crest_north_m``, steepest slope ``slope_deg``
@@ -52,13 +53,18 @@ def ridge(
     half_width_m = 0.858 * crest_m / math.tan(math.radians(slope_deg))
     if duration_s is None:
         duration_s = (crest_north_m + 2.0 * half_width_m) / airspeed_mps
+    environment = (
+        ""
+        if wind is None
+        else f"[environment]\nwind_speed_mps = {wind[0]}\nwind_from_deg = {wind[1]}\n"
+    )
     text = f"""schema_version = 1
 name = "ridge"
 seed = {seed}
 dynamics = "jsbsim"
 [sim]
 duration_s = {duration_s:.1f}
-[initial]
+{environment}[initial]
 position_m = [0.0, 0.0]
 alt_msl_m = 100.0
 heading_deg = 0.0
@@ -328,6 +334,72 @@ def test_without_the_database_a_ridge_too_close_to_climb_is_turned_away_from(
     kinds = [m["kind"] for m in result.to_json()["manoeuvres"]]
     assert kinds.count("turn_away") == 1 and "drift" not in kinds
     assert result.final_state is not None and result.final_state.north_m < crest_north_m - 100.0
+
+
+WINDY = [  # dynamics, wind (speed m/s, from deg): a 40 m ridge crossing at 70 deg, 20 deg slope
+    (dynamics, wind)
+    for dynamics in ("jsbsim", "kinematic")
+    for wind in ((3.0, 300.0), (3.0, 60.0), (3.0, 0.0))
+]
+_SHORT_OF_20_M = {  # measured min terrain clearance (m) after the crab fix, before it impacts
+    ("jsbsim", (3.0, 300.0)): 17.7,
+    ("kinematic", (3.0, 300.0)): 11.1,
+    ("kinematic", (3.0, 60.0)): 11.6,
+    ("jsbsim", (3.0, 0.0)): 9.6,
+    ("kinematic", (3.0, 0.0)): 10.8,
+}
+
+
+def windy_ridge(wind: tuple[float, float]) -> LoadedScenario:
+    return ridge(
+        above_m=40.0,
+        crossing_deg=70.0,
+        slope_deg=20.0,
+        airspeed_mps=19.0,
+        seed=77,
+        database=False,
+        wind=wind,
+    )
+
+
+@pytest.mark.parametrize(("dynamics", "wind"), WINDY)
+def test_without_the_database_a_ridge_in_the_wind_is_no_ground_impact(
+    dynamics: str, wind: tuple[float, float]
+) -> None:
+    """In a crosswind the nose-fixed beam crabs off the track (10 deg at 3 m/s across 19 m/s):
+    the terrain it sees stood beside the path the guard checks, and these flights ended in
+    ground impact (both backends, 300 and 60 deg) before the returns were also remembered on
+    the course line. Terrain never starts a drift."""
+    result = run_scenario(windy_ridge(wind), dynamics=dynamics)
+    assert result.outcome is not Outcome.GROUND_IMPACT
+    assert result.min_terrain_clearance_m is not None and result.min_terrain_clearance_m > 5.0
+    kinds = [m["kind"] for m in result.to_json()["manoeuvres"]]
+    assert set(kinds) <= {"climb", "turn_away"} and "climb" in kinds
+
+
+@pytest.mark.parametrize(
+    ("dynamics", "wind"),
+    [
+        pytest.param(
+            dynamics,
+            wind,
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason=f"{_SHORT_OF_20_M[dynamics, wind]} m: the climb ends short of the crest's "
+                "20 m, the highest return seen lying below it (the beam looks over the crest "
+                "as the aircraft pitches up; in a headwind the climb is steeper over the ground)",
+            ),
+        )
+        if (dynamics, wind) in _SHORT_OF_20_M
+        else (dynamics, wind)
+        for dynamics, wind in WINDY
+    ],
+)
+def test_without_the_database_a_ridge_in_the_wind_keeps_20_m(
+    dynamics: str, wind: tuple[float, float]
+) -> None:
+    result = run_scenario(windy_ridge(wind), dynamics=dynamics)
+    assert result.min_terrain_clearance_m is not None and result.min_terrain_clearance_m >= 20.0
 
 
 def tower(
